@@ -1,0 +1,3 @@
+from mintorque.cli import entry
+
+entry()

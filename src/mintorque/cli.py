@@ -1,0 +1,96 @@
+"""The command line: `mintorque reproduce | simulate | methods`.
+
+Bad input is reported as one line on stderr with exit status 2, before anything is written.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from mintorque.exceptions import MintorqueError
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="mintorque")
+def main() -> None:
+    """Torque-optimal redundancy resolution: the six local schemes of the seed and their runs."""
+
+
+@main.command()
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=Path("results"),
+    show_default=True,
+    help="Folder for metrics.csv, figures, time series and index.html (replaced whole).",
+)
+def reproduce(out: Path) -> None:
+    """The seed's 24 runs: six schemes, undamped and D = 10 I, long and short paths."""
+    from mintorque.report.jobs import (
+        reference_simulator,
+        run_experiments,
+        seed_experiments,
+        write_seed_report,
+    )
+
+    runs = run_experiments(seed_experiments(), reference_simulator)
+    write_seed_report(out, runs)
+    click.echo(f"wrote {out}/index.html, {out}/metrics.csv, figures in {out}/long and {out}/short", err=True)
+
+
+@main.command()
+@click.argument("experiment", type=click.Path(path_type=Path))
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Folder for the results (default: runs/<experiment name>).",
+)
+def simulate(experiment: Path, out: Path | None) -> None:
+    """One experiment described by a TOML file."""
+    from mintorque.experiment import load
+    from mintorque.report.jobs import reference_simulator, run_experiments, write_run_report
+
+    setup = load(experiment)
+    out = out or Path("runs") / setup.name
+    (run,) = run_experiments([setup], reference_simulator)
+    write_run_report(out, run, setup.name)
+    click.echo(f"wrote {out}/index.html", err=True)
+
+
+@main.command()
+def methods() -> None:
+    """The schemes, one line each."""
+    from mintorque.schemes import METHODS
+
+    for info in METHODS.values():
+        click.echo(info.summary)
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Entry point: run the command line and map errors to exit statuses."""
+    try:
+        main.main(args=argv, prog_name="mintorque", standalone_mode=False)
+    except click.exceptions.Exit as stop:
+        return int(stop.exit_code)
+    except click.UsageError as error:
+        message = error.format_message().replace("\n", " ")
+        click.echo(f"mintorque: error: {message}", err=True)
+        return 2
+    except click.Abort:
+        click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
+        return 130
+    except MintorqueError as error:
+        click.echo(f"mintorque: error: {error}", err=True)
+        return 2
+    except KeyboardInterrupt:
+        click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
+        return 130
+    return 0
+
+
+def entry() -> None:
+    sys.exit(run())

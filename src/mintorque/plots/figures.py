@@ -1,0 +1,192 @@
+"""The seed's figures: norms over time, joint profiles, stroboscopic motion, work and impulse,
+and the comparison of damped and undamped schemes."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from mintorque.plots.style import color, linestyle
+from mintorque.simulation.run import Run
+
+
+def _title(run: Run) -> str:
+    return run.scheme.label()
+
+
+def _suffix(runs: Sequence[Run]) -> str:
+    d = {r.scheme.damping for r in runs}
+    return f", D = {d.pop():g} I" if len(d) == 1 and 0 not in d else ""
+
+
+def norms(runs: Sequence[Run], title: str) -> Figure:
+    """‖q̇‖ and ‖τ‖ over time, one line per scheme."""
+    fig, (ax_v, ax_t) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
+    for run in runs:
+        style = {"color": color(run.scheme.method), "ls": linestyle(run.scheme.method), "lw": 1.4}
+        ax_v.plot(run.t, np.linalg.norm(run.qd, axis=1), label=_title(run), **style)
+        ax_t.plot(run.t, np.linalg.norm(run.tau, axis=1), label=_title(run), **style)
+    ax_v.set_ylabel("joint velocity norm ‖q̇‖ [rad/s]")
+    ax_t.set_ylabel("torque norm ‖τ‖ [N·m]")
+    ax_t.set_xlabel("time t [s]")
+    for ax in (ax_v, ax_t):
+        ax.grid(alpha=0.3)
+    ax_v.legend(ncol=3, fontsize=8)
+    ax_v.set_title(f"{title}: velocity and torque norm{_suffix(runs)}")
+    return fig
+
+
+def joints(runs: Sequence[Run], title: str) -> Figure:
+    """q_i, q̇_i and τ_i of every joint over time; torque limits dashed."""
+    n = runs[0].robot.n
+    fig, axes = plt.subplots(
+        3, n, figsize=(3.6 * n, 7.5), sharex=True, constrained_layout=True, squeeze=False
+    )
+    limits = runs[0].robot.torque_limits
+    for run in runs:
+        style = {"color": color(run.scheme.method), "ls": linestyle(run.scheme.method), "lw": 1.1}
+        for i in range(n):
+            axes[0, i].plot(run.t, run.q[:, i], label=_title(run), **style)
+            axes[1, i].plot(run.t, run.qd[:, i], **style)
+            axes[2, i].plot(run.t, run.tau[:, i], **style)
+    for i in range(n):
+        axes[0, i].set_title(f"joint {i + 1}")
+        axes[0, i].set_ylabel(f"q{i + 1} [rad]")
+        axes[1, i].set_ylabel(f"q̇{i + 1} [rad/s]")
+        axes[2, i].set_ylabel(f"τ{i + 1} [N·m]")
+        axes[2, i].set_xlabel("time t [s]")
+        if limits is not None:
+            for sign in (1, -1):
+                axes[2, i].axhline(sign * limits[i], color="k", ls=":", lw=1.0)
+            axes[2, i].annotate(
+                f"limit ±{limits[i]:g} N·m", (0.02, 0.95), xycoords="axes fraction", va="top", fontsize=7
+            )
+        for row in range(3):
+            axes[row, i].grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"{title}: joint profiles{_suffix(runs)}")
+    return fig
+
+
+def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
+    """Stroboscopic picture of the arm for each scheme, in the seed's panel order."""
+    cols = 2 if len(runs) > 1 else 1
+    rows = -(-len(runs) // cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(5.2 * cols, 4.6 * rows), constrained_layout=True, squeeze=False
+    )
+    # one box for every panel, fitted to every drawn configuration and the desired line
+    points = np.vstack(
+        [r.robot.joint_positions(q) for r in runs for q in r.q[:: max(1, len(r.q) // frames)]]
+        + [r.robot.joint_positions(r.q[-1]) for r in runs]
+        + [r.x_d for r in runs]
+    )
+    lo, hi = points.min(axis=0) - 0.15, points.max(axis=0) + 0.15
+    for ax, run, letter in zip(axes.flat, runs, "abcdefghijkl", strict=False):
+        c = color(run.scheme.method)
+        for q in run.q[:: max(1, len(run.q) // frames)]:
+            p = run.robot.joint_positions(q)
+            ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=0.8, alpha=0.35)
+        for q, style, label in ((run.q[0], "k", "start"), (run.q[-1], c, "end")):
+            p = run.robot.joint_positions(q)
+            ax.plot(p[:, 0], p[:, 1], "o-", color=style, lw=2.4, ms=4, label=f"{label} configuration")
+        ax.plot(run.x_d[:, 0], run.x_d[:, 1], "k--", lw=1.2, label="desired line")
+        ax.plot(run.x[:, 0], run.x[:, 1], color="gold", lw=1.2, label="end-effector path")
+        ax.plot(0, 0, "ks", ms=7)
+        ax.set_aspect("equal")
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        status = " (diverged)" if run.diverged else ""
+        ax.set_title(f"({letter}) {_title(run)}{status}")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(runs) :]:
+        ax.axis("off")
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"{title}: motions{_suffix(runs)}")
+    return fig
+
+
+def _bars(ax: plt.Axes, names: Sequence[str], groups: Sequence[tuple[str, Sequence[float], float]]) -> None:
+    width = 0.8 / len(groups)
+    x = np.arange(len(names))
+    for j, (label, values, alpha) in enumerate(groups):
+        offset = (j - (len(groups) - 1) / 2) * width
+        bars = ax.bar(
+            x + offset,
+            values,
+            width,
+            color=[color(m) for m in names],
+            alpha=alpha,
+            label=label,
+            edgecolor="k",
+            linewidth=0.5,
+        )
+        ax.bar_label(bars, fmt="%.3g", fontsize=7)
+    ax.set_xticks(x, names)
+    ax.grid(alpha=0.3, axis="y")
+
+
+def work_impulse(runs: Sequence[Run], title: str) -> Figure:
+    """Absolute mechanical work Σ|τ·q̇|T_s and torque impulse Σ‖τ‖T_s, one bar per scheme."""
+    fig, (ax_w, ax_i) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    names = [r.scheme.method for r in runs]
+    metrics = [r.metrics() for r in runs]
+    _bars(ax_w, names, [("", [float(m["work"]) for m in metrics], 1.0)])
+    _bars(ax_i, names, [("", [float(m["impulse"]) for m in metrics], 1.0)])
+    ax_w.set_ylabel("work Σ|τᵢ q̇ᵢ| Tₛ [J]")
+    ax_i.set_ylabel("impulse Σ‖τ‖ Tₛ [N·m·s]")
+    ax_w.set_title("work")
+    ax_i.set_title("impulse")
+    fig.suptitle(f"{title}: work and impulse{_suffix(runs)}")
+    return fig
+
+
+def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: str) -> Figure:
+    """‖q̇‖ over time with and without damping for each scheme, and the metrics side by side."""
+    fig = plt.figure(figsize=(13, 9), constrained_layout=True)
+    grid = fig.add_gridspec(2, 1, height_ratios=[1.6, 1])
+    top, bottom = fig.add_subfigure(grid[0]), fig.add_subfigure(grid[1])
+    axes = top.subplots(2, 3, sharex=True)
+    d = damped[0].scheme.damping
+    for ax, u, r in zip(axes.T.flat, undamped, damped, strict=False):
+        c = color(u.scheme.method)
+        ax.plot(u.t, np.linalg.norm(u.qd, axis=1), color=c, ls="--", lw=1.2, label="D = 0")
+        ax.plot(r.t, np.linalg.norm(r.qd, axis=1), color=c, lw=1.8, label=f"D = {d:g} I")
+        ax.set_title(u.scheme.method)
+        ax.set_ylabel("‖q̇‖ [rad/s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    top.suptitle(f"{title}: joint velocity norm, undamped (dashed) and damped (solid)")
+    bars = bottom.subplots(1, 4)
+    names = [r.scheme.method for r in undamped]
+    mu, md = [r.metrics() for r in undamped], [r.metrics() for r in damped]
+    for ax, key, label in zip(
+        bars,
+        ("peak_torque_norm", "impulse", "work", "final_joint_speed"),
+        ("peak ‖τ‖ [N·m]", "impulse [N·m·s]", "work [J]", "final ‖q̇‖ [rad/s]"),
+        strict=True,
+    ):
+        _bars(
+            ax,
+            names,
+            [("D = 0", [float(m[key]) for m in mu], 0.4), (f"D = {d:g} I", [float(m[key]) for m in md], 1.0)],
+        )
+        ax.set_title(label, fontsize=9)
+        ax.tick_params(axis="x", labelsize=7, rotation=45)
+        if key == "final_joint_speed":
+            ax.set_yscale("log")
+    bars[0].legend(fontsize=7)
+    return fig
+
+
+def save(fig: Figure, path: Path) -> None:
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,27 @@
+"""One colour and line style per scheme, used by every figure."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+COLORS = {
+    "MTN": "#d62728",
+    "MBP": "#1f77b4",
+    "MTIWN": "#ff7f0e",
+    "MBIWP": "#2ca02c",
+    "MTSIWN": "#9467bd",
+    "MBSIWP": "#8c564b",
+    "OPT": "#000000",
+}
+#: instantaneous schemes dashed, preview schemes solid
+LINESTYLES = {"MTN": "--", "MTIWN": "--", "MTSIWN": "--", "MBP": "-", "MBIWP": "-", "MBSIWP": "-", "OPT": ":"}
+
+
+def color(method: str) -> str:
+    return COLORS.get(method, "#7f7f7f")
+
+
+def linestyle(method: str) -> str:
+    return LINESTYLES.get(method, "-")

@@ -1,0 +1,68 @@
+"""index.html: the table and the figures on one page."""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from mintorque.report.table import COLUMNS
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; }
+table { border-collapse: collapse; font-size: 0.85em; margin-bottom: 2em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f0f0f0; white-space: pre-line; }
+tr.diverged td { background: #fde0e0; }
+figure { margin: 1em 0 2.5em; }
+figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.9em; color: #555; }
+"""
+
+
+def _table(rows: Sequence[dict[str, Any]]) -> str:
+    head = "".join(f"<th>{html.escape(header)}</th>" for _, header, _ in COLUMNS)
+    body = []
+    for row in rows:
+        cells = []
+        for key, _, fmt in COLUMNS:
+            value = row.get(key, "")
+            if key == "peak_tracking_error" and value != "":
+                value = 1e3 * value
+            elif key == "diverged":
+                value = "yes" if value else "no"
+            cells.append(f"<td>{html.escape(fmt.format(value) if value != '' else '')}</td>")
+        css = ' class="diverged"' if row.get("diverged") else ""
+        body.append(f"<tr{css}>{''.join(cells)}</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def write_index(
+    path: Path,
+    title: str,
+    intro: str,
+    rows: Sequence[dict[str, Any]],
+    sections: Sequence[tuple[str, Sequence[tuple[str, str]]]],
+) -> None:
+    """Write the page: a title, an introduction, the metrics table and captioned figures.
+
+    `sections` is a list of (heading, [(image path relative to the page, caption), ...]).
+    """
+    parts = [
+        "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
+        f"<title>{html.escape(title)}</title><style>{_STYLE}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1><p>{html.escape(intro)}</p>",
+        "<h2>Metrics</h2>",
+        _table(rows),
+        "<p>All metrics per run, with per-joint peaks: <a href='metrics.csv'>metrics.csv</a>.</p>",
+    ]
+    for heading, figures in sections:
+        parts.append(f"<h2>{html.escape(heading)}</h2>")
+        for src, caption in figures:
+            parts.append(
+                f"<figure><img src='{html.escape(src)}' alt='{html.escape(caption)}'>"
+                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
+    parts.append("</body></html>")
+    path.write_text("\n".join(parts), encoding="utf-8")

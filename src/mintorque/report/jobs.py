@@ -1,0 +1,150 @@
+"""The command line's jobs: the seed's 24 runs, and one experiment, each written as a report."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from mintorque import plots
+from mintorque.experiment import Experiment, build, parse_config
+from mintorque.report.html import write_index
+from mintorque.report.outputs import atomic_directory, run_filename, run_row, write_rows
+from mintorque.report.table import print_table
+from mintorque.schemes import SEED_ORDER
+from mintorque.simulation import Run, sample_count, simulate
+
+#: the seed's damping, D = 10 I
+SEED_DAMPING = 10.0
+SEED_PATHS = ("long", "short")
+
+Simulator = Callable[[Experiment, Callable[[int], None] | None], Run]
+
+
+def reference_simulator(experiment: Experiment, progress: Callable[[int], None] | None = None) -> Run:
+    """Run an experiment through the readable NumPy path."""
+    return simulate(
+        experiment.robot, experiment.task, experiment.scheme, experiment.q0, experiment.hold, progress
+    )
+
+
+def seed_experiments() -> list[Experiment]:
+    """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I."""
+    experiments = []
+    for path in SEED_PATHS:
+        for damping in (0.0, SEED_DAMPING):
+            for method in SEED_ORDER:
+                config = parse_config(
+                    {"task": {"path": path}, "control": {"method": method, "damping": damping}}
+                )
+                experiments.append(build(config, name=f"{path}_{method}_d{damping:g}"))
+    return experiments
+
+
+def run_experiments(
+    experiments: Sequence[Experiment], simulator: Simulator, console: Console | None = None
+) -> list[Run]:
+    """Run each experiment with a progress bar over all their control steps."""
+    total = sum(sample_count(e.task, e.scheme.ts, e.hold) for e in experiments)
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f} steps"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    runs = []
+    with Progress(*columns, console=console or Console(stderr=True), transient=True) as bar:
+        task_id = bar.add_task("simulating", total=total)
+        for experiment in experiments:
+            bar.update(task_id, description=f"simulating {experiment.name}")
+            done_before = bar.tasks[0].completed
+            run = simulator(experiment, lambda k: bar.advance(task_id, k))
+            # a diverged run stops early: count its remaining steps as done
+            bar.update(
+                task_id,
+                completed=done_before + sample_count(experiment.task, experiment.scheme.ts, experiment.hold),
+            )
+            runs.append(run)
+    return runs
+
+
+def _figure_set(runs: Sequence[Run], folder: Path, title: str, suffix: str) -> list[tuple[str, str]]:
+    made = []
+    for name, draw, caption in (
+        ("norms", plots.norms, "joint-velocity norm and torque norm over time"),
+        ("joints", plots.joints, "joint positions, velocities and torques; the paper's torque limits dotted"),
+        (
+            "motion",
+            plots.motion,
+            "stroboscopic motion; start configuration black, end coloured, desired line dashed",
+        ),
+        ("work_impulse", plots.work_impulse, "absolute mechanical work and torque impulse"),
+    ):
+        file = folder / f"{name}{suffix}.png"
+        plots.save(draw(runs, title), file)
+        made.append((file, caption))
+    return [(f"{f.parent.name}/{f.name}", f"{title}{' damped' if suffix else ''}: {c}") for f, c in made]
+
+
+def write_seed_report(out: Path, runs: Sequence[Run], console: Console | None = None) -> list[dict[str, Any]]:
+    """metrics.csv, the time series, every figure and index.html for the seed's 24 runs."""
+    rows = [run_row(run) for run in runs]
+    with atomic_directory(out) as tmp:
+        write_rows(tmp / "metrics.csv", rows)
+        (tmp / "series").mkdir()
+        for run in runs:
+            run.write_csv(str(tmp / "series" / f"{run_filename(run)}.csv"))
+        sections = []
+        for path in SEED_PATHS:
+            folder = tmp / path
+            folder.mkdir()
+            undamped = [r for r in runs if r.task.name == path and r.scheme.damping == 0]
+            damped = [r for r in runs if r.task.name == path and r.scheme.damping != 0]
+            title = f"{path.capitalize()} path"
+            figures = _figure_set(undamped, folder, title, "")
+            figures += _figure_set(damped, folder, title, "_damped")
+            plots.save(plots.damping_comparison(undamped, damped, title), folder / "damping.png")
+            figures.append((f"{path}/damping.png", f"{title}: damped against undamped"))
+            sections.append((title, figures))
+        write_index(
+            tmp / "index.html",
+            "mintorque: the seed reproduced",
+            "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
+            "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
+            "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
+            "K_P = 10 I, K_D = I. Time series in series/.",
+            rows,
+            sections,
+        )
+    print_table(rows, "the seed's 24 runs", console)
+    return rows
+
+
+def write_run_report(out: Path, run: Run, name: str, console: Console | None = None) -> dict[str, Any]:
+    """metrics.csv, series.csv, the figures and index.html for one run."""
+    row = run_row(run)
+    with atomic_directory(out) as tmp:
+        write_rows(tmp / "metrics.csv", [row])
+        run.write_csv(str(tmp / "series.csv"))
+        figures = []
+        for file, draw, caption in (
+            ("norms.png", plots.norms, "joint-velocity norm and torque norm over time"),
+            ("joints.png", plots.joints, "joint positions, velocities and torques"),
+            ("motion.png", plots.motion, "stroboscopic motion"),
+        ):
+            plots.save(draw([run], name), tmp / file)
+            figures.append((file, caption))
+        write_index(
+            tmp / "index.html",
+            f"mintorque: {name}",
+            f"{run.robot.describe()}; {run.scheme.label()} on a {run.task.length:.4f} m line "
+            f"({run.task.name}); time series in series.csv.",
+            [row],
+            [("Figures", figures)],
+        )
+    print_table([row], name, console)
+    return row

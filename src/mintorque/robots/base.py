@@ -1,0 +1,77 @@
+"""The robot interface every model implements.
+
+A robot is a description of the arm plus the quantities of its dynamic and kinematic model,
+named as in the seed:
+
+    τ = M(q) q̈ + S(q, q̇) q̇ + g(q),      n(q, q̇) = S(q, q̇) q̇ + g(q)
+    x = f(q),   ẋ = J(q) q̇,   ẍ = J(q) q̈ + h(q, q̇),   h = J̇(q, q̇) q̇
+
+S is the Christoffel factorisation of the Coriolis and centrifugal terms,
+S_ik = Σ_j Γ_ijk q̇_j, Γ_ijk = ½ (∂M_ik/∂q_j + ∂M_ij/∂q_k − ∂M_jk/∂q_i), so that Ṁ − 2S is
+skew-symmetric.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.floating[Any]]
+
+
+class Robot(ABC):
+    """A manipulator with n joints and an m-dimensional position task."""
+
+    #: number of joints
+    n: int
+    #: dimension of the task x = f(q)
+    m: int
+    #: symmetric joint torque limits (N·m), one per joint, or None when the arm has none
+    torque_limits: tuple[float, ...] | None = None
+
+    @abstractmethod
+    def M(self, q: Array) -> Array:
+        """Inertia matrix M(q), n × n, symmetric positive definite."""
+
+    @abstractmethod
+    def S(self, q: Array, qd: Array) -> Array:
+        """Coriolis factor S(q, q̇), n × n, Christoffel: S_ik = Σ_j Γ_ijk q̇_j."""
+
+    @abstractmethod
+    def g(self, q: Array) -> Array:
+        """Gravity torque g(q), n."""
+
+    @abstractmethod
+    def f(self, q: Array) -> Array:
+        """Forward kinematics of the task, x = f(q) ∈ R^m."""
+
+    @abstractmethod
+    def J(self, q: Array) -> Array:
+        """Task Jacobian J(q) = ∂f/∂q, m × n."""
+
+    @abstractmethod
+    def h(self, q: Array, qd: Array) -> Array:
+        """Drift of the task acceleration, h(q, q̇) = J̇(q, q̇) q̇ ∈ R^m."""
+
+    def n_vec(self, q: Array, qd: Array) -> Array:
+        """Nonlinear torque n(q, q̇) = S(q, q̇) q̇ + g(q)."""
+        return self.S(q, qd) @ qd + self.g(q)
+
+    def tau(self, q: Array, qd: Array, qdd: Array) -> Array:
+        """Inverse dynamics τ = M(q) q̈ + S(q, q̇) q̇ + g(q)."""
+        return self.M(q) @ qdd + self.n_vec(q, qd)
+
+    @abstractmethod
+    def joint_positions(self, q: Array) -> Array:
+        """Positions of the base, every joint and the end effector, (n + 1) × m, for drawing."""
+
+    @abstractmethod
+    def unreachable(self, points: Array) -> int | None:
+        """Index of the first task point outside the reachable workspace, or None."""
+
+    @abstractmethod
+    def describe(self) -> str:
+        """One line that names the arm."""

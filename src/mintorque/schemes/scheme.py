@@ -1,0 +1,136 @@
+"""A scheme: the substitutions (Q, r, A, b) into the general solution, then one solve.
+
+Task-level feedback, common to all schemes:
+
+    b_k = ẍ_d(t_k) + K_D (ẋ_d(t_k) − J_k q̇_k) + K_P (x_d(t_k) − f(q_k)) − h_k
+
+Instantaneous (MTN, MTIWN, MTSIWN): z = q̈_k, A = J_k, b = b_k and one torque stage
+τ_k = M_k q̈_k + n_k, which gives Q = M², r = M n (W = I); Q = M, r = n (W = M⁻¹);
+Q = I, r = M⁻¹ n (W = M⁻²).
+
+Preview (MBP, MBIWP, MBSIWP): z = (q̈_k, q̈_{k+1}), T = p T_s, q_{k+} = q_k + q̇_k T,
+M_{k+} = M(q_{k+}), J_{k+} = J(q_{k+}), S_{k+} = S(q_{k+}, q̇_k), g_{k+} = g(q_{k+}),
+h_{k+} = (J_{k+} − J_k) q̇_k / T, and
+
+    A = [[J_k, 0], [J_{k+} − J_k, J_{k+}]],    b = (b_k, ẍ_d(t_k + T) − h_{k+}),
+    τ_k ≈ Φ₀ z + e₀,  Φ₀ = [M_k, 0],             e₀ = n_k,
+    τ_{k+1} ≈ Φ₁ z + e₁,  Φ₁ = [T S_{k+}, M_{k+}], e₁ = S_{k+} q̇_k + g_{k+}.
+
+Damping in the null space, D = d I: the torque is measured from τ_D = −D M q̇, i.e.
+S → S + D M in e₀, e₁ and Φ₁. Only q̈_k is applied; the torque returned is the real one,
+τ_k = M_k q̈_k + S_k q̇_k + g_k.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mintorque.exceptions import ConfigError
+from mintorque.robots.base import Array, Robot
+from mintorque.schemes.lq import LQProblem, solve
+from mintorque.schemes.objectives import TorqueStage, torque_objective
+from mintorque.schemes.registry import Method, method
+from mintorque.tasks.reference import TaskReference
+
+
+@dataclass(frozen=True)
+class Step:
+    """The result of one control step: the joint acceleration to apply and its real torque."""
+
+    qdd: Array
+    tau: Array
+
+
+@dataclass(frozen=True)
+class Scheme:
+    """One of the six schemes with its damping d, preview window p, weights (ω_k, ω_{k+1}),
+    task gains K_P = kp I, K_D = kd I and sample time T_s = ts."""
+
+    method: str = "MBP"
+    damping: float = 0.0
+    preview: int = 100
+    weights: tuple[float, float] = (1.0, 1.0)
+    kp: float = 10.0
+    kd: float = 1.0
+    ts: float = 1e-3
+    info: Method = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        try:
+            info = method(self.method)
+        except KeyError as error:
+            raise ConfigError(f"control.method: {error.args[0]}") from None
+        object.__setattr__(self, "method", info.name)
+        object.__setattr__(self, "info", info)
+        for name in ("damping", "kp", "kd", "ts"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ConfigError(f"control.{name}: must be finite, got {value}")
+            if value < 0 or (name == "ts" and value == 0):
+                sign = "positive" if name == "ts" else "non-negative"
+                raise ConfigError(f"control.{name}: must be {sign}, got {value}")
+        if isinstance(self.preview, bool) or int(self.preview) != self.preview or self.preview < 1:
+            raise ConfigError(f"control.preview: must be an integer ≥ 1, got {self.preview}")
+        object.__setattr__(self, "preview", int(self.preview))
+        weights = tuple(float(w) for w in self.weights)
+        if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
+            raise ConfigError(
+                f"control.weights: must be two positive finite numbers (ω_k, ω_k+1), got {list(self.weights)}"
+            )
+        object.__setattr__(self, "weights", weights)
+
+    @property
+    def preview_steps(self) -> int:
+        """p, or 0 for an instantaneous scheme (the value reported in metrics)."""
+        return self.preview if self.info.preview else 0
+
+    @property
+    def horizon(self) -> float:
+        """T = p T_s, the preview time (0 for an instantaneous scheme)."""
+        return self.preview_steps * self.ts
+
+    def label(self) -> str:
+        parts = [self.method]
+        if self.info.preview and self.preview != 100:
+            parts.append(f"p={self.preview}")
+        if self.damping:
+            parts.append(f"D={self.damping:g}I")
+        return " ".join(parts)
+
+    def task_rhs(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Array:
+        """b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P (x_d − f(q)) − h."""
+        J = robot.J(q)
+        return ref.xdd + self.kd * (ref.xd - J @ qd) + self.kp * (ref.x - robot.f(q)) - robot.h(q, qd)
+
+    def problem(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> LQProblem:
+        """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k)."""
+        d, W = self.damping, self.info.weighting.W
+        M, J = robot.M(q), robot.J(q)
+        Sd = robot.S(q, qd) + d * M
+        e0 = Sd @ qd + robot.g(q)
+        b_k = self.task_rhs(robot, q, qd, ref)
+        omega_k, omega_k1 = self.weights
+        if not self.info.preview:
+            Q, r = torque_objective([TorqueStage(M, e0, W(M), omega_k)])
+            return LQProblem(Q, r, J, b_k)
+        n, T = robot.n, self.horizon
+        q_plus = q + qd * T
+        Mp, Jp = robot.M(q_plus), robot.J(q_plus)
+        Sdp = robot.S(q_plus, qd) + d * Mp
+        hp = (Jp - J) @ qd / T
+        zeros = np.zeros_like(J)
+        A = np.block([[J, zeros], [Jp - J, Jp]])
+        b = np.concatenate((b_k, ref.xdd_preview - hp))
+        stage0 = TorqueStage(np.hstack((M, np.zeros((n, n)))), e0, W(M), omega_k)
+        stage1 = TorqueStage(np.hstack((T * Sdp, Mp)), Sdp @ qd + robot.g(q_plus), W(Mp), omega_k1)
+        Q, r = torque_objective([stage0, stage1])
+        return LQProblem(Q, r, A, b)
+
+    def step(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Step:
+        """q̈_k from the general solution, and the real torque τ_k = M q̈_k + S q̇_k + g."""
+        z = solve(self.problem(robot, q, qd, ref))
+        qdd = z[: robot.n]
+        return Step(qdd, robot.tau(q, qd, qdd))

@@ -1,0 +1,97 @@
+"""The closed loop: the scheme chooses q̈_k, the ideal plant integrates it.
+
+    q_{k+1} = q_k + q̇_k T_s + ½ q̈_k T_s²,     q̇_{k+1} = q̇_k + q̈_k T_s
+
+for k = 0 … N, N = round(T_f / T_s), plus round(hold / T_s) samples at rest after the path.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mintorque.exceptions import ConfigError, SingularityError
+from mintorque.robots.base import Array, Robot
+from mintorque.schemes.scheme import Scheme
+from mintorque.simulation.run import Run
+from mintorque.tasks.line import LineTask
+
+#: a joint speed above this (rad/s) counts as divergence
+DIVERGENCE_SPEED = 1e4
+#: smallest σ_min(J)/σ_max(J) accepted at the start configuration
+RANK_TOLERANCE = 1e-6
+
+
+def sample_count(task: LineTask, ts: float, hold: float = 0.0) -> int:
+    """Number of samples of a run, N + 1 with N = round(T_f / T_s) + round(hold / T_s)."""
+    return round(task.duration / ts) + round(hold / ts) + 1
+
+
+def check_start(robot: Robot, q0: Array) -> None:
+    """Raise if the start configuration is non-finite or J(q0) loses rank."""
+    if q0.shape != (robot.n,):
+        raise ConfigError(f"robot.q0_deg: needs {robot.n} angles, got {q0.size}")
+    if not np.all(np.isfinite(q0)):
+        raise ConfigError(f"robot.q0_deg: must be finite, got {np.degrees(q0).tolist()}")
+    sigma = np.linalg.svd(robot.J(q0), compute_uv=False)
+    if sigma[-1] <= RANK_TOLERANCE * sigma[0]:
+        raise SingularityError(
+            f"robot.q0_deg: the task Jacobian loses rank at the start configuration "
+            f"{np.round(np.degrees(q0), 6).tolist()} deg (σ_min/σ_max = {sigma[-1] / sigma[0]:.2e})"
+        )
+
+
+def simulate(
+    robot: Robot,
+    task: LineTask,
+    scheme: Scheme,
+    q0: Array,
+    hold: float = 0.0,
+    progress: Callable[[int], None] | None = None,
+) -> Run:
+    """Run the closed loop of `scheme` on `robot` along `task` from rest at q0."""
+    q0 = np.asarray(q0, dtype=float)
+    check_start(robot, q0)
+    if not (np.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    task.check_reachable(robot)
+    ts, K, n = scheme.ts, sample_count(task, scheme.ts, hold), robot.n
+    t = np.arange(K) * ts
+    q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
+    x_log, xd_log = np.empty((K, robot.m)), np.empty((K, robot.m))
+    q, qd = q0.copy(), np.zeros(n)
+    diverged, k = False, 0
+    for k in range(K):
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.linalg.norm(qd) > DIVERGENCE_SPEED:
+            diverged = True
+            break
+        ref = task.reference(t[k], scheme.horizon)
+        try:
+            step = scheme.step(robot, q, qd, ref)
+        except np.linalg.LinAlgError:
+            diverged = True
+            break
+        if not (np.all(np.isfinite(step.qdd)) and np.all(np.isfinite(step.tau))):
+            diverged = True
+            break
+        q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
+        x_log[k], xd_log[k] = robot.f(q), ref.x
+        q, qd = q + qd * ts + 0.5 * step.qdd * ts**2, qd + step.qdd * ts
+        if progress is not None:
+            progress(1)
+    else:
+        k = K
+    return Run(
+        robot,
+        task,
+        scheme,
+        t[:k],
+        q_log[:k],
+        qd_log[:k],
+        qdd_log[:k],
+        tau_log[:k],
+        x_log[:k],
+        xd_log[:k],
+        diverged,
+    )

@@ -1,0 +1,17 @@
+"""What a scheme reads of the task at one control step."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mintorque.robots.base import Array
+
+
+@dataclass(frozen=True)
+class TaskReference:
+    """Desired task motion at t_k: x_d(t_k), ẋ_d(t_k), ẍ_d(t_k), and ẍ_d(t_k + T) for a preview."""
+
+    x: Array
+    xd: Array
+    xdd: Array
+    xdd_preview: Array

@@ -1,0 +1,185 @@
+"""The command line: its outputs, and one clear line with exit status 2 for every bad input."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mintorque.cli import run
+
+GOOD = """
+[robot]
+links = 3
+[task]
+path = "short"
+[control]
+method = "MTIWN"
+damping = 10.0
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["methods"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split()[0] for line in lines] == ["MTN", "MTIWN", "MTSIWN", "MBP", "MBIWP", "MBSIWP"]
+
+
+def test_simulate_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    assert run(["simulate", str(write(tmp_path, GOOD)), "--out", str(out)]) == 0
+    for name in ("metrics.csv", "series.csv", "index.html", "norms.png", "joints.png", "motion.png"):
+        assert (out / name).stat().st_size > 0, name
+    (row,) = list(csv.DictReader((out / "metrics.csv").open()))
+    assert (row["path"], row["method"], float(row["damping"]), int(row["preview"])) == (
+        "short",
+        "MTIWN",
+        10.0,
+        0,
+    )
+    for column in (
+        "peak_torque_norm",
+        "torque_norm_sq_integral",
+        "impulse",
+        "work",
+        "peak_joint_speed",
+        "final_joint_speed",
+        "peak_tracking_error",
+        "peak_torque_j1",
+        "peak_torque_j2",
+        "peak_torque_j3",
+        "diverged",
+    ):
+        assert column in row
+    assert float(row["peak_tracking_error"]) < 1e-3
+    series = (out / "series.csv").read_text().splitlines()
+    assert series[0].startswith("t,q1,q2,q3,qd1") and len(series) == 1 + 895
+    assert "MTIWN" in capsys.readouterr().out
+
+
+def test_simulate_a_line_with_a_five_link_arm(tmp_path: Path) -> None:
+    text = """
+[robot]
+links = 5
+mass = [5, 4, 3, 2, 1]
+length = 0.6
+q0_deg = [10, 30, 30, 30, 30]
+[task]
+path = "line"
+direction = [-1.0, 0.2]
+length = 0.4
+accel = 1.0
+[control]
+method = "MBIWP"
+preview = 50
+"""
+    out = tmp_path / "five"
+    assert run(["simulate", str(write(tmp_path, text)), "--out", str(out)]) == 0
+    (row,) = list(csv.DictReader((out / "metrics.csv").open()))
+    assert row["path"] == "line" and row["preview"] == "50" and "peak_torque_j5" in row
+
+
+BAD = {
+    "unknown scheme": ("[control]\nmethod = 'MXX'\n", "unknown scheme 'MXX' (known: MTN, MTIWN"),
+    "unknown key": ("[control]\nmethd = 'MBP'\n", "unknown key 'methd' (known: method"),
+    "unknown section": ("[contrl]\nmethod = 'MBP'\n", "unknown key 'contrl' (known: robot, task, control)"),
+    "wrong type": ("[control]\ndamping = 'lots'\n", "control.damping"),
+    "ts zero": ("[control]\nts = 0.0\n", "control.ts: must be positive"),
+    "ts negative": ("[control]\nts = -0.001\n", "control.ts: must be positive"),
+    "p below one": ("[control]\npreview = 0\n", "control.preview: must be an integer ≥ 1"),
+    "p not integer": ("[control]\npreview = 2.5\n", "control.preview"),
+    "negative gain": ("[control]\nkp = -1.0\n", "control.kp: must be non-negative"),
+    "negative damping": ("[control]\ndamping = -10.0\n", "control.damping: must be non-negative"),
+    "negative mass": ("[robot]\nmass = -1.0\n", "robot.mass: values must be positive"),
+    "zero length": ("[robot]\nlength = [1.0, 0.0, 1.0]\n", "robot.length: values must be positive"),
+    "non-finite": ("[robot]\nmass = nan\n", "robot.mass"),
+    "infinite gain": ("[control]\nkd = inf\n", "control.kd"),
+    "out of reach": ("[task]\npath = 'line'\nlength = 3.0\n", "leaves the reachable workspace"),
+    "singular start": ("[robot]\nq0_deg = [0.0, 0.0, 0.0]\n", "Jacobian loses rank"),
+    "wrong q0 size": ("[robot]\nq0_deg = [0.0, 90.0]\n", "needs 3 angles"),
+    "seed path with length": ("[task]\npath = 'long'\nlength = 1.0\n", "only for path = 'line'"),
+    "bad path": ("[task]\npath = 'zigzag'\n", "task.path"),
+    "not toml": ("[control\nmethod = 'MBP'\n", "not valid TOML"),
+    "bad weights": ("[control]\nweights = [1.0, 0.0]\n", "control.weights"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_experiment(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text, expected = BAD[case]
+    out = tmp_path / "out"
+    assert run(["simulate", str(write(tmp_path, text)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert expected in err, err
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["exp.toml"]  # nothing half-written
+
+
+def test_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["simulate", str(tmp_path / "nope.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nope.toml: no such file" in err
+
+
+def test_usage_errors_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert run(["simulate"]) == 2
+    assert run(["frobnicate"]) == 2
+    assert run(["reproduce", "--bogus"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 3 and all(line.startswith("mintorque: error:") for line in lines)
+
+
+def test_bad_input_keeps_previous_results(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    assert run(["simulate", str(write(tmp_path, GOOD)), "--out", str(out)]) == 0
+    before = sorted(p.name for p in out.iterdir())
+    bad = write(tmp_path, "[control]\nmethod = 'nope'\n", "bad.toml")
+    assert run(["simulate", str(bad), "--out", str(out)]) == 2
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
+def test_installed_entry_point(tmp_path: Path) -> None:
+    """The real executable: exit status 2 and a single line, no traceback."""
+    exe = Path(sys.executable).parent / "mintorque"
+    result = subprocess.run(
+        [str(exe), "simulate", str(write(tmp_path, "[control]\nts = 0\n"))],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "control.ts" in result.stderr
+
+
+@pytest.mark.slow
+def test_reproduce(tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    assert run(["reproduce", "--out", str(out)]) == 0
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    assert len(rows) == 24
+    assert {(r["path"], r["damping"]) for r in rows} == {
+        ("long", "0.0"),
+        ("long", "10.0"),
+        ("short", "0.0"),
+        ("short", "10.0"),
+    }
+    for path in ("long", "short"):
+        for name in ("norms", "joints", "motion", "work_impulse"):
+            for suffix in ("", "_damped"):
+                assert (out / path / f"{name}{suffix}.png").stat().st_size > 10_000
+        assert (out / path / "damping.png").exists()
+    assert len(list((out / "series").glob("*.csv"))) == 24
+    page = (out / "index.html").read_text()
+    assert page.count("<img") == 18 and "MBSIWP" in page
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left

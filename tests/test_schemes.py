@@ -1,0 +1,173 @@
+"""Each scheme's substitutions against the seed's explicit formulas, and the identities between them."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mintorque import PlanarArm, Scheme, TaskReference
+from mintorque.robots.base import Array
+from mintorque.schemes import METHODS, solve
+from strategies import arm_states, regular_angles, speeds
+
+INSTANT = ("MTN", "MTIWN", "MTSIWN")
+PREVIEW = {"MBP": "MTN", "MBIWP": "MTIWN", "MBSIWP": "MTSIWN"}
+
+
+def reference(m: int, seed: int = 0) -> TaskReference:
+    rng = np.random.default_rng(seed)
+    return TaskReference(rng.normal(size=m), rng.normal(size=m), rng.normal(size=m), rng.normal(size=m))
+
+
+@pytest.mark.parametrize("name", INSTANT)
+@given(q=regular_angles(), qd=speeds(3), d=st.sampled_from([0.0, 10.0]))
+def test_instantaneous_substitutions(name: str, q: Array, qd: Array, d: float) -> None:
+    """MTN: Q = M², r = M n; MTIWN: Q = M, r = n; MTSIWN: Q = I, r = M⁻¹ n (n damped: S → S + dM)."""
+    arm = PlanarArm.seed()
+    M = arm.M(q)
+    n = (arm.S(q, qd) + d * M) @ qd + arm.g(q)
+    expected = {
+        "MTN": (M @ M, M @ n),
+        "MTIWN": (M, n),
+        "MTSIWN": (np.eye(3), np.linalg.solve(M, n)),
+    }[name]
+    p = Scheme(name, damping=d).problem(arm, q, qd, reference(2))
+    np.testing.assert_allclose(p.Q, expected[0], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(p.r, expected[1], rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(p.A, arm.J(q))
+
+
+def seed_preview_blocks(
+    name: str, arm: PlanarArm, q: Array, qd: Array, d: float, T: float, wk: float, wk1: float
+):
+    """The seed's slides: Q and r of MBP, MBIWP and MBSIWP written out block by block."""
+    qp = q + qd * T
+    Mk, Mp = arm.M(q), arm.M(qp)
+    Sk, Sp = arm.S(q, qd) + d * Mk, arm.S(qp, qd) + d * Mp
+    nk, np_ = Sk @ qd + arm.g(q), Sp @ qd + arm.g(qp)
+    I = np.eye(arm.n)
+    if name == "MBP":
+        Q11 = wk * Mk @ Mk + wk1 * T**2 * Sp.T @ Sp
+        Q12 = wk1 * T * Sp.T @ Mp
+        Q22 = wk1 * Mp @ Mp
+        r1 = wk * Mk @ nk + wk1 * T * Sp.T @ np_
+        r2 = wk1 * Mp @ np_
+    elif name == "MBIWP":
+        Mpi = np.linalg.inv(Mp)
+        Q11 = wk * Mk + wk1 * T**2 * Sp.T @ Mpi @ Sp
+        Q12 = wk1 * T * Sp.T
+        Q22 = wk1 * Mp
+        r1 = wk * nk + wk1 * T * Sp.T @ Mpi @ np_
+        r2 = wk1 * np_
+    else:
+        Mpi = np.linalg.inv(Mp)
+        Q11 = wk * I + wk1 * T**2 * Sp.T @ Mpi @ Mpi @ Sp
+        Q12 = wk1 * T * Sp.T @ Mpi
+        Q22 = wk1 * I
+        r1 = wk * np.linalg.solve(Mk, nk) + wk1 * T * Sp.T @ Mpi @ Mpi @ np_
+        r2 = wk1 * Mpi @ np_
+    return np.block([[Q11, Q12], [Q12.T, Q22]]), np.concatenate((r1, r2))
+
+
+@pytest.mark.parametrize("name", list(PREVIEW))
+@given(
+    q=regular_angles(),
+    qd=speeds(3),
+    d=st.sampled_from([0.0, 10.0]),
+    p=st.integers(1, 200),
+    w=st.tuples(st.floats(0.1, 2.0), st.floats(0.1, 2.0)),
+)
+def test_preview_substitutions(name: str, q: Array, qd: Array, d: float, p: int, w: tuple) -> None:
+    arm = PlanarArm.seed()
+    scheme = Scheme(name, damping=d, preview=p, weights=w)
+    T = scheme.horizon
+    ref = reference(2)
+    prob = scheme.problem(arm, q, qd, ref)
+    Q, r = seed_preview_blocks(name, arm, q, qd, d, T, *w)
+    scale = max(1.0, np.abs(Q).max())
+    np.testing.assert_allclose(prob.Q, Q, rtol=1e-9, atol=1e-10 * scale)
+    np.testing.assert_allclose(prob.r, r, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(r).max()))
+    J, Jp = arm.J(q), arm.J(q + qd * T)
+    np.testing.assert_allclose(prob.A, np.block([[J, 0 * J], [Jp - J, Jp]]), atol=1e-14)
+    b_k = ref.xdd + (ref.xd - J @ qd) + 10 * (ref.x - arm.f(q)) - arm.h(q, qd)
+    np.testing.assert_allclose(prob.b, np.concatenate((b_k, ref.xdd_preview - (Jp - J) @ qd / T)), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", list(PREVIEW))
+@given(state=arm_states(), d=st.sampled_from([0.0, 3.0]))
+def test_preview_with_vanishing_next_weight_is_instantaneous(name: str, state: tuple, d: float) -> None:
+    """ω_{k+1} → 0: the preview scheme's q̈_k tends to its instantaneous scheme's, as O(ω_{k+1})."""
+    arm, q, qd = state
+    if np.linalg.svd(arm.J(q), compute_uv=False)[-1] < 1e-2:
+        return  # near a singularity the limit holds but the conditioning hides it
+    ref = reference(2, seed=1)
+    instant = Scheme(PREVIEW[name], damping=d).step(arm, q, qd, ref).qdd
+    gaps = []
+    for w in (1e-6, 1e-8):
+        preview = Scheme(name, damping=d, weights=(1.0, w)).step(arm, q, qd, ref).qdd
+        gaps.append(np.abs(preview - instant).max())
+    scale = 1.0 + np.abs(instant).max()
+    assert gaps[1] <= 1e-4 * scale
+    assert gaps[1] <= 0.05 * gaps[0] + 1e-9 * scale  # shrinks with ω_{k+1}
+
+
+class ShiftedCoriolis(PlanarArm):
+    """The same arm with S replaced by S + dM: what damping substitutes."""
+
+    shift: float = 0.0
+
+    def S(self, q: Array, qd: Array) -> Array:
+        return super().S(q, qd) + self.shift * self.M(q)
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+@given(q=regular_angles(), qd=speeds(3), d=st.floats(0.5, 20.0))
+def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Array, d: float) -> None:
+    arm = PlanarArm.seed()
+    shifted = ShiftedCoriolis(arm.masses, arm.lengths)
+    object.__setattr__(shifted, "shift", d)
+    ref = reference(2)
+    damped = Scheme(name, damping=d).problem(arm, q, qd, ref)
+    substituted = Scheme(name, damping=0.0).problem(shifted, q, qd, ref)
+    for a, b in ((damped.Q, substituted.Q), (damped.r, substituted.r), (damped.A, substituted.A)):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+@given(q=regular_angles(), qd=speeds(3))
+def test_zero_damping_is_no_damping(name: str, q: Array, qd: Array) -> None:
+    arm = PlanarArm.seed()
+    ref = reference(2)
+    with_zero = Scheme(name, damping=0.0).step(arm, q, qd, ref)
+    default = Scheme(name).step(arm, q, qd, ref)
+    np.testing.assert_array_equal(with_zero.qdd, default.qdd)
+    # and a tiny damping moves the answer continuously away from it
+    tiny = Scheme(name, damping=1e-9).step(arm, q, qd, ref)
+    np.testing.assert_allclose(tiny.qdd, with_zero.qdd, atol=1e-6 * (1 + np.abs(with_zero.qdd).max()))
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+@given(q=regular_angles(), qd=speeds(3))
+def test_step_meets_the_task_and_returns_the_real_torque(name: str, q: Array, qd: Array) -> None:
+    arm = PlanarArm.seed()
+    if np.linalg.svd(arm.J(q), compute_uv=False)[-1] < 1e-2:
+        return
+    scheme = Scheme(name, damping=10.0)
+    ref = reference(2)
+    step = scheme.step(arm, q, qd, ref)
+    b_k = scheme.task_rhs(arm, q, qd, ref)
+    np.testing.assert_allclose(arm.J(q) @ step.qdd, b_k, atol=1e-8 * (1 + np.abs(b_k).max()))
+    np.testing.assert_allclose(step.tau, arm.M(q) @ step.qdd + arm.S(q, qd) @ qd + arm.g(q), atol=1e-9)
+    z = solve(scheme.problem(arm, q, qd, ref))
+    np.testing.assert_array_equal(step.qdd, z[:3])
+
+
+def test_scheme_is_a_value() -> None:
+    s = Scheme("mbp", damping=10)
+    assert s.method == "MBP"
+    assert dataclasses.replace(s, damping=0).damping == 0
+    assert Scheme("MTN").preview_steps == 0 and Scheme("MBP").preview_steps == 100
