@@ -20,8 +20,8 @@ def speeds(n: int) -> st.SearchStrategy[np.ndarray]:
 
 
 @st.composite
-def arms(draw: st.DrawFn, min_links: int = 2, max_links: int = 6) -> PlanarArm:
-    n = draw(st.integers(min_links, max_links))
+def arms(draw: st.DrawFn, sizes: tuple[int, ...] = (2, 3, 4, 5, 6)) -> PlanarArm:
+    n = draw(st.sampled_from(sizes))
     masses = draw(st.lists(st.floats(0.5, 20.0, **finite), min_size=n, max_size=n))
     lengths = draw(st.lists(st.floats(0.2, 1.5, **finite), min_size=n, max_size=n))
     com = [draw(st.floats(0.05, 1.0, **finite)) * l for l in lengths]
@@ -31,8 +31,10 @@ def arms(draw: st.DrawFn, min_links: int = 2, max_links: int = 6) -> PlanarArm:
 
 
 @st.composite
-def arm_states(draw: st.DrawFn) -> tuple[PlanarArm, np.ndarray, np.ndarray]:
-    arm = draw(arms())
+def arm_states(
+    draw: st.DrawFn, sizes: tuple[int, ...] = (2, 3, 4, 5, 6)
+) -> tuple[PlanarArm, np.ndarray, np.ndarray]:
+    arm = draw(arms(sizes))
     return arm, draw(angles(arm.n)), draw(speeds(arm.n))
 
 

@@ -62,6 +62,43 @@ def simulate(experiment: Path, out: Path | None) -> None:
 
 
 @main.command()
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
+@click.option(
+    "--repeat",
+    type=click.IntRange(3, 1000),
+    default=20,
+    show_default=True,
+    help="Repetitions behind each median.",
+)
+@click.option(
+    "--batch-size",
+    type=click.IntRange(10, 100_000),
+    default=1000,
+    show_default=True,
+    help="Rollouts in the batch-throughput measurement.",
+)
+def bench(as_json: bool, repeat: int, batch_size: int) -> None:
+    """Cost of a control step and of rollouts: compiled, NumPy and Pinocchio, and batch throughput."""
+    import json
+
+    from mintorque.bench import run_bench
+    from mintorque.report.table import print_bench
+
+    with _status("benchmarking (compiles on the first run, then loads the cache)"):
+        result = run_bench(repeat=repeat, batch_size=batch_size)
+    if as_json:
+        click.echo(json.dumps(result))
+    else:
+        print_bench(result)
+
+
+def _status(message: str):  # type: ignore[no-untyped-def]
+    from rich.console import Console
+
+    return Console(stderr=True).status(message)
+
+
+@main.command()
 def methods() -> None:
     """The schemes, one line each."""
     from mintorque.schemes import METHODS

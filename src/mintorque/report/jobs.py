@@ -31,6 +31,19 @@ def reference_simulator(experiment: Experiment, progress: Callable[[int], None] 
     )
 
 
+def compiled_simulator(experiment: Experiment, progress: Callable[[int], None] | None = None) -> Run:
+    """Run an experiment through the compiled kernels when the robot has them, else the reference."""
+    from mintorque.fast import simulate_fast, supports
+
+    if not supports(experiment.robot):
+        return reference_simulator(experiment, progress)
+    e = experiment
+    return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
+
+
+SIMULATORS: dict[str, Simulator] = {"compiled": compiled_simulator, "reference": reference_simulator}
+
+
 def seed_experiments() -> list[Experiment]:
     """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I."""
     experiments = []

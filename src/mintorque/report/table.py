@@ -46,3 +46,39 @@ def print_table(rows: Sequence[dict[str, Any]], title: str, console: Console | N
     if console is None:
         console = Console() if sys.stdout.isatty() else Console(width=200)
     console.print(metrics_table(rows, title))
+
+
+def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
+    """The benchmark as two tables: per scheme, and batch throughput."""
+    console = console or Console()
+    pin_us = result["pinocchio_mbp_us_per_step"]
+    table = Table(
+        title=f"control step, seed's 3R, long path ({result['steps_per_rollout']} steps)", header_style="bold"
+    )
+    for header in ("scheme", "µs / step", "rollouts / s", "× faster than Pinocchio MBP"):
+        table.add_column(header, justify="right")
+    for name, row in result["schemes"].items():
+        table.add_row(
+            name,
+            f"{row['us_per_step']:.3f}",
+            f"{row['rollouts_per_s']:,.0f}",
+            f"{pin_us / row['us_per_step']:,.0f}",
+        )
+    table.add_row("MBP, Pinocchio + NumPy", f"{pin_us:.1f}", "", "1")
+    table.add_row("MBP, NumPy reference", f"{result['numpy_mbp_us_per_step']:.1f}", "", "")
+    console.print(table)
+    b = result["batch"]
+    batch = Table(title=f"batch of {b['rollouts']} long-path MBP rollouts", header_style="bold")
+    for header in ("cores", "steps / s", "rollouts / s"):
+        batch.add_column(header, justify="right")
+    per = result["steps_per_rollout"]
+    batch.add_row("1", f"{b['steps_per_s_1core']:,.0f}", f"{b['steps_per_s_1core'] / per:,.0f}")
+    batch.add_row(str(b["cores"]), f"{b['steps_per_s_all']:,.0f}", f"{b['steps_per_s_all'] / per:,.0f}")
+    console.print(batch)
+    c, m = result["compile"], result["machine"]
+    origin = "loaded from the cache" if c["from_cache"] else "compiled"
+    console.print(
+        f"scaling {b['scaling']:.2f}× on {b['cores']} cores; first call {c['rollout_first_call_s']:.2f} s "
+        f"(rollout) and {c['batch_first_call_s']:.2f} s (batch), {origin} ({c['cache_dir']}); "
+        f"medians of {result['repeat']} runs; {m['cpu']}, {m['cores']} cores, Python {m['python']}"
+    )

@@ -1,0 +1,576 @@
+# Numba infers these kernels' types from their arguments; annotations would not be checked.
+# mypy: disable-error-code="no-untyped-def"
+"""Compiled kernels (Numba) for planar arms: model terms, one control step, whole rollouts.
+
+The same equations as the readable NumPy path (`mintorque.robots.planar`, `mintorque.schemes`,
+`mintorque.simulation`), written as loops over preallocated workspaces so that a control step
+costs its arithmetic. Planar specifics used here:
+
+    J_ci[:, k] = Σ_{j=k..i} a_ij e⊥(θ_j),   J̇_ci[:, k] = −Σ_{j=k..i} a_ij e(θ_j) θ̇_j,
+    M = Σ_i m_i J_ciᵀ J_ci + I_i 1_iᵀ1_i,   S = Σ_i m_i J_ciᵀ J̇_ci   (the Christoffel S of a planar
+    chain: its links' angular Jacobians are constant),   g = −Σ_i m_i J_ciᵀ g₀,
+    h = −Σ_j l_j e(θ_j) θ̇_j².
+
+Compiled functions are cached on disk (`cache=True`): a second process loads them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+#: metric columns written by `rollout`, before the n per-joint peaks
+PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES = range(9)
+N_SCALAR_METRICS = 9
+DIVERGENCE_SPEED = 1e4
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok):
+    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a planar arm in place.
+
+    scratch is 7 × n: J_ci columns (x, y), J̇_ci columns (x, y), cos θ, sin θ, θ̇; ntok is a
+    tuple of n values whose length, a compile-time constant, fixes the loops' trip counts.
+    """
+    n = len(ntok)
+    jx, jy, dx, dy = scratch[0], scratch[1], scratch[2], scratch[3]
+    ct, st, td = scratch[4], scratch[5], scratch[6]
+    theta = 0.0
+    theta_dot = 0.0
+    for j in range(n):
+        theta += q[j]
+        theta_dot += qd[j]
+        ct[j] = math.cos(theta)
+        st[j] = math.sin(theta)
+        td[j] = theta_dot
+    for a in range(n):
+        g[a] = 0.0
+        for b in range(n):
+            M[a, b] = 0.0
+            S[a, b] = 0.0
+    for i in range(n):
+        # centre of mass of link i: columns k ≤ i by a backward running sum
+        ax, ay, bx, by = 0.0, 0.0, 0.0, 0.0
+        for k in range(i, -1, -1):
+            lever = com[i] if k == i else length[k]
+            ax -= lever * st[k]
+            ay += lever * ct[k]
+            bx -= lever * ct[k] * td[k]
+            by -= lever * st[k] * td[k]
+            jx[k], jy[k], dx[k], dy[k] = ax, ay, bx, by
+        mi, Ii = mass[i], inertia[i]
+        for a in range(i + 1):
+            g[a] -= mi * (jx[a] * grav[0] + jy[a] * grav[1])
+            for b in range(i + 1):
+                M[a, b] += mi * (jx[a] * jx[b] + jy[a] * jy[b]) + Ii
+                S[a, b] += mi * (jx[a] * dx[b] + jy[a] * dy[b])
+    ax, ay = 0.0, 0.0
+    hx, hy = 0.0, 0.0
+    for k in range(n - 1, -1, -1):
+        ax -= length[k] * st[k]
+        ay += length[k] * ct[k]
+        J[0, k], J[1, k] = ax, ay
+        hx -= length[k] * ct[k] * td[k] * td[k]
+        hy -= length[k] * st[k] * td[k] * td[k]
+    h[0], h[1] = hx, hy
+    px, py = 0.0, 0.0
+    for k in range(n):
+        px += length[k] * ct[k]
+        py += length[k] * st[k]
+    x[0], x[1] = px, py
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def cholesky(A, L, size):
+    """A[:size, :size] = L Lᵀ, lower triangle of L filled, its diagonal holding 1 / L_jj.
+
+    Storing the reciprocals turns every division of the triangular solves into a product
+    (divisions are the latency chain of these small factorisations). Returns False if A is
+    not positive definite.
+    """
+    for j in range(size):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        inv = 1.0 / math.sqrt(s)
+        L[j, j] = inv
+        for i in range(j + 1, size):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s * inv
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def forward_substitute(L, size, B, c0, c1):
+    """B[:size, c0:c1] ← L⁻¹ B (L from `cholesky`)."""
+    for c in range(c0, c1):
+        for i in range(size):
+            s = B[i, c]
+            for k in range(i):
+                s -= L[i, k] * B[k, c]
+            B[i, c] = s * L[i, i]
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def back_substitute(L, size, B, c0, c1):
+    """B[:size, c0:c1] ← L⁻ᵀ B (L from `cholesky`)."""
+    for c in range(c0, c1):
+        for i in range(size - 1, -1, -1):
+            s = B[i, c]
+            for k in range(i + 1, size):
+                s -= L[k, i] * B[k, c]
+            B[i, c] = s * L[i, i]
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def add_stage(Q, r, Phi, e, omega, weight, M, LM, H, n, c0, c1, ecol):
+    """Q += ω Φᵀ W Φ and r += ω Φᵀ W e, with W = M⁻ʷ (w = weight ∈ {0, 1, 2}) = Gᵀ G.
+
+    Written as Gram products of H = G Φ and G e: G = I, L⁻¹ (M = L Lᵀ) or M⁻¹. Only the columns
+    c0 … c1−1 of Φ may be non-zero; H's column `ecol` holds G e.
+    """
+    for i in range(n):
+        for c in range(c0, c1):
+            H[i, c] = Phi[i, c]
+        H[i, ecol] = e[i]
+    if weight > 0:
+        cholesky(M, LM, n)
+        forward_substitute(LM, n, H, c0, c1)
+        forward_substitute(LM, n, H, ecol, ecol + 1)
+        if weight == 2:
+            back_substitute(LM, n, H, c0, c1)
+            back_substitute(LM, n, H, ecol, ecol + 1)
+    for a in range(c0, c1):
+        for b in range(a, c1):
+            s = 0.0
+            for i in range(n):
+                s += H[i, a] * H[i, b]
+            Q[a, b] += omega * s
+        s = 0.0
+        for i in range(n):
+            s += H[i, a] * H[i, ecol]
+        r[a] += omega * s
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
+    """z = A_Q# (b + A Q⁻¹ r) − Q⁻¹ r with A_Q# = Q⁻¹Aᵀ(AQ⁻¹Aᵀ)⁻¹; Q holds its upper triangle.
+
+    With Q = L Lᵀ, Ā = A L⁻ᵀ and r̄ = L⁻¹ r: A Q⁻¹ Aᵀ = Ā Āᵀ, A Q⁻¹ r = Ā r̄ and
+    z = L⁻ᵀ (Āᵀ y − r̄) where (Ā Āᵀ) y = b + Ā r̄. Returns False when Q or Ā Āᵀ is not
+    positive definite (a failed step).
+    """
+    for a in range(nz):
+        for c in range(a):
+            Q[a, c] = Q[c, a]
+    if not cholesky(Q, LQ, nz):
+        return False
+    for i in range(nz):  # Y = L⁻¹ [Aᵀ | r] = [Āᵀ | r̄]
+        for c in range(mz):
+            Y[i, c] = A[c, i]
+        Y[i, mz] = r[i]
+    forward_substitute(LQ, nz, Y, 0, mz + 1)
+    for a in range(mz):  # G = Ā Āᵀ, and its last column b + Ā r̄
+        for c in range(a + 1):
+            s = 0.0
+            for i in range(nz):
+                s += Y[i, a] * Y[i, c]
+            G[a, c] = s
+            G[c, a] = s
+        s = b[a]
+        for i in range(nz):
+            s += Y[i, a] * Y[i, mz]
+        G[a, mz] = s
+    if not cholesky(G, LG, mz):
+        return False
+    forward_substitute(LG, mz, G, mz, mz + 1)
+    back_substitute(LG, mz, G, mz, mz + 1)
+    for i in range(nz):
+        s = -Y[i, mz]
+        for c in range(mz):
+            s += Y[i, c] * G[c, mz]
+        z[i] = s
+    for i in range(nz - 1, -1, -1):  # z ← L⁻ᵀ z
+        s = z[i]
+        for k in range(i + 1, nz):
+            s -= LQ[k, i] * z[k]
+        z[i] = s * LQ[i, i]
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def bang_bang(t, L, A):
+    """(s, ṡ, s̈) of the rest-to-rest bang-bang profile of length L and peak acceleration A."""
+    Tf = 2.0 * math.sqrt(L / A)
+    if t <= 0.5 * Tf:
+        return 0.5 * A * t * t, A * t, A
+    if t <= Tf:
+        tau = Tf - t
+        return L - 0.5 * A * tau * tau, A * tau, -A
+    return L, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def make_workspace(n):
+    nz, mz = 2 * n, 4
+    return (
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((2, n)),
+        np.empty(2),
+        np.empty(2),  # k
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((2, n)),
+        np.empty(2),
+        np.empty(2),  # k+
+        np.empty((7, n)),  # planar scratch
+        np.zeros((nz, nz)),
+        np.zeros(nz),
+        np.zeros((mz, nz)),
+        np.zeros(mz),  # Q r A b
+        np.zeros((n, nz)),
+        np.zeros(n),
+        np.zeros((n, nz + 1)),
+        np.zeros((n, n)),  # Phi e H LM
+        np.zeros((nz, nz)),
+        np.zeros((nz, mz + 1)),
+        np.zeros((mz, mz + 1)),
+        np.zeros((mz, mz)),
+        np.zeros(nz),
+        np.empty(n),  # q_plus
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def control_step(
+    q,
+    qd,
+    xr,
+    xdr,
+    xddr,
+    xdd_prev,
+    weight,
+    preview,
+    T,
+    d,
+    wk,
+    wk1,
+    kp,
+    kd,
+    mass,
+    length,
+    com,
+    inertia,
+    grav,
+    ws,
+    qdd,
+    tau,
+    ntok,
+):
+    """One step of a scheme: fill q̈_k and the real τ_k; returns False if the solve failed.
+
+    weight: W = M⁻ʷ (0 MTN/MBP, 1 MTIWN/MBIWP, 2 MTSIWN/MBSIWP); preview: one previewed step of T.
+    ntok is a tuple of n values: its length is a compile-time constant, so every loop over the
+    joints has a known trip count and is unrolled.
+    """
+    (
+        M,
+        S,
+        g,
+        J,
+        h,
+        x,
+        Mp,
+        Sp,
+        gp,
+        Jp,
+        hp,
+        xp,
+        scratch,
+        Q,
+        r,
+        A,
+        b,
+        Phi,
+        e,
+        H,
+        LM,
+        LQ,
+        Y,
+        G,
+        LG,
+        z,
+        q_plus,
+    ) = ws
+    n = len(ntok)
+    planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok)
+    nz = 2 * n if preview else n
+    mz = 4 if preview else 2
+    for a in range(nz):
+        r[a] = 0.0
+        for c in range(nz):
+            Q[a, c] = 0.0
+        for c in range(mz):
+            A[c, a] = 0.0
+    # b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P (x_d − f(q)) − h
+    for i in range(2):
+        Jqd = 0.0
+        for c in range(n):
+            Jqd += J[i, c] * qd[c]
+            A[i, c] = J[i, c]
+        b[i] = xddr[i] + kd * (xdr[i] - Jqd) + kp * (xr[i] - x[i]) - h[i]
+    # stage k: Φ₀ = [M, 0], e₀ = (S + dM) q̇ + g
+    for i in range(n):
+        s = g[i]
+        for c in range(n):
+            s += (S[i, c] + d * M[i, c]) * qd[c]
+            Phi[i, c] = M[i, c]
+        e[i] = s
+    add_stage(Q, r, Phi, e, wk, weight, M, LM, H, n, 0, n, nz)
+    if preview:
+        for i in range(n):
+            q_plus[i] = q[i] + qd[i] * T
+        planar_terms(q_plus, qd, mass, length, com, inertia, grav, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+        # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + g₊
+        for i in range(n):
+            s = gp[i]
+            for c in range(n):
+                Sd = Sp[i, c] + d * Mp[i, c]
+                s += Sd * qd[c]
+                Phi[i, c] = T * Sd
+                Phi[i, n + c] = Mp[i, c]
+            e[i] = s
+        add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, nz, nz)
+        # A = [[J, 0], [J₊ − J, J₊]], b₂ = ẍ_d(t + T) − (J₊ − J) q̇ / T
+        for i in range(2):
+            s = 0.0
+            for c in range(n):
+                dJ = Jp[i, c] - J[i, c]
+                A[2 + i, c] = dJ
+                A[2 + i, n + c] = Jp[i, c]
+                s += dJ * qd[c]
+            b[2 + i] = xdd_prev[i] - s / T
+    if preview:
+        if not solve_lq(Q, r, A, b, 2 * n, 4, LQ, Y, G, LG, z):
+            return False
+    elif not solve_lq(Q, r, A, b, n, 2, LQ, Y, G, LG, z):
+        return False
+    for i in range(n):
+        qdd[i] = z[i]
+    for i in range(n):  # the real torque τ = M q̈ + S q̇ + g
+        s = g[i]
+        for c in range(n):
+            s += M[i, c] * qdd[c] + S[i, c] * qd[c]
+        tau[i] = s
+    return True
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def rollout(
+    q0,
+    x0,
+    u,
+    L,
+    Aacc,
+    samples,
+    ts,
+    weight,
+    preview,
+    p,
+    d,
+    wk,
+    wk1,
+    kp,
+    kd,
+    mass,
+    length,
+    com,
+    inertia,
+    grav,
+    record,
+    t_log,
+    q_log,
+    qd_log,
+    qdd_log,
+    tau_log,
+    x_log,
+    xd_log,
+    metrics,
+    ntok,
+):
+    """The closed loop from rest at q0 along x_d = x0 + s(t) u, for `samples` samples.
+
+    Fills `metrics` (see the column constants) and, when `record`, the logs. Returns the number
+    of samples kept (fewer than `samples` when the run diverged).
+    """
+    n = q0.shape[0]
+    ws = make_workspace(n)
+    q = q0.copy()
+    qd = np.zeros(n)
+    qdd = np.zeros(n)
+    tau = np.zeros(n)
+    xr, xdr, xddr, xdd_prev = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+    T = p * ts if preview else 0.0
+    for c in range(metrics.shape[0]):
+        metrics[c] = 0.0
+    kept = 0
+    diverged = False
+    for k in range(samples):
+        speed2 = 0.0
+        finite = True
+        for i in range(n):
+            speed2 += qd[i] * qd[i]
+            if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+                finite = False
+        speed = math.sqrt(speed2)
+        if not finite or speed > DIVERGENCE_SPEED:
+            diverged = True
+            break
+        t = k * ts
+        s, sd, sdd = bang_bang(t, L, Aacc)
+        sdd_prev = bang_bang(t + T, L, Aacc)[2]
+        for i in range(2):
+            xr[i] = x0[i] + s * u[i]
+            xdr[i] = sd * u[i]
+            xddr[i] = sdd * u[i]
+            xdd_prev[i] = sdd_prev * u[i]
+        ok = control_step(
+            q,
+            qd,
+            xr,
+            xdr,
+            xddr,
+            xdd_prev,
+            weight,
+            preview,
+            T,
+            d,
+            wk,
+            wk1,
+            kp,
+            kd,
+            mass,
+            length,
+            com,
+            inertia,
+            grav,
+            ws,
+            qdd,
+            tau,
+            ntok,
+        )
+        good = ok
+        for i in range(n):
+            if not (math.isfinite(qdd[i]) and math.isfinite(tau[i])):
+                good = False
+        if not good:
+            diverged = True
+            break
+        x = ws[5]
+        tau2 = 0.0
+        work = 0.0
+        for i in range(n):
+            tau2 += tau[i] * tau[i]
+            work += abs(tau[i] * qd[i])
+            if abs(tau[i]) > metrics[N_SCALAR_METRICS + i]:
+                metrics[N_SCALAR_METRICS + i] = abs(tau[i])
+        tau_norm = math.sqrt(tau2)
+        err = math.sqrt((xr[0] - x[0]) ** 2 + (xr[1] - x[1]) ** 2)
+        metrics[PEAK_TAU] = max(metrics[PEAK_TAU], tau_norm)
+        metrics[SUM_TAU2] += tau2 * ts
+        metrics[SUM_TAU] += tau_norm * ts
+        metrics[WORK] += work * ts
+        metrics[PEAK_SPEED] = max(metrics[PEAK_SPEED], speed)
+        metrics[FINAL_SPEED] = speed
+        metrics[PEAK_ERR] = max(metrics[PEAK_ERR], err)
+        if record:
+            t_log[k] = t
+            for i in range(n):
+                q_log[k, i] = q[i]
+                qd_log[k, i] = qd[i]
+                qdd_log[k, i] = qdd[i]
+                tau_log[k, i] = tau[i]
+            for i in range(2):
+                x_log[k, i] = x[i]
+                xd_log[k, i] = xr[i]
+        for i in range(n):
+            q[i] += qd[i] * ts + 0.5 * qdd[i] * ts * ts
+            qd[i] += qdd[i] * ts
+        kept = k + 1
+    metrics[DIVERGED] = 1.0 if diverged else 0.0
+    metrics[SAMPLES] = kept
+    return kept
+
+
+@njit(cache=True, parallel=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def batch(
+    Q0,
+    X0,
+    U,
+    L,
+    Aacc,
+    samples,
+    ts,
+    weight,
+    preview,
+    p,
+    d,
+    wk,
+    wk1,
+    kp,
+    kd,
+    mass,
+    length,
+    com,
+    inertia,
+    grav,
+    out,
+    ntok,
+):
+    """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept."""
+    B, n = Q0.shape
+    empty1 = np.empty(0)
+    empty2 = np.empty((0, n))
+    empty_x = np.empty((0, 2))
+    for bi in prange(B):
+        rollout(
+            Q0[bi],
+            X0[bi],
+            U[bi],
+            L[bi],
+            Aacc[bi],
+            samples[bi],
+            ts[bi],
+            weight[bi],
+            preview[bi],
+            p[bi],
+            d[bi],
+            wk[bi],
+            wk1[bi],
+            kp[bi],
+            kd[bi],
+            mass,
+            length,
+            com,
+            inertia,
+            grav,
+            False,
+            empty1,
+            empty2,
+            empty2,
+            empty2,
+            empty2,
+            empty_x,
+            empty_x,
+            out[bi],
+            ntok,
+        )

@@ -1,0 +1,265 @@
+"""The compiled path behind the same interface as the reference: `simulate_fast` and `run_batch`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numba
+import numpy as np
+
+from mintorque.exceptions import ConfigError, WorkspaceError
+from mintorque.fast import kernels
+from mintorque.metrics import METRIC_NAMES
+from mintorque.robots.base import Array, Robot
+from mintorque.robots.planar import PlanarArm
+from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.registry import method as lookup_method
+from mintorque.schemes.scheme import Scheme, Step
+from mintorque.simulation.loop import RANK_TOLERANCE, check_start, sample_count
+from mintorque.simulation.run import Run
+from mintorque.tasks.line import LineTask
+from mintorque.tasks.reference import TaskReference
+
+WEIGHT_CODE = {Weighting.I: 0, Weighting.Minv: 1, Weighting.Minv2: 2}
+
+
+def supports(robot: Robot) -> bool:
+    """Whether the compiled path has kernels for this robot (planar arms)."""
+    return isinstance(robot, PlanarArm)
+
+
+def arm_arrays(robot: PlanarArm) -> tuple[Array, Array, Array, Array, Array]:
+    """(masses, lengths, com, inertias, gravity) as float arrays for the kernels."""
+    return (
+        np.asarray(robot.masses, dtype=float),
+        np.asarray(robot.lengths, dtype=float),
+        np.asarray(robot.com, dtype=float),
+        np.asarray(robot.inertias, dtype=float),
+        np.asarray(robot.gravity_vector, dtype=float),
+    )
+
+
+def _scheme_args(scheme: Scheme) -> tuple[int, bool, int, float, float, float, float, float]:
+    return (
+        WEIGHT_CODE[scheme.info.weighting],
+        scheme.info.preview,
+        scheme.preview,
+        scheme.damping,
+        scheme.weights[0],
+        scheme.weights[1],
+        scheme.kp,
+        scheme.kd,
+    )
+
+
+def simulate_fast(
+    robot: Robot,
+    task: LineTask,
+    scheme: Scheme,
+    q0: Array,
+    hold: float = 0.0,
+    progress: Callable[[int], None] | None = None,
+) -> Run:
+    """`mintorque.simulation.simulate`, run by the compiled kernels (planar arms)."""
+    if not isinstance(robot, PlanarArm):
+        raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
+    q0 = np.asarray(q0, dtype=float)
+    check_start(robot, q0)
+    if not (np.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    task.check_reachable(robot)
+    K, n = sample_count(task, scheme.ts, hold), robot.n
+    t = np.empty(K)
+    q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
+    x, x_d = np.empty((K, 2)), np.empty((K, 2))
+    metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
+    kept = kernels.rollout(
+        q0, np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float), task.length,
+        task.profile.accel, K, scheme.ts, *_scheme_args(scheme), *arm_arrays(robot),
+        True, t, q, qd, qdd, tau, x, x_d, metrics, (0.0,) * n,
+    )  # fmt: skip
+    if progress is not None:
+        progress(kept)
+    return Run(
+        robot, task, scheme, t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept], x_d[:kept],
+        bool(metrics[kernels.DIVERGED]),
+    )  # fmt: skip
+
+
+def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
+    array: np.ndarray = np.asarray(value, dtype=dtype)
+    if array.ndim == 0:
+        return np.full(size, array, dtype=dtype)
+    if array.shape != (size,):
+        raise ConfigError(f"{name}: needs one value or {size}, got shape {array.shape}")
+    return array
+
+
+def _start_kinematics(robot: PlanarArm, q0: Array) -> tuple[Array, Array]:
+    """x0 = f(q0) (B × 2) and J(q0) (B × 2 × n) of many start configurations at once."""
+    theta = np.cumsum(q0, axis=1)
+    lengths = np.asarray(robot.lengths)
+    c, s = np.cos(theta) * lengths, np.sin(theta) * lengths
+    x0 = np.stack((c.sum(axis=1), s.sum(axis=1)), axis=1)
+    # J[:, k] = Σ_{j ≥ k} l_j e⊥(θ_j): reversed cumulative sums
+    Jx = -np.cumsum(s[:, ::-1], axis=1)[:, ::-1]
+    Jy = np.cumsum(c[:, ::-1], axis=1)[:, ::-1]
+    return x0, np.stack((Jx, Jy), axis=1)
+
+
+def check_lines(robot: PlanarArm, x0: Array, u: Array, L: Array) -> None:
+    """Vectorised workspace check of many lines x0 + s u, 0 ≤ s ≤ L, against the planar annulus."""
+    r_min, r_max = robot.reach
+    end = x0 + L[:, None] * u
+    outer = np.maximum(np.linalg.norm(x0, axis=1), np.linalg.norm(end, axis=1))
+    s_star = np.clip(-(x0 * u).sum(axis=1), 0.0, L)
+    inner = np.linalg.norm(x0 + s_star[:, None] * u, axis=1)
+    tol = 1e-9 * r_max
+    bad = (outer >= r_max - tol) | ((r_min > 0) & (inner <= r_min + tol))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise WorkspaceError(
+            f"rollout {i}: the line leaves the reachable workspace of the {robot.describe()}"
+        )
+
+
+def run_batch(
+    robot: PlanarArm,
+    q0: Array,
+    direction: Array,
+    length: Array | float,
+    accel: Array | float,
+    method: Sequence[str] | str = "MBP",
+    damping: Array | float = 0.0,
+    preview: Array | int = 100,
+    weights: tuple[float, float] | Array = (1.0, 1.0),
+    kp: Array | float = 10.0,
+    kd: Array | float = 1.0,
+    ts: Array | float = 1e-3,
+    hold: Array | float = 0.0,
+    threads: int | None = None,
+) -> dict[str, np.ndarray]:
+    """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
+
+    q0 is B × n (rad), direction B × 2 (normalised here); every other argument is one value
+    for all rollouts or one per rollout. Returns the SPEC metrics plus `samples`.
+    """
+    q0 = np.atleast_2d(np.asarray(q0, dtype=float))
+    B, n = q0.shape
+    if n != robot.n:
+        raise ConfigError(f"q0: needs {robot.n} angles per rollout, got {n}")
+    try:
+        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, 2)))  # a copy: normalised below
+    except ValueError:
+        raise ConfigError(f"direction: needs one 2-vector or {B}, got shape {np.shape(direction)}") from None
+    norms = np.linalg.norm(u, axis=1)
+    if u.shape != (B, 2) or not np.all(norms > 0):
+        raise ConfigError("direction: needs a non-zero 2-vector per rollout")
+    u /= norms[:, None]
+    L, A = _column("length", length, B, float), _column("accel", accel, B, float)
+    methods = [method] * B if isinstance(method, str) else list(method)
+    if len(methods) != B:
+        raise ConfigError(f"method: needs one value or {B}")
+    infos = []
+    for name in methods:
+        try:
+            infos.append(lookup_method(name))
+        except KeyError as error:
+            raise ConfigError(f"method: {error.args[0]}") from None
+    weight = np.array([WEIGHT_CODE[i.weighting] for i in infos], dtype=np.int64)
+    is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
+    d = _column("damping", damping, B, float)
+    p = _column("preview", preview, B, np.int64)
+    w = np.asarray(weights, dtype=float)
+    w = np.broadcast_to(w, (B, 2)) if w.ndim == 1 else w
+    kp_, kd_, ts_, hold_ = (
+        _column(k, v, B, float) for k, v in (("kp", kp), ("kd", kd), ("ts", ts), ("hold", hold))
+    )
+    checks = {
+        "length": L > 0, "accel": A > 0, "damping": d >= 0, "preview": p >= 1, "kp": kp_ >= 0, "kd": kd_ >= 0,
+        "ts": ts_ > 0, "hold": hold_ >= 0, "weights": (w > 0).all(axis=1),
+    }  # fmt: skip
+    numeric = np.concatenate([q0.ravel(), L, A, d, kp_, kd_, ts_, hold_, w.ravel()])
+    if not np.all(np.isfinite(numeric)):
+        raise ConfigError("batch: every number must be finite")
+    for name, ok in checks.items():
+        if not ok.all():
+            raise ConfigError(f"{name}: invalid value in rollout {int(np.argmin(ok))}")
+    x0, J = _start_kinematics(robot, q0)
+    sigma = np.linalg.svd(J, compute_uv=False)
+    singular = sigma[:, -1] <= RANK_TOLERANCE * sigma[:, 0]
+    if singular.any():
+        check_start(robot, q0[int(np.argmax(singular))])  # raises with the full message
+    check_lines(robot, x0, u, L)
+    samples = (
+        np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1
+    )
+    out = np.zeros((B, kernels.N_SCALAR_METRICS + n))
+    previous = numba.get_num_threads()
+    if threads is not None:
+        available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(threads, available)))
+    try:
+        kernels.batch(
+            q0,
+            x0,
+            u,
+            L,
+            A,
+            samples,
+            ts_,
+            weight,
+            is_preview,
+            p,
+            d,
+            np.ascontiguousarray(w[:, 0]),
+            np.ascontiguousarray(w[:, 1]),
+            kp_,
+            kd_,
+            *arm_arrays(robot),
+            out,
+            (0.0,) * n,
+        )
+    finally:
+        numba.set_num_threads(previous)
+    columns: dict[str, np.ndarray] = {
+        name: out[:, column]
+        for name, column in zip(METRIC_NAMES, range(kernels.N_SCALAR_METRICS - 2), strict=False)
+    }
+    for i in range(n):
+        columns[f"peak_torque_j{i + 1}"] = out[:, kernels.N_SCALAR_METRICS + i]
+    columns["diverged"] = out[:, kernels.DIVERGED] > 0
+    columns["samples"] = out[:, kernels.SAMPLES].astype(np.int64)
+    return columns
+
+
+class CompiledStep:
+    """A scheme's control step run by the compiled kernel, for a loop of one's own (planar arms).
+
+    `CompiledStep(robot, scheme)(q, qd, ref)` returns the same `Step` as `scheme.step(robot, q, qd, ref)`
+    (to round-off); the workspace is allocated once, here.
+    """
+
+    def __init__(self, robot: PlanarArm, scheme: Scheme) -> None:
+        if not isinstance(robot, PlanarArm):
+            raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
+        self.robot, self.scheme = robot, scheme
+        self._args = _scheme_args(scheme)
+        self._arm = arm_arrays(robot)
+        self._ws = kernels.make_workspace(robot.n)
+        self._token = (0.0,) * robot.n
+
+    def __call__(self, q: Array, qd: Array, ref: TaskReference) -> Step:
+        weight, preview, _, d, wk, wk1, kp, kd = self._args
+        qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
+        ok = kernels.control_step(
+            np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
+            np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
+            np.asarray(ref.xdd, dtype=float), np.asarray(ref.xdd_preview, dtype=float),
+            weight, preview, self.scheme.horizon, d, wk, wk1, kp, kd,
+            *self._arm, self._ws, qdd, tau, self._token,
+        )  # fmt: skip
+        if not ok:
+            raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
+        return Step(qdd, tau)

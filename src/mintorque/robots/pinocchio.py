@@ -1,0 +1,124 @@
+"""Robots computed with Pinocchio's algorithms (the `pin` package).
+
+    M = crba(q),  S = computeCoriolisMatrix(q, q̇),  g = computeGeneralizedGravity(q),
+    J = rows of the frame Jacobian (LOCAL_WORLD_ALIGNED),  h = frame classical acceleration at q̈ = 0,
+    x = rows of the frame's position.
+
+`planar_model` builds the Pinocchio model of a `PlanarArm`, so that the two implementations can
+be checked against each other.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mintorque.robots.base import Array, Robot
+from mintorque.robots.planar import PlanarArm
+
+
+def _pin() -> Any:
+    import pinocchio
+
+    return pinocchio
+
+
+def planar_model(arm: PlanarArm) -> tuple[Any, int]:
+    """Pinocchio model of a planar arm (revolute z joints along x) and its end-effector frame id."""
+    pin = _pin()
+    model = pin.Model()
+    parent, placement = 0, pin.SE3.Identity()
+    for i, (m, l, c, inertia) in enumerate(zip(arm.masses, arm.lengths, arm.com, arm.inertias, strict=True)):
+        joint = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
+        body = pin.Inertia(m, np.array([c, 0.0, 0.0]), np.diag([0.0, inertia, inertia]))
+        model.appendBodyToJoint(joint, body, pin.SE3.Identity())
+        placement, parent = pin.SE3(np.eye(3), np.array([l, 0.0, 0.0])), joint
+    frame = model.addFrame(pin.Frame("end_effector", parent, placement, pin.FrameType.OP_FRAME))
+    model.gravity.linear[:] = [arm.gravity_vector[0], arm.gravity_vector[1], 0.0]
+    if arm.torque_limits is not None:
+        model.effortLimit[:] = arm.torque_limits
+    return model, frame
+
+
+@dataclass
+class PinocchioArm(Robot):
+    """A Pinocchio model and one of its frames; the task is that frame's position on `axes`."""
+
+    model: Any
+    frame: int
+    axes: tuple[int, ...] = (0, 1, 2)
+    name: str = "pinocchio arm"
+    torque_limits: tuple[float, ...] | None = None
+    data: Any = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+        self._axes = list(self.axes)
+
+    @classmethod
+    def from_planar(cls, arm: PlanarArm) -> PinocchioArm:
+        model, frame = planar_model(arm)
+        return cls(model, frame, (0, 1), f"{arm.describe()} (Pinocchio)", arm.torque_limits)
+
+    @property
+    def n(self) -> int:  # type: ignore[override]
+        return int(self.model.nv)
+
+    @property
+    def m(self) -> int:  # type: ignore[override]
+        return len(self.axes)
+
+    def M(self, q: Array) -> Array:
+        """M = crba(q), symmetrised (CRBA fills the upper triangle)."""
+        M = _pin().crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def S(self, q: Array, qd: Array) -> Array:
+        """S = computeCoriolisMatrix(q, q̇)."""
+        return np.array(_pin().computeCoriolisMatrix(self.model, self.data, q, qd))
+
+    def g(self, q: Array) -> Array:
+        return np.array(_pin().computeGeneralizedGravity(self.model, self.data, q))
+
+    def f(self, q: Array) -> Array:
+        pin = _pin()
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMf[self.frame].translation[self._axes])
+
+    def J(self, q: Array) -> Array:
+        pin = _pin()
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        return np.array(J[self._axes])
+
+    def h(self, q: Array, qd: Array) -> Array:
+        """J̇ q̇: the frame's classical acceleration with q̈ = 0."""
+        pin = _pin()
+        pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.n))
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED)
+        return np.array(acc.linear[self._axes])
+
+    def joint_positions(self, q: Array) -> Array:
+        pin = _pin()
+        pin.framesForwardKinematics(self.model, self.data, q)
+        points = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
+        points.append(self.data.oMf[self.frame].translation)
+        return np.array(points)[:, self._axes]
+
+    def unreachable(self, points: Array) -> int | None:
+        """Conservative: a point farther from the first joint than the chain's total length."""
+        pin = _pin()
+        q = pin.neutral(self.model)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        origins = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
+        origins.append(self.data.oMf[self.frame].translation)
+        reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(origins))
+        base = np.asarray(origins[0])[self._axes]
+        radius = np.linalg.norm(np.atleast_2d(points) - base, axis=1)
+        bad = radius >= reach
+        return int(np.argmax(bad)) if bad.any() else None
+
+    def describe(self) -> str:
+        return self.name

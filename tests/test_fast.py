@@ -1,0 +1,134 @@
+"""The compiled path against the readable NumPy path: steps, rollouts, batches, divergence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mintorque import LineTask, PlanarArm, Scheme, TaskReference
+from mintorque.fast import CompiledStep, run_batch, simulate_fast
+from mintorque.report.jobs import reference_simulator, seed_experiments
+from mintorque.report.outputs import run_row
+from mintorque.schemes import METHODS
+from mintorque.simulation import simulate
+from strategies import arm_states
+
+KEYS = ("path", "method", "damping", "preview", "diverged")
+
+
+@pytest.fixture(scope="module")
+def seed_pairs() -> list[tuple]:
+    pairs = []
+    for e in seed_experiments():
+        pairs.append((simulate_fast(e.robot, e.task, e.scheme, e.q0), reference_simulator(e)))
+    return pairs
+
+
+def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
+    for fast, ref in seed_pairs:
+        a, b = run_row(fast), run_row(ref)
+        for name, value in b.items():
+            if name in KEYS:
+                assert a[name] == value
+            else:
+                assert abs(a[name] - value) <= 1e-9 * abs(value), (a["method"], name)
+
+
+def test_seed_time_series_equal_the_reference(seed_pairs: list[tuple]) -> None:
+    for fast, ref in seed_pairs:
+        assert fast.samples == ref.samples
+        np.testing.assert_array_equal(fast.t, ref.t)
+        for name in ("q", "qd", "qdd", "tau", "x", "x_d"):
+            a, b = getattr(fast, name), getattr(ref, name)
+            np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-9 * np.abs(b).max(), err_msg=name)
+
+
+@pytest.mark.parametrize("name", list(METHODS))
+@given(
+    state=arm_states(sizes=(3, 5)),  # the sizes the other tests compile (each size compiles once)
+    d=st.sampled_from([0.0, 10.0]),
+    p=st.integers(1, 150),
+    w=st.tuples(st.floats(0.2, 2.0), st.floats(0.2, 2.0)),
+    seed=st.integers(0, 1000),
+)
+def test_compiled_step_equals_reference_step(
+    name: str, state: tuple, d: float, p: int, w: tuple, seed: int
+) -> None:
+    arm, q, qd = state
+    sigma = np.linalg.svd(arm.J(q), compute_uv=False)
+    if sigma[-1] < 0.05 * sigma[0]:
+        return  # near a singularity both are right but round-off is amplified
+    rng = np.random.default_rng(seed)
+    ref = TaskReference(arm.f(q) + 0.01 * rng.normal(size=2), *rng.normal(size=(3, 2)))
+    scheme = Scheme(name, damping=d, preview=p, weights=w)
+    want = scheme.step(arm, q, qd, ref)
+    got = CompiledStep(arm, scheme)(q, qd, ref)
+    scale = 1.0 + np.abs(want.qdd).max()
+    np.testing.assert_allclose(got.qdd, want.qdd, rtol=1e-7, atol=1e-8 * scale)
+    np.testing.assert_allclose(got.tau, want.tau, rtol=1e-7, atol=1e-7 * (1.0 + np.abs(want.tau).max()))
+
+
+def test_five_link_arm_with_gravity_matches_reference() -> None:
+    arm = PlanarArm.uniform(5, [5.0, 4.0, 3.0, 2.0, 1.0], 0.6, gravity_vector=(0.0, -9.81))
+    q0 = np.radians([10.0, 30.0, 30.0, 30.0, 30.0])
+    task = LineTask.from_start(arm.f(q0), [-1.0, 0.2], 0.4, 1.0)
+    for name in ("MTIWN", "MBSIWP"):
+        scheme = Scheme(name, damping=5.0, preview=50)
+        a, b = simulate_fast(arm, task, scheme, q0, hold=0.2), simulate(arm, task, scheme, q0, hold=0.2)
+        for key, value in b.metrics().items():
+            assert abs(a.metrics()[key] - value) <= 1e-9 * abs(value), key
+
+
+def test_divergence_is_flagged_and_keeps_what_it_computed() -> None:
+    arm = PlanarArm.seed()
+    q0 = np.radians([-45.0, 135.0, -135.0])
+    task = LineTask.seed("long", arm.f(q0))
+    scheme = Scheme("MTN", kp=1e7, kd=1e3)  # the discrete feedback loop is unstable
+    fast, ref = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
+    assert fast.diverged and ref.diverged
+    assert fast.samples == ref.samples < 100
+    assert np.all(np.isfinite(fast.tau)) and fast.metrics()["diverged"]
+    np.testing.assert_allclose(fast.q[:10], ref.q[:10], rtol=1e-9)  # before round-off is amplified
+
+
+def test_batch_equals_single_runs() -> None:
+    arm = PlanarArm.seed()
+    rng = np.random.default_rng(3)
+    B = 24
+    q0 = np.radians([-45.0, 135.0, -135.0]) + np.radians(5.0) * rng.standard_normal((B, 3))
+    direction = rng.normal(size=(B, 2))
+    length, accel = rng.uniform(0.1, 0.6, B), rng.uniform(0.5, 2.0, B)
+    methods = [list(METHODS)[i % 6] for i in range(B)]
+    damping = np.where(np.arange(B) % 2, 10.0, 0.0)
+    preview = rng.integers(1, 150, B)
+    given = direction.copy()
+    cols = run_batch(arm, q0, direction, length, accel, methods, damping, preview, hold=0.1)
+    np.testing.assert_array_equal(direction, given)  # inputs are not modified
+    for i in range(B):
+        task = LineTask.from_start(arm.f(q0[i]), direction[i], length[i], accel[i])
+        scheme = Scheme(methods[i], damping=damping[i], preview=int(preview[i]))
+        single = simulate_fast(arm, task, scheme, q0[i], hold=0.1).metrics()
+        for key, value in single.items():
+            assert cols[key][i] == pytest.approx(value, rel=1e-12, abs=1e-15), (i, key)
+    one = run_batch(arm, q0, direction, length, accel, methods, damping, preview, hold=0.1, threads=1)
+    for key in cols:
+        np.testing.assert_array_equal(one[key], cols[key])
+
+
+def test_batch_rejects_bad_rows() -> None:
+    from mintorque.exceptions import ConfigError, SingularityError, WorkspaceError
+
+    arm = PlanarArm.seed()
+    q0 = np.radians([[-45.0, 135.0, -135.0]] * 2)
+    with pytest.raises(WorkspaceError, match="rollout 1"):
+        run_batch(arm, q0, [1.0, 1.0], [0.2, 5.0], 1.0)
+    with pytest.raises(SingularityError):
+        run_batch(arm, np.zeros((2, 3)), [1.0, 1.0], 0.2, 1.0)
+    with pytest.raises(ConfigError, match="unknown scheme"):
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, method="XYZ")
+    with pytest.raises(ConfigError, match="preview"):
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, preview=0)
+    with pytest.raises(ConfigError, match="finite"):
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, damping=np.nan)
