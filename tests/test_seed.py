@@ -39,7 +39,7 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
         ref = reference[key]
         assert int(ref["preview"]) == row["preview"]
         for name, value in row.items():
-            if name in ("path", "method", "damping", "preview", "diverged"):
+            if name in ("path", "method", "damping", "preview", "plant", "diverged"):
                 continue
             worst = max(worst, abs(value - float(ref[name])) / abs(float(ref[name])))
     # the runs are not chaotic: a convention that differs shows up far above round-off
@@ -82,6 +82,6 @@ def test_perturbed_start_changes_nothing_but_round_off() -> None:
     base = run_row(reference_simulator(experiment))
     moved = run_row(reference_simulator(replace(experiment, q0=q0, task=task)))
     for name, value in base.items():
-        if isinstance(value, float) and name != "damping":
+        if isinstance(value, float) and name != "damping":  # the metrics
             assert abs(moved[name] - value) <= 1e-6 * abs(value), name
     assert np.isfinite(base["peak_torque_norm"])

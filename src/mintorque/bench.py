@@ -118,7 +118,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
         info = method(name)
         weight = WEIGHT_CODE[info.weighting]
         args = (q0, x0, u, task.length, task.profile.accel, K, 1e-3, weight, info.preview,
-                100, 0.0, 1.0, 1.0, 10.0, 1.0, *params, False, empty1, empty2, empty2, empty2, empty2,
+                100, 0.0, 1.0, 1.0, 10.0, 1.0, 1.0, *params, False, empty1, empty2, empty2, empty2, empty2,
                 empty_x, empty_x, metrics, token)  # fmt: skip
         return lambda: kernels.rollout(*args)
 

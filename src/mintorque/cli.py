@@ -1,4 +1,4 @@
-"""The command line: `mintorque reproduce | simulate | methods`.
+"""The command line: `mintorque reproduce | simulate | bench | methods`.
 
 Bad input is reported as one line on stderr with exit status 2, before anything is written.
 """
@@ -19,6 +19,15 @@ def main() -> None:
     """Torque-optimal redundancy resolution: the six local schemes of the seed and their runs."""
 
 
+ENGINE = click.option(
+    "--engine",
+    type=click.Choice(["compiled", "reference"]),
+    default="compiled",
+    show_default=True,
+    help="compiled: Numba kernels (planar arms; others fall back); reference: the readable NumPy path.",
+)
+
+
 @main.command()
 @click.option(
     "--out",
@@ -27,18 +36,40 @@ def main() -> None:
     show_default=True,
     help="Folder for metrics.csv, figures, time series and index.html (replaced whole).",
 )
-def reproduce(out: Path) -> None:
+@click.option(
+    "--robot",
+    type=click.Choice(["planar", "panda"]),
+    default="planar",
+    show_default=True,
+    help="planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.",
+)
+@click.option(
+    "--plant",
+    type=click.Choice(["ideal", "mujoco"]),
+    default="ideal",
+    show_default=True,
+    help="ideal: the schemes' own integration; mujoco: MuJoCo integrates the applied torques.",
+)
+@ENGINE
+def reproduce(out: Path, robot: str, plant: str, engine: str) -> None:
     """The seed's 24 runs: six schemes, undamped and D = 10 I, long and short paths."""
     from mintorque.report.jobs import (
-        reference_simulator,
+        SIMULATORS,
+        panda_intro,
         run_experiments,
         seed_experiments,
         write_seed_report,
     )
 
-    runs = run_experiments(seed_experiments(), reference_simulator)
-    write_seed_report(out, runs)
-    click.echo(f"wrote {out}/index.html, {out}/metrics.csv, figures in {out}/long and {out}/short", err=True)
+    experiments = seed_experiments(robot, plant)
+    runs = run_experiments(experiments, SIMULATORS[engine])
+    if robot == "panda":
+        title = "mintorque: the seed's comparison on the Franka Panda"
+        write_seed_report(out, runs, title=title, intro=panda_intro(experiments[0]))
+    else:
+        write_seed_report(out, runs)
+    folders = ", ".join(f"{out}/{name}" for name in dict.fromkeys(e.task.name for e in experiments))
+    click.echo(f"wrote {out}/index.html, {out}/metrics.csv, figures in {folders}", err=True)
 
 
 @main.command()
@@ -49,14 +80,15 @@ def reproduce(out: Path) -> None:
     default=None,
     help="Folder for the results (default: runs/<experiment name>).",
 )
-def simulate(experiment: Path, out: Path | None) -> None:
+@ENGINE
+def simulate(experiment: Path, out: Path | None, engine: str) -> None:
     """One experiment described by a TOML file."""
     from mintorque.experiment import load
-    from mintorque.report.jobs import reference_simulator, run_experiments, write_run_report
+    from mintorque.report.jobs import SIMULATORS, run_experiments, write_run_report
 
     setup = load(experiment)
     out = out or Path("runs") / setup.name
-    (run,) = run_experiments([setup], reference_simulator)
+    (run,) = run_experiments([setup], SIMULATORS[engine])
     write_run_report(out, run, setup.name)
     click.echo(f"wrote {out}/index.html", err=True)
 

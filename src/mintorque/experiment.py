@@ -1,9 +1,12 @@
 """Experiment files: TOML with [robot], [task] and [control], every key defaulting to the seed.
 
-    [robot]   model = "planar", links, mass, length (scalar or one per link), com, inertia,
-              gravity, q0_deg, torque_limits ("paper", "none" or one per link)
+    [robot]   model = "planar" | "panda" | "urdf"
+              planar: links, mass, length (scalar or one per link), com, inertia
+              urdf: urdf (path), frame, space ("position" | "planar"), lock (joints to fix)
+              all: gravity, q0_deg, torque_limits ("paper", "urdf", "none" or one per joint)
     [task]    path = "long" | "short" | "line"; for "line": direction, length, accel
-    [control] method, preview, damping, weights, kp, kd, ts, hold
+    [control] method, preview, damping, weights, kp, kd, ts, hold, plant ("ideal" | "mujoco"), substeps,
+              gravity_compensation
 
 Types and key names are checked here; values (signs, sizes, reach) by the objects built.
 """
@@ -32,23 +35,30 @@ _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 class RobotConfig(BaseModel):
     model_config = _STRICT
-    model: Literal["planar"] = "planar"
+    model: Literal["planar", "panda", "urdf"] = "planar"
+    # planar arms
     links: int = 3
     mass: float | list[float] = 10.0
     length: float | list[float] = 1.0
     com: list[float] | None = None
     inertia: list[float] | None = None
-    gravity: list[float] = Field(default_factory=lambda: [0.0, 0.0])
-    q0_deg: list[float] = Field(default_factory=lambda: list(SEED_Q0_DEG))
-    torque_limits: Literal["paper", "none"] | list[float] | None = None
+    # URDF arms
+    urdf: str | None = None
+    frame: str | None = None
+    space: Literal["position", "planar"] = "position"
+    lock: list[str] = Field(default_factory=list)
+    # all
+    gravity: list[float] | None = None
+    q0_deg: list[float] | None = None
+    torque_limits: Literal["paper", "urdf", "none"] | list[float] | None = None
 
 
 class TaskConfig(BaseModel):
     model_config = _STRICT
-    path: Literal["long", "short", "line"] = "long"
-    direction: list[float] = Field(default_factory=lambda: list(SEED_DIRECTION))
-    length: float = SEED_LENGTHS["long"]
-    accel: float = SEED_ACCEL
+    path: Literal["long", "short", "line"] | None = None
+    direction: list[float] | None = None
+    length: float | None = None
+    accel: float | None = None
 
 
 class ControlConfig(BaseModel):
@@ -61,6 +71,10 @@ class ControlConfig(BaseModel):
     kd: float = 1.0
     ts: float = 1e-3
     hold: float = 0.0
+    plant: Literal["ideal", "mujoco"] = "ideal"
+    substeps: int = 10
+    #: minimise τ − g(q) instead of τ; default: false for planar arms, true for URDF arms
+    gravity_compensation: bool | None = None
 
 
 class ExperimentConfig(BaseModel):
@@ -68,6 +82,10 @@ class ExperimentConfig(BaseModel):
     robot: RobotConfig = Field(default_factory=RobotConfig)
     task: TaskConfig = Field(default_factory=TaskConfig)
     control: ControlConfig = Field(default_factory=ControlConfig)
+
+
+#: defaults of a line for URDF arms: 0.3 m along +y at 1 m/s²
+URDF_LINE = {"direction": [0.0, 1.0, 0.0], "length": 0.3, "accel": 1.0}
 
 
 @dataclass(frozen=True)
@@ -80,6 +98,8 @@ class Experiment:
     scheme: Scheme
     hold: float = 0.0
     name: str = "experiment"
+    plant: str = "ideal"
+    substeps: int = 10
 
 
 def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> str:
@@ -124,48 +144,121 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: cannot be read: {error}") from None
 
 
-def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
-    """Build and check the robot, task and scheme an experiment describes."""
-    rc, tc, cc = config.robot, config.task, config.control
+def _planar_robot(rc: RobotConfig) -> PlanarArm:
+    for key in ("urdf", "frame"):
+        if key in rc.model_fields_set:
+            raise ConfigError(f"robot.{key}: only for model = 'urdf'")
     limits: tuple[float, ...] | None
-    if rc.torque_limits == "paper":
+    if rc.torque_limits == "paper" or (rc.torque_limits is None and rc.links == 3):
         if rc.links != 3:
             raise ConfigError(f"robot.torque_limits: the paper's limits are for 3 links, not {rc.links}")
         limits = PAPER_TORQUE_LIMITS
-    elif rc.torque_limits is None:
-        limits = PAPER_TORQUE_LIMITS if rc.links == 3 else None
-    elif rc.torque_limits == "none":
-        limits = None
-    else:
+    elif rc.torque_limits == "urdf":
+        raise ConfigError("robot.torque_limits: 'urdf' is only for URDF arms")
+    elif isinstance(rc.torque_limits, list):
         limits = tuple(rc.torque_limits)
-    if len(rc.gravity) != 2:
-        raise ConfigError(f"robot.gravity: needs 2 components in the plane, got {len(rc.gravity)}")
-    robot = PlanarArm.uniform(
+    else:
+        limits = None
+    gravity = rc.gravity if rc.gravity is not None else [0.0, 0.0]
+    if len(gravity) != 2:
+        raise ConfigError(f"robot.gravity: needs 2 components in the plane, got {len(gravity)}")
+    return PlanarArm.uniform(
         rc.links,
         rc.mass,
         rc.length,
         com=tuple(rc.com or ()),
         inertias=tuple(rc.inertia or ()),
-        gravity_vector=(rc.gravity[0], rc.gravity[1]),
+        gravity_vector=(gravity[0], gravity[1]),
         torque_limits=limits,
     )
-    q0 = np.radians(np.asarray(rc.q0_deg, dtype=float))
-    check_start(robot, q0)
-    x0 = robot.f(q0)
-    if tc.path == "line":
-        task = LineTask.from_start(x0, tc.direction, tc.length, tc.accel)
+
+
+def _urdf_robot(rc: RobotConfig) -> Robot:
+    from mintorque.robots.urdf import load_urdf, panda
+
+    for key in ("links", "mass", "length", "com", "inertia"):
+        if key in rc.model_fields_set:
+            raise ConfigError(f"robot.{key}: only for model = 'planar'")
+    if rc.model == "panda":
+        for key in ("urdf", "frame", "lock"):
+            if key in rc.model_fields_set:
+                raise ConfigError(f"robot.{key}: the Panda's own is used; set model = 'urdf' for another")
+        arm = panda(rc.space, rc.gravity)
     else:
+        if rc.urdf is None or rc.frame is None:
+            raise ConfigError("robot.urdf and robot.frame: both are needed for model = 'urdf'")
+        arm = load_urdf(rc.urdf, rc.frame, rc.space, rc.lock, rc.gravity)
+    if rc.torque_limits == "paper":
+        raise ConfigError("robot.torque_limits: 'paper' is for the seed's planar 3R arm")
+    if rc.torque_limits == "none":
+        arm.torque_limits = None
+    elif isinstance(rc.torque_limits, list):
+        if len(rc.torque_limits) != arm.n or not all(v > 0 for v in rc.torque_limits):
+            raise ConfigError(f"robot.torque_limits: needs {arm.n} positive values, got {rc.torque_limits}")
+        arm.torque_limits = tuple(rc.torque_limits)
+    return arm
+
+
+def build_robot(rc: RobotConfig) -> tuple[Robot, np.ndarray]:
+    """The robot and its start configuration (rad)."""
+    if rc.model == "planar":
+        robot: Robot = _planar_robot(rc)
+        q0_deg = rc.q0_deg if rc.q0_deg is not None else list(SEED_Q0_DEG)
+    else:
+        robot = _urdf_robot(rc)
+        if rc.q0_deg is not None:
+            q0_deg = rc.q0_deg
+        elif rc.model == "panda":
+            from mintorque.robots.urdf import PANDA_Q0_DEG
+
+            q0_deg = list(PANDA_Q0_DEG)
+        else:
+            raise ConfigError("robot.q0_deg: needed for model = 'urdf' (one angle per joint, degrees)")
+    q0 = np.radians(np.asarray(q0_deg, dtype=float))
+    check_start(robot, q0)
+    return robot, q0
+
+
+def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray) -> LineTask:
+    """The seed's long or short path (for arms with a 2-D task), or a line."""
+    planar = robot.m == 2
+    path = tc.path or ("long" if planar else "line")
+    if path != "line":
         given = sorted(tc.model_fields_set & {"direction", "length", "accel"})
         if given:
-            raise ConfigError(f"task.{given[0]}: only for path = 'line'; path {tc.path!r} is the seed's own")
-        task = LineTask.seed(tc.path, x0)
+            raise ConfigError(f"task.{given[0]}: only for path = 'line'; path {path!r} is the seed's own")
+        if not planar:
+            raise ConfigError(f"task.path: {path!r} is one of the seed's planar paths; use path = 'line'")
+        return LineTask.seed(path, x0)
+    if planar:
+        defaults = {"direction": list(SEED_DIRECTION), "length": SEED_LENGTHS["long"], "accel": SEED_ACCEL}
+    else:
+        defaults = URDF_LINE
+    direction = tc.direction if tc.direction is not None else defaults["direction"]
+    length = tc.length if tc.length is not None else defaults["length"]
+    accel = tc.accel if tc.accel is not None else defaults["accel"]
+    return LineTask.from_start(x0, direction, float(length), float(accel))  # type: ignore[arg-type]
+
+
+def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
+    """Build and check the robot, task and scheme an experiment describes."""
+    cc = config.control
+    robot, q0 = build_robot(config.robot)
+    task = build_task(config.task, robot, robot.f(q0))
     if len(cc.weights) != 2:
         raise ConfigError(f"control.weights: needs two values (ω_k, ω_k+1), got {len(cc.weights)}")
-    scheme = Scheme(cc.method, cc.damping, cc.preview, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts)
+    compensate = (
+        cc.gravity_compensation if cc.gravity_compensation is not None else config.robot.model != "planar"
+    )
+    scheme = Scheme(
+        cc.method, cc.damping, cc.preview, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts, compensate
+    )
     if not (math.isfinite(cc.hold) and cc.hold >= 0):
         raise ConfigError(f"control.hold: must be non-negative, got {cc.hold}")
+    if cc.substeps < 1:
+        raise ConfigError(f"control.substeps: must be ≥ 1, got {cc.substeps}")
     task.check_reachable(robot)
-    return Experiment(robot, q0, task, scheme, cc.hold, name)
+    return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps)
 
 
 def load(path: str | Path) -> Experiment:

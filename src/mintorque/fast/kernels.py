@@ -266,6 +266,7 @@ def control_step(
     wk1,
     kp,
     kd,
+    gobj,
     mass,
     length,
     com,
@@ -278,7 +279,8 @@ def control_step(
 ):
     """One step of a scheme: fill q̈_k and the real τ_k; returns False if the solve failed.
 
-    weight: W = M⁻ʷ (0 MTN/MBP, 1 MTIWN/MBIWP, 2 MTSIWN/MBSIWP); preview: one previewed step of T.
+    weight: W = M⁻ʷ (0 MTN/MBP, 1 MTIWN/MBIWP, 2 MTSIWN/MBSIWP); preview: one previewed step of T;
+    gobj: γ, the share of gravity in the objective's torque (1, or 0 when gravity is compensated).
     ntok is a tuple of n values: its length is a compile-time constant, so every loop over the
     joints has a known trip count and is unrolled.
     """
@@ -328,9 +330,9 @@ def control_step(
             Jqd += J[i, c] * qd[c]
             A[i, c] = J[i, c]
         b[i] = xddr[i] + kd * (xdr[i] - Jqd) + kp * (xr[i] - x[i]) - h[i]
-    # stage k: Φ₀ = [M, 0], e₀ = (S + dM) q̇ + g
+    # stage k: Φ₀ = [M, 0], e₀ = (S + dM) q̇ + γ g (γ = 0 when gravity is compensated outside the objective)
     for i in range(n):
-        s = g[i]
+        s = gobj * g[i]
         for c in range(n):
             s += (S[i, c] + d * M[i, c]) * qd[c]
             Phi[i, c] = M[i, c]
@@ -340,9 +342,9 @@ def control_step(
         for i in range(n):
             q_plus[i] = q[i] + qd[i] * T
         planar_terms(q_plus, qd, mass, length, com, inertia, grav, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
-        # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + g₊
+        # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + γ g₊
         for i in range(n):
-            s = gp[i]
+            s = gobj * gp[i]
             for c in range(n):
                 Sd = Sp[i, c] + d * Mp[i, c]
                 s += Sd * qd[c]
@@ -391,6 +393,7 @@ def rollout(
     wk1,
     kp,
     kd,
+    gobj,
     mass,
     length,
     com,
@@ -458,6 +461,7 @@ def rollout(
             wk1,
             kp,
             kd,
+            gobj,
             mass,
             length,
             com,
@@ -528,6 +532,7 @@ def batch(
     wk1,
     kp,
     kd,
+    gobj,
     mass,
     length,
     com,
@@ -558,6 +563,7 @@ def batch(
             wk1[bi],
             kp[bi],
             kd[bi],
+            gobj[bi],
             mass,
             length,
             com,

@@ -40,7 +40,7 @@ def arm_arrays(robot: PlanarArm) -> tuple[Array, Array, Array, Array, Array]:
     )
 
 
-def _scheme_args(scheme: Scheme) -> tuple[int, bool, int, float, float, float, float, float]:
+def _scheme_args(scheme: Scheme) -> tuple[int, bool, int, float, float, float, float, float, float]:
     return (
         WEIGHT_CODE[scheme.info.weighting],
         scheme.info.preview,
@@ -50,6 +50,7 @@ def _scheme_args(scheme: Scheme) -> tuple[int, bool, int, float, float, float, f
         scheme.weights[1],
         scheme.kp,
         scheme.kd,
+        0.0 if scheme.gravity_compensation else 1.0,
     )
 
 
@@ -83,7 +84,7 @@ def simulate_fast(
         progress(kept)
     return Run(
         robot, task, scheme, t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept], x_d[:kept],
-        bool(metrics[kernels.DIVERGED]),
+        bool(metrics[kernels.DIVERGED]), extra={"plant": "ideal"},
     )  # fmt: skip
 
 
@@ -138,6 +139,7 @@ def run_batch(
     kd: Array | float = 1.0,
     ts: Array | float = 1e-3,
     hold: Array | float = 0.0,
+    gravity_compensation: Array | bool = False,
     threads: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
@@ -217,6 +219,7 @@ def run_batch(
             np.ascontiguousarray(w[:, 1]),
             kp_,
             kd_,
+            np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0),
             *arm_arrays(robot),
             out,
             (0.0,) * n,
@@ -251,13 +254,13 @@ class CompiledStep:
         self._token = (0.0,) * robot.n
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference) -> Step:
-        weight, preview, _, d, wk, wk1, kp, kd = self._args
+        weight, preview, _, d, wk, wk1, kp, kd, gobj = self._args
         qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
         ok = kernels.control_step(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
             np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
             np.asarray(ref.xdd, dtype=float), np.asarray(ref.xdd_preview, dtype=float),
-            weight, preview, self.scheme.horizon, d, wk, wk1, kp, kd,
+            weight, preview, self.scheme.horizon, d, wk, wk1, kp, kd, gobj,
             *self._arm, self._ws, qdd, tau, self._token,
         )  # fmt: skip
         if not ok:

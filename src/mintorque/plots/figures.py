@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -73,41 +74,57 @@ def joints(runs: Sequence[Run], title: str) -> Figure:
 
 
 def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
-    """Stroboscopic picture of the arm for each scheme, in the seed's panel order."""
+    """Stroboscopic picture of the arm for each scheme, in the seed's panel order.
+
+    Planar tasks are drawn in the plane; spatial ones (m = 3) as 3-D plots of the joint
+    origins, the frame and its path.
+    """
+    spatial = runs[0].robot.m == 3
     cols = 2 if len(runs) > 1 else 1
     rows = -(-len(runs) // cols)
-    fig, axes = plt.subplots(
-        rows, cols, figsize=(5.2 * cols, 4.6 * rows), constrained_layout=True, squeeze=False
-    )
+    fig = plt.figure(figsize=(5.2 * cols, 4.6 * rows), constrained_layout=True)
+    axes = [
+        fig.add_subplot(rows, cols, i + 1, projection="3d" if spatial else None) for i in range(len(runs))
+    ]
     # one box for every panel, fitted to every drawn configuration and the desired line
     points = np.vstack(
         [r.robot.joint_positions(q) for r in runs for q in r.q[:: max(1, len(r.q) // frames)]]
         + [r.robot.joint_positions(r.q[-1]) for r in runs]
         + [r.x_d for r in runs]
+        + [np.zeros((1, runs[0].robot.m))]  # the base
     )
-    lo, hi = points.min(axis=0) - 0.15, points.max(axis=0) + 0.15
-    for ax, run, letter in zip(axes.flat, runs, "abcdefghijkl", strict=False):
+    margin = 0.05 if spatial else 0.15
+    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
+    dims = 3 if spatial else 2
+    for ax, run, letter in zip(axes, runs, "abcdefghijkl", strict=False):
         c = color(run.scheme.method)
+
+        def draw(p: np.ndarray, *args: object, ax: Any = ax, **kwargs: object) -> None:
+            ax.plot(*(p[:, i] for i in range(dims)), *args, **kwargs)
+
         for q in run.q[:: max(1, len(run.q) // frames)]:
-            p = run.robot.joint_positions(q)
-            ax.plot(p[:, 0], p[:, 1], "-", color=c, lw=0.8, alpha=0.35)
+            draw(run.robot.joint_positions(q), "-", color=c, lw=0.8, alpha=0.35)
         for q, style, label in ((run.q[0], "k", "start"), (run.q[-1], c, "end")):
-            p = run.robot.joint_positions(q)
-            ax.plot(p[:, 0], p[:, 1], "o-", color=style, lw=2.4, ms=4, label=f"{label} configuration")
-        ax.plot(run.x_d[:, 0], run.x_d[:, 1], "k--", lw=1.2, label="desired line")
-        ax.plot(run.x[:, 0], run.x[:, 1], color="gold", lw=1.2, label="end-effector path")
-        ax.plot(0, 0, "ks", ms=7)
-        ax.set_aspect("equal")
+            draw(
+                run.robot.joint_positions(q), "o-", color=style, lw=2.4, ms=4, label=f"{label} configuration"
+            )
+        draw(run.x_d, "k--", lw=1.2, label="desired line")
+        draw(run.x, color="gold", lw=1.2, label="end-effector path")
+        draw(np.zeros((1, dims)), "ks", ms=7)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
+        if spatial:
+            ax.set_zlim(lo[2], hi[2])  # type: ignore[attr-defined]
+            ax.set_zlabel("z [m]")  # type: ignore[attr-defined]
+            ax.set_box_aspect(tuple(hi - lo))  # type: ignore[arg-type]
+        else:
+            ax.set_aspect("equal")
+            ax.grid(alpha=0.3)
         status = " (diverged)" if run.diverged else ""
         ax.set_title(f"({letter}) {_title(run)}{status}")
-        ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(runs) :]:
-        ax.axis("off")
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+    axes[0].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{title}: motions{_suffix(runs)}")
     return fig
 

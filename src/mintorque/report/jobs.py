@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -24,37 +26,78 @@ SEED_PATHS = ("long", "short")
 Simulator = Callable[[Experiment, Callable[[int], None] | None], Run]
 
 
+def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, compiled: bool) -> Run:
+    from mintorque.fast import CompiledStep, simulate_fast, supports
+    from mintorque.simulation.plants import make_plant
+
+    e = experiment
+    fast = compiled and supports(e.robot)
+    if e.plant == "ideal":
+        if fast:
+            return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
+        return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
+    plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
+    stepper = CompiledStep(e.robot, e.scheme) if fast else None  # type: ignore[arg-type]
+    run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant, stepper=stepper)
+    ideal = _simulate(replace(e, plant="ideal"), None, compiled)
+    common = min(run.samples, ideal.samples)
+    gap = np.linalg.norm(run.x[:common] - ideal.x[:common], axis=1)
+    run.extra["peak_deviation_from_ideal"] = float(gap.max()) if common else float("nan")
+    return run
+
+
 def reference_simulator(experiment: Experiment, progress: Callable[[int], None] | None = None) -> Run:
     """Run an experiment through the readable NumPy path."""
-    return simulate(
-        experiment.robot, experiment.task, experiment.scheme, experiment.q0, experiment.hold, progress
-    )
+    return _simulate(experiment, progress, compiled=False)
 
 
 def compiled_simulator(experiment: Experiment, progress: Callable[[int], None] | None = None) -> Run:
     """Run an experiment through the compiled kernels when the robot has them, else the reference."""
-    from mintorque.fast import simulate_fast, supports
-
-    if not supports(experiment.robot):
-        return reference_simulator(experiment, progress)
-    e = experiment
-    return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
+    return _simulate(experiment, progress, compiled=True)
 
 
 SIMULATORS: dict[str, Simulator] = {"compiled": compiled_simulator, "reference": reference_simulator}
 
 
-def seed_experiments() -> list[Experiment]:
-    """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I."""
+def seed_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experiment]:
+    """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I.
+
+    For robot = "panda": the same comparison (six schemes, undamped and damped) on the Panda's
+    default line in space, 12 runs.
+    """
     experiments = []
+    if robot == "panda":
+        for damping in (0.0, SEED_DAMPING):
+            for method in SEED_ORDER:
+                config = parse_config(
+                    {
+                        "robot": {"model": "panda"},
+                        "control": {"method": method, "damping": damping, "plant": plant},
+                    }
+                )
+                experiments.append(build(config, name=f"line_{method}_d{damping:g}"))
+        return experiments
     for path in SEED_PATHS:
         for damping in (0.0, SEED_DAMPING):
             for method in SEED_ORDER:
                 config = parse_config(
-                    {"task": {"path": path}, "control": {"method": method, "damping": damping}}
+                    {
+                        "task": {"path": path},
+                        "control": {"method": method, "damping": damping, "plant": plant},
+                    }
                 )
                 experiments.append(build(config, name=f"{path}_{method}_d{damping:g}"))
     return experiments
+
+
+def panda_intro(e: Experiment) -> str:
+    """The index page's introduction for the Panda comparison."""
+    return (
+        f"{e.robot.describe()}, gravity on, from q0 = {np.round(np.degrees(e.q0), 1).tolist()} deg; "
+        f"tool centre point along a {e.task.length:g} m line in direction {list(e.task.direction)} with a "
+        f"bang-bang profile (peak {e.task.profile.accel:g} m/s²). Six schemes, undamped and with D = 10 I; "
+        f"Ts = 1 ms, p = 100, K_P = 10 I, K_D = I; plant: {e.plant}; torque limits from the URDF."
+    )
 
 
 def run_experiments(
@@ -103,8 +146,22 @@ def _figure_set(runs: Sequence[Run], folder: Path, title: str, suffix: str) -> l
     return [(f"{f.parent.name}/{f.name}", f"{title}{' damped' if suffix else ''}: {c}") for f, c in made]
 
 
-def write_seed_report(out: Path, runs: Sequence[Run], console: Console | None = None) -> list[dict[str, Any]]:
-    """metrics.csv, the time series, every figure and index.html for the seed's 24 runs."""
+SEED_INTRO = (
+    "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
+    "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
+    "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
+    "K_P = 10 I, K_D = I. Time series in series/."
+)
+
+
+def write_seed_report(
+    out: Path,
+    runs: Sequence[Run],
+    console: Console | None = None,
+    title: str = "mintorque: the seed reproduced",
+    intro: str = SEED_INTRO,
+) -> list[dict[str, Any]]:
+    """metrics.csv, the time series, every figure and index.html for the seed's runs (per path)."""
     rows = [run_row(run) for run in runs]
     with atomic_directory(out) as tmp:
         write_rows(tmp / "metrics.csv", rows)
@@ -112,7 +169,7 @@ def write_seed_report(out: Path, runs: Sequence[Run], console: Console | None = 
         for run in runs:
             run.write_csv(str(tmp / "series" / f"{run_filename(run)}.csv"))
         sections = []
-        for path in SEED_PATHS:
+        for path in dict.fromkeys(r.task.name for r in runs):
             folder = tmp / path
             folder.mkdir()
             undamped = [r for r in runs if r.task.name == path and r.scheme.damping == 0]
@@ -123,17 +180,8 @@ def write_seed_report(out: Path, runs: Sequence[Run], console: Console | None = 
             plots.save(plots.damping_comparison(undamped, damped, title), folder / "damping.png")
             figures.append((f"{path}/damping.png", f"{title}: damped against undamped"))
             sections.append((title, figures))
-        write_index(
-            tmp / "index.html",
-            "mintorque: the seed reproduced",
-            "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
-            "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
-            "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
-            "K_P = 10 I, K_D = I. Time series in series/.",
-            rows,
-            sections,
-        )
-    print_table(rows, "the seed's 24 runs", console)
+        write_index(tmp / "index.html", title, intro, rows, sections)
+    print_table(rows, title, console)
     return rows
 
 

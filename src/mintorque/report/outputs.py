@@ -13,7 +13,7 @@ from typing import Any
 from mintorque.simulation.run import Run
 
 #: leading columns of metrics.csv, before the metrics themselves
-KEY_COLUMNS = ("path", "method", "damping", "preview")
+KEY_COLUMNS = ("path", "method", "damping", "preview", "plant")
 
 
 @contextmanager
@@ -46,9 +46,10 @@ def run_row(run: Run) -> dict[str, Any]:
         "method": run.scheme.method,
         "damping": run.scheme.damping,
         "preview": run.scheme.preview_steps,
+        "plant": run.extra.get("plant", "ideal"),
     }
     row.update(run.metrics())
-    row.update(run.extra)
+    row.update({k: v for k, v in run.extra.items() if k != "plant"})
     return row
 
 

@@ -53,10 +53,14 @@ class PinocchioArm(Robot):
     name: str = "pinocchio arm"
     torque_limits: tuple[float, ...] | None = None
     data: Any = field(init=False, repr=False)
+    #: the prepared URDF text the model was built from, if any (a MuJoCo plant loads it too)
+    urdf: str | None = field(default=None, init=False, repr=False)
+    joint_names: tuple[str, ...] = field(default=(), init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()
         self._axes = list(self.axes)
+        self._reach: float | None = None
 
     @classmethod
     def from_planar(cls, arm: PlanarArm) -> PinocchioArm:
@@ -108,16 +112,20 @@ class PinocchioArm(Robot):
         return np.array(points)[:, self._axes]
 
     def unreachable(self, points: Array) -> int | None:
-        """Conservative: a point farther from the first joint than the chain's total length."""
+        """Conservative: a point farther from the first joint than the chain's total length.
+
+        The reach is the sum of the distances between consecutive joint origins and the frame,
+        an upper bound for any configuration; points beyond it are certainly unreachable.
+        """
         pin = _pin()
-        q = pin.neutral(self.model)
-        pin.framesForwardKinematics(self.model, self.data, q)
-        origins = [self.data.oMi[j].translation for j in range(1, self.model.njoints)]
-        origins.append(self.data.oMf[self.frame].translation)
-        reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(origins))
-        base = np.asarray(origins[0])[self._axes]
-        radius = np.linalg.norm(np.atleast_2d(points) - base, axis=1)
-        bad = radius >= reach
+        if self._reach is None:
+            pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
+            origins = [np.array(self.data.oMi[j].translation) for j in range(1, self.model.njoints)]
+            origins.append(np.array(self.data.oMf[self.frame].translation))
+            self._base = origins[0][self._axes]
+            self._reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(origins))
+        radius = np.linalg.norm(np.atleast_2d(points) - self._base, axis=1)
+        bad = radius >= self._reach
         return int(np.argmax(bad)) if bad.any() else None
 
     def describe(self) -> str:

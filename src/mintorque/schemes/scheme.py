@@ -17,8 +17,9 @@ h_{k+} = (J_{k+} − J_k) q̇_k / T, and
     τ_{k+1} ≈ Φ₁ z + e₁,  Φ₁ = [T S_{k+}, M_{k+}], e₁ = S_{k+} q̇_k + g_{k+}.
 
 Damping in the null space, D = d I: the torque is measured from τ_D = −D M q̇, i.e.
-S → S + D M in e₀, e₁ and Φ₁. Only q̈_k is applied; the torque returned is the real one,
-τ_k = M_k q̈_k + S_k q̇_k + g_k.
+S → S + D M in e₀, e₁ and Φ₁. Gravity compensation (for arms whose torque interface adds g(q)
+itself): the torque is measured from g, i.e. g → 0 in e₀ and e₁. Only q̈_k is applied; the
+torque returned is the real one, τ_k = M_k q̈_k + S_k q̇_k + g_k.
 """
 
 from __future__ import annotations
@@ -47,7 +48,8 @@ class Step:
 @dataclass(frozen=True)
 class Scheme:
     """One of the six schemes with its damping d, preview window p, weights (ω_k, ω_{k+1}),
-    task gains K_P = kp I, K_D = kd I and sample time T_s = ts."""
+    task gains K_P = kp I, K_D = kd I and sample time T_s = ts; with `gravity_compensation`
+    the objective measures τ − g(q) instead of τ."""
 
     method: str = "MBP"
     damping: float = 0.0
@@ -56,6 +58,7 @@ class Scheme:
     kp: float = 10.0
     kd: float = 1.0
     ts: float = 1e-3
+    gravity_compensation: bool = False
     info: Method = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -98,6 +101,8 @@ class Scheme:
             parts.append(f"p={self.preview}")
         if self.damping:
             parts.append(f"D={self.damping:g}I")
+        if self.gravity_compensation:
+            parts.append("τ−g")
         return " ".join(parts)
 
     def task_rhs(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Array:
@@ -109,8 +114,9 @@ class Scheme:
         """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k)."""
         d, W = self.damping, self.info.weighting.W
         M, J = robot.M(q), robot.J(q)
+        gamma = 0.0 if self.gravity_compensation else 1.0  # share of gravity in the objective
         Sd = robot.S(q, qd) + d * M
-        e0 = Sd @ qd + robot.g(q)
+        e0 = Sd @ qd + gamma * robot.g(q)
         b_k = self.task_rhs(robot, q, qd, ref)
         omega_k, omega_k1 = self.weights
         if not self.info.preview:
@@ -125,7 +131,7 @@ class Scheme:
         A = np.block([[J, zeros], [Jp - J, Jp]])
         b = np.concatenate((b_k, ref.xdd_preview - hp))
         stage0 = TorqueStage(np.hstack((M, np.zeros((n, n)))), e0, W(M), omega_k)
-        stage1 = TorqueStage(np.hstack((T * Sdp, Mp)), Sdp @ qd + robot.g(q_plus), W(Mp), omega_k1)
+        stage1 = TorqueStage(np.hstack((T * Sdp, Mp)), Sdp @ qd + gamma * robot.g(q_plus), W(Mp), omega_k1)
         Q, r = torque_objective([stage0, stage1])
         return LQProblem(Q, r, A, b)
 

@@ -1,8 +1,11 @@
-"""The closed loop: the scheme chooses q̈_k, the ideal plant integrates it.
+"""The closed loop: the scheme chooses q̈_k and τ_k from the state, the plant advances.
 
-    q_{k+1} = q_k + q̇_k T_s + ½ q̈_k T_s²,     q̇_{k+1} = q̇_k + q̈_k T_s
+With the ideal plant (the default) the next state is the schemes' own integration,
 
-for k = 0 … N, N = round(T_f / T_s), plus round(hold / T_s) samples at rest after the path.
+    q_{k+1} = q_k + q̇_k T_s + ½ q̈_k T_s²,     q̇_{k+1} = q̇_k + q̈_k T_s;
+
+with a physics engine as the plant, τ_k is applied for one sample and the state is read back.
+Samples k = 0 … N, N = round(T_f / T_s), plus round(hold / T_s) samples at rest after the path.
 """
 
 from __future__ import annotations
@@ -13,9 +16,11 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.robots.base import Array, Robot
-from mintorque.schemes.scheme import Scheme
+from mintorque.schemes.scheme import Scheme, Step
+from mintorque.simulation.plants import IdealPlant, Plant
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask
+from mintorque.tasks.reference import TaskReference
 
 #: a joint speed above this (rad/s) counts as divergence
 DIVERGENCE_SPEED = 1e4
@@ -49,26 +54,35 @@ def simulate(
     q0: Array,
     hold: float = 0.0,
     progress: Callable[[int], None] | None = None,
+    plant: Plant | None = None,
+    stepper: Callable[[Array, Array, TaskReference], Step] | None = None,
 ) -> Run:
-    """Run the closed loop of `scheme` on `robot` along `task` from rest at q0."""
+    """Run the closed loop of `scheme` on `robot` along `task` from rest at q0.
+
+    `plant` defaults to the ideal one; `stepper(q, q̇, ref)` defaults to `scheme.step` on `robot`
+    (the compiled path passes its own, with the same result).
+    """
     q0 = np.asarray(q0, dtype=float)
     check_start(robot, q0)
     if not (np.isfinite(hold) and hold >= 0):
         raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
     task.check_reachable(robot)
+    plant = plant or IdealPlant()
+    step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     ts, K, n = scheme.ts, sample_count(task, scheme.ts, hold), robot.n
     t = np.arange(K) * ts
     q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
     x_log, xd_log = np.empty((K, robot.m)), np.empty((K, robot.m))
-    q, qd = q0.copy(), np.zeros(n)
+    plant.reset(q0)
     diverged, k = False, 0
     for k in range(K):
+        q, qd = plant.state()
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.linalg.norm(qd) > DIVERGENCE_SPEED:
             diverged = True
             break
         ref = task.reference(t[k], scheme.horizon)
         try:
-            step = scheme.step(robot, q, qd, ref)
+            step = step_fn(q, qd, ref)
         except np.linalg.LinAlgError:
             diverged = True
             break
@@ -77,21 +91,12 @@ def simulate(
             break
         q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
         x_log[k], xd_log[k] = robot.f(q), ref.x
-        q, qd = q + qd * ts + 0.5 * step.qdd * ts**2, qd + step.qdd * ts
+        plant.advance(step.tau, step.qdd, ts)
         if progress is not None:
             progress(1)
     else:
         k = K
     return Run(
-        robot,
-        task,
-        scheme,
-        t[:k],
-        q_log[:k],
-        qd_log[:k],
-        qdd_log[:k],
-        tau_log[:k],
-        x_log[:k],
-        xd_log[:k],
-        diverged,
-    )
+        robot, task, scheme, t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k],
+        diverged, extra={"plant": plant.name},
+    )  # fmt: skip

@@ -1,0 +1,149 @@
+"""URDF arms through Pinocchio: any URDF file, and the Franka Panda of `example-robot-data`.
+
+The URDF is read once as text and prepared for dynamics: visual and collision geometry are
+dropped (the model needs inertias, not meshes), so are joint friction and damping (not part of
+τ = M q̈ + S q̇ + g), and the joints asked to be locked become fixed.
+The same prepared text builds the Pinocchio model and, for a MuJoCo plant, the MuJoCo model, so
+both engines simulate one description.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.metadata
+import os
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mintorque.exceptions import ConfigError
+from mintorque.robots.pinocchio import PinocchioArm
+
+#: the Panda's ready pose (deg), a common non-singular start configuration
+PANDA_Q0_DEG = (0.0, -45.0, 0.0, -135.0, 0.0, 90.0, 45.0)
+PANDA_FRAME = "panda_hand_tcp"
+PANDA_LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
+
+TASK_AXES = {"position": (0, 1, 2), "planar": (0, 1)}
+
+
+def panda_urdf_path() -> Path:
+    """The Panda's URDF as installed by the `example-robot-data` package."""
+    try:
+        root = importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")
+    except importlib.metadata.PackageNotFoundError:
+        raise ConfigError("robot.model: 'panda' needs the example-robot-data package") from None
+    path = Path(str(root)) / "example-robot-data/robots/panda_description/urdf/panda.urdf"
+    if not path.exists():
+        raise ConfigError(f"robot.model: the Panda's URDF is missing from example-robot-data ({path})")
+    return path
+
+
+def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") -> str:
+    """The URDF without visual and collision geometry and with the `locked` joints fixed."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as error:
+        raise ConfigError(f"robot.urdf: {source} is not valid XML: {error}") from None
+    if root.tag != "robot":
+        raise ConfigError(
+            f"robot.urdf: {source} is not a URDF (its root element is <{root.tag}>, not <robot>)"
+        )
+    for link in root.iter("link"):
+        for child in [c for c in link if c.tag in ("visual", "collision")]:
+            link.remove(child)
+    for joint in root.iter("joint"):
+        # joint friction and damping are not part of the rigid-body model τ = M q̈ + S q̇ + g
+        for child in [c for c in joint if c.tag in ("dynamics", "safety_controller")]:
+            joint.remove(child)
+    names = {j.get("name") for j in root.iter("joint")}
+    for name in locked:
+        if name not in names:
+            raise ConfigError(f"robot.lock: no joint {name!r} in {source}")
+    for joint in root.iter("joint"):
+        if joint.get("name") in locked:
+            joint.set("type", "fixed")
+            for child in [c for c in joint if c.tag in ("limit", "axis", "dynamics", "mimic")]:
+                joint.remove(child)
+    return ET.tostring(root, encoding="unicode")
+
+
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[Callable[[], list[str]]]:
+    """Collect what C++ libraries (urdfdom) write to file descriptor 2 instead of showing it."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        lines: list[str] = []
+        try:
+            yield lambda: lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(sink.read().decode(errors="replace").splitlines())
+
+
+def load_urdf(
+    path: str | Path,
+    frame: str,
+    task: str = "position",
+    locked: Sequence[str] = (),
+    gravity: Sequence[float] | None = None,
+    name: str | None = None,
+) -> PinocchioArm:
+    """A `PinocchioArm` from a URDF file: the position of `frame` (3-D, or x-y for task='planar')."""
+    import pinocchio as pin
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"robot.urdf: no such file {path}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"robot.urdf: cannot read {path}: {error}") from None
+    if task not in TASK_AXES:
+        raise ConfigError(f"robot.task: unknown task {task!r} (known: {', '.join(TASK_AXES)})")
+    prepared = prepare_urdf(text, locked, str(path))
+    failure: Exception | None = None
+    with _captured_stderr() as captured:
+        try:
+            model = pin.buildModelFromXML(prepared)
+        except (RuntimeError, ValueError) as exc:
+            failure = exc
+    if failure is not None:
+        said = [line.strip() for line in captured() if line.strip().startswith("Error:")]
+        message = said[0].removeprefix("Error:").strip() if said else str(failure).strip().split("\n")[0]
+        raise ConfigError(f"robot.urdf: Pinocchio cannot build a model from {path}: {message}")
+    if model.nv == 0:
+        raise ConfigError(f"robot.urdf: {path} has no movable joint")
+    if not model.existFrame(frame):
+        names = [f.name for f in model.frames if f.name != "universe"]
+        shown = ", ".join(names[-12:]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
+        raise ConfigError(f"robot.frame: no frame {frame!r} in {path} (frames: {shown})")
+    if gravity is not None:
+        if len(gravity) != 3:
+            raise ConfigError(f"robot.gravity: needs 3 components for a URDF arm, got {len(gravity)}")
+        model.gravity.linear[:] = gravity
+    limits = tuple(float(v) for v in model.effortLimit)
+    usable = all(np.isfinite(v) and v > 0 for v in limits) and len(limits) == model.nv
+    arm = PinocchioArm(
+        model,
+        model.getFrameId(frame),
+        TASK_AXES[task],
+        name or f"{path.stem} ({model.nv} joints, frame {frame})",
+        limits if usable else None,
+    )
+    arm.urdf = prepared
+    arm.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+    return arm
+
+
+def panda(task: str = "position", gravity: Sequence[float] | None = None) -> PinocchioArm:
+    """The 7-joint Franka Panda (fingers locked), position of its tool centre point."""
+    return load_urdf(panda_urdf_path(), PANDA_FRAME, task, PANDA_LOCKED, gravity, "Franka Panda (7 joints)")
