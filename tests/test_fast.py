@@ -15,7 +15,7 @@ from mintorque.schemes import METHODS
 from mintorque.simulation import simulate
 from strategies import arm_states
 
-KEYS = ("path", "method", "damping", "preview", "plant", "diverged")
+KEYS = ("path", "method", "damping", "preview", "plant", "bounded", "diverged")
 
 
 @pytest.fixture(scope="module")

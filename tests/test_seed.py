@@ -39,7 +39,7 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
         ref = reference[key]
         assert int(ref["preview"]) == row["preview"]
         for name, value in row.items():
-            if name in ("path", "method", "damping", "preview", "plant", "diverged"):
+            if name in ("path", "method", "damping", "preview", "plant", "bounded", "diverged"):
                 continue
             worst = max(worst, abs(value - float(ref[name])) / abs(float(ref[name])))
     # the runs are not chaotic: a convention that differs shows up far above round-off

@@ -6,7 +6,7 @@
               all: gravity, q0_deg, torque_limits ("paper", "urdf", "none" or one per joint)
     [task]    path = "long" | "short" | "line"; for "line": direction, length, accel
     [control] method, preview, damping, weights, kp, kd, ts, hold, plant ("ideal" | "mujoco"), substeps,
-              gravity_compensation
+              gravity_compensation, bounded
 
 Types and key names are checked here; values (signs, sizes, reach) by the objects built.
 """
@@ -75,6 +75,8 @@ class ControlConfig(BaseModel):
     substeps: int = 10
     #: minimise τ − g(q) instead of τ; default: false for planar arms, true for URDF arms
     gravity_compensation: bool | None = None
+    #: enforce the robot's torque limits each step (a QP, ProxSuite)
+    bounded: bool = False
 
 
 class ExperimentConfig(BaseModel):
@@ -100,6 +102,7 @@ class Experiment:
     name: str = "experiment"
     plant: str = "ideal"
     substeps: int = 10
+    bounded: bool = False
 
 
 def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> str:
@@ -257,8 +260,10 @@ def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
         raise ConfigError(f"control.hold: must be non-negative, got {cc.hold}")
     if cc.substeps < 1:
         raise ConfigError(f"control.substeps: must be ≥ 1, got {cc.substeps}")
+    if cc.bounded and robot.torque_limits is None:
+        raise ConfigError('control.bounded: needs robot.torque_limits ("paper", "urdf" or one per joint)')
     task.check_reachable(robot)
-    return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps)
+    return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded)
 
 
 def load(path: str | Path) -> Experiment:

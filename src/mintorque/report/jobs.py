@@ -32,6 +32,18 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
 
     e = experiment
     fast = compiled and supports(e.robot)
+    if e.bounded:
+        from mintorque.schemes.bounded import BoundedScheme
+
+        assert e.robot.torque_limits is not None
+        bounded = BoundedScheme(e.scheme, e.robot.torque_limits)
+        plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
+        run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant,
+                       stepper=lambda q, qd, ref: bounded.step(e.robot, q, qd, ref))  # fmt: skip
+        run.extra["bounded"] = True
+        if e.plant != "ideal":
+            _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
+        return run
     if e.plant == "ideal":
         if fast:
             return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
@@ -39,11 +51,15 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
     plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
     stepper = CompiledStep(e.robot, e.scheme) if fast else None  # type: ignore[arg-type]
     run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant, stepper=stepper)
-    ideal = _simulate(replace(e, plant="ideal"), None, compiled)
+    _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
+    return run
+
+
+def _add_deviation(run: Run, ideal: Run) -> None:
+    """peak_deviation_from_ideal: max end-effector distance to the ideal run of the experiment."""
     common = min(run.samples, ideal.samples)
     gap = np.linalg.norm(run.x[:common] - ideal.x[:common], axis=1)
     run.extra["peak_deviation_from_ideal"] = float(gap.max()) if common else float("nan")
-    return run
 
 
 def reference_simulator(experiment: Experiment, progress: Callable[[int], None] | None = None) -> Run:

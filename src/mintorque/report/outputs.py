@@ -13,7 +13,7 @@ from typing import Any
 from mintorque.simulation.run import Run
 
 #: leading columns of metrics.csv, before the metrics themselves
-KEY_COLUMNS = ("path", "method", "damping", "preview", "plant")
+KEY_COLUMNS = ("path", "method", "damping", "preview", "plant", "bounded")
 
 
 @contextmanager
@@ -47,9 +47,13 @@ def run_row(run: Run) -> dict[str, Any]:
         "damping": run.scheme.damping,
         "preview": run.scheme.preview_steps,
         "plant": run.extra.get("plant", "ideal"),
+        "bounded": bool(run.extra.get("bounded", False)),
     }
     row.update(run.metrics())
-    row.update({k: v for k, v in run.extra.items() if k != "plant"})
+    relaxed = run.extra.get("relaxed_steps", [])
+    if row["bounded"]:
+        row["relaxed_steps"] = len(relaxed)  # type: ignore[arg-type]
+    row.update({k: v for k, v in run.extra.items() if k not in ("plant", "bounded", "relaxed_steps")})
     return row
 
 

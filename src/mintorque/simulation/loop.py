@@ -75,6 +75,7 @@ def simulate(
     x_log, xd_log = np.empty((K, robot.m)), np.empty((K, robot.m))
     plant.reset(q0)
     diverged, k = False, 0
+    relaxed: list[int] = []
     for k in range(K):
         q, qd = plant.state()
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.linalg.norm(qd) > DIVERGENCE_SPEED:
@@ -89,6 +90,8 @@ def simulate(
         if not (np.all(np.isfinite(step.qdd)) and np.all(np.isfinite(step.tau))):
             diverged = True
             break
+        if getattr(step, "relaxed", False):  # a bounded scheme that had to relax the task
+            relaxed.append(k)
         q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
         x_log[k], xd_log[k] = robot.f(q), ref.x
         plant.advance(step.tau, step.qdd, ts)
@@ -98,5 +101,5 @@ def simulate(
         k = K
     return Run(
         robot, task, scheme, t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k],
-        diverged, extra={"plant": plant.name},
+        diverged, extra={"plant": plant.name, **({"relaxed_steps": relaxed} if relaxed else {})},
     )  # fmt: skip
