@@ -167,7 +167,10 @@ def test_reproduce(tmp_path: Path) -> None:
     out = tmp_path / "results"
     assert run(["reproduce", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
-    assert len(rows) == 24
+    assert len(rows) == 30
+    bounded = [r for r in rows if r["bounded"] == "True"]
+    assert len(bounded) == 6 and all(float(r["peak_torque_j2"]) <= 24 + 1e-6 for r in bounded)
+    rows = [r for r in rows if r["bounded"] == "False"]
     assert {(r["path"], r["damping"]) for r in rows} == {
         ("long", "0.0"),
         ("long", "10.0"),
@@ -179,7 +182,8 @@ def test_reproduce(tmp_path: Path) -> None:
             for suffix in ("", "_damped"):
                 assert (out / path / f"{name}{suffix}.png").stat().st_size > 10_000
         assert (out / path / "damping.png").exists()
-    assert len(list((out / "series").glob("*.csv"))) == 24
+    assert (out / "long" / "bounded.png").exists()
+    assert len(list((out / "series").glob("*.csv"))) == 30
     page = (out / "index.html").read_text()
-    assert page.count("<img") == 18 and "MBSIWP" in page
+    assert page.count("<img") == 19 and "MBSIWP" in page
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left

@@ -181,6 +181,6 @@ def test_reproduce_panda(tmp_path: Path) -> None:
     out = tmp_path / "panda"
     assert cli(["reproduce", "--robot", "panda", "--out", str(out)]) == 0
     rows = (out / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 13
-    for name in ("norms", "joints", "motion", "work_impulse", "damping"):
+    assert len(rows) == 1 + 12 + 6  # header, the seed's comparison, the bounded schemes
+    for name in ("norms", "joints", "motion", "work_impulse", "damping", "bounded"):
         assert (out / "line" / f"{name}.png").exists()

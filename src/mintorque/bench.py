@@ -154,6 +154,23 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     pin_us = 1e6 * _median_time(pin_pass, max(3, repeat // 4)) / len(states)
     numpy_us = 1e6 * _median_time(numpy_pass, 3) / 100
 
+    # the bounded MBP step (the paper's limits, ProxSuite) over the states of a bounded run
+    from mintorque.robots.planar import PAPER_TORQUE_LIMITS
+    from mintorque.schemes.bounded import BoundedScheme
+
+    bounded = BoundedScheme(scheme, PAPER_TORQUE_LIMITS)
+    bounded_run = simulate(arm, task, scheme, q0, stepper=lambda q, qd, ref: bounded.step(arm, q, qd, ref))
+    bounded_states = [
+        (bounded_run.q[k], bounded_run.qd[k], task.reference(bounded_run.t[k], scheme.horizon)) for k in picks
+    ]
+    stages = [bounded.step(arm, q, qd, ref).stage for q, qd, ref in bounded_states]
+
+    def bounded_pass() -> None:
+        for q, qd, ref in bounded_states:
+            bounded.step(arm, q, qd, ref)
+
+    bounded_us = 1e6 * _median_time(bounded_pass, 3) / len(bounded_states)
+
     # batch throughput: long-path MBP rollouts from nearby start configurations
     rng = np.random.default_rng(0)
     Q0 = q0 + np.radians(2.0) * rng.standard_normal((batch_size, arm.n))
@@ -174,6 +191,8 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
         "schemes": schemes,
         "pinocchio_mbp_us_per_step": pin_us,
         "numpy_mbp_us_per_step": numpy_us,
+        "bounded_mbp_us_per_step": bounded_us,
+        "bounded_mbp_qp_fraction": sum(stage != "closed form" for stage in stages) / len(stages),
         "speedup_vs_pinocchio": {name: pin_us / s["us_per_step"] for name, s in schemes.items()},
         "batch": {
             "cores": cores,

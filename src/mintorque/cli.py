@@ -52,16 +52,18 @@ ENGINE = click.option(
 )
 @ENGINE
 def reproduce(out: Path, robot: str, plant: str, engine: str) -> None:
-    """The seed's 24 runs: six schemes, undamped and D = 10 I, long and short paths."""
+    """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths), and the six
+    schemes with the paper's torque limits enforced on the long path."""
     from mintorque.report.jobs import (
         SIMULATORS,
+        bounded_experiments,
         panda_intro,
         run_experiments,
         seed_experiments,
         write_seed_report,
     )
 
-    experiments = seed_experiments(robot, plant)
+    experiments = seed_experiments(robot, plant) + bounded_experiments(robot, plant)
     runs = run_experiments(experiments, SIMULATORS[engine])
     if robot == "panda":
         title = "mintorque: the seed's comparison on the Franka Panda"

@@ -204,6 +204,32 @@ def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: st
     return fig
 
 
+def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: str) -> Figure:
+    """Joint torques of each scheme with (solid) and without (dashed) the torque limits, the
+    limits dotted, and the tracking error of the bounded schemes."""
+    n = unbounded[0].robot.n
+    limits = bounded[0].robot.torque_limits
+    fig, axes = plt.subplots(n + 1, 1, figsize=(9, 2.3 * (n + 1)), sharex=True, constrained_layout=True)
+    for u, b in zip(unbounded, bounded, strict=True):
+        c = color(u.scheme.method)
+        for i in range(n):
+            axes[i].plot(u.t, u.tau[:, i], color=c, ls="--", lw=0.9, alpha=0.5)
+            axes[i].plot(b.t, b.tau[:, i], color=c, lw=1.5, label=b.scheme.method if i == 0 else None)
+        axes[n].plot(b.t, 1e3 * np.linalg.norm(b.x_d - b.x, axis=1), color=c, lw=1.3)
+    for i in range(n):
+        if limits is not None:
+            for sign in (1, -1):
+                axes[i].axhline(sign * limits[i], color="k", ls=":", lw=1.0)
+        axes[i].set_ylabel(f"τ{i + 1} [N·m]")
+        axes[i].grid(alpha=0.3)
+    axes[0].legend(ncol=6, fontsize=7, loc="upper left")
+    axes[n].set_ylabel("tracking error\n(bounded) [mm]")
+    axes[n].set_xlabel("time t [s]")
+    axes[n].grid(alpha=0.3)
+    fig.suptitle(f"{title}: bounded schemes (solid) against unbounded (dashed); limits dotted")
+    return fig
+
+
 def save(fig: Figure, path: Path) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)

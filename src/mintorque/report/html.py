@@ -30,7 +30,7 @@ def _table(rows: Sequence[dict[str, Any]]) -> str:
             value = row.get(key, "")
             if key == "peak_tracking_error" and value != "":
                 value = 1e3 * value
-            elif key == "diverged":
+            elif key in ("diverged", "bounded"):
                 value = "yes" if value else "no"
             cells.append(f"<td>{html.escape(fmt.format(value) if value != '' else '')}</td>")
         css = ' class="diverged"' if row.get("diverged") else ""

@@ -116,6 +116,24 @@ def panda_intro(e: Experiment) -> str:
     )
 
 
+def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experiment]:
+    """The six undamped schemes with the torque limits enforced: the seed's long path with the
+    paper's limits, or the Panda's line with its URDF limits."""
+    experiments = []
+    for method in SEED_ORDER:
+        control = {"method": method, "plant": plant, "bounded": True}
+        if robot == "panda":
+            config = parse_config({"robot": {"model": "panda", "torque_limits": "urdf"}, "control": control})
+            name = f"line_{method}_bounded"
+        else:
+            config = parse_config(
+                {"robot": {"torque_limits": "paper"}, "task": {"path": "long"}, "control": control}
+            )
+            name = f"long_{method}_bounded"
+        experiments.append(build(config, name=name))
+    return experiments
+
+
 def run_experiments(
     experiments: Sequence[Experiment], simulator: Simulator, console: Console | None = None
 ) -> list[Run]:
@@ -188,13 +206,18 @@ def write_seed_report(
         for path in dict.fromkeys(r.task.name for r in runs):
             folder = tmp / path
             folder.mkdir()
-            undamped = [r for r in runs if r.task.name == path and r.scheme.damping == 0]
-            damped = [r for r in runs if r.task.name == path and r.scheme.damping != 0]
+            local = [r for r in runs if r.task.name == path and not r.extra.get("bounded")]
+            undamped = [r for r in local if r.scheme.damping == 0]
+            damped = [r for r in local if r.scheme.damping != 0]
+            bounded = [r for r in runs if r.task.name == path and r.extra.get("bounded")]
             title = f"{path.capitalize()} path"
             figures = _figure_set(undamped, folder, title, "")
             figures += _figure_set(damped, folder, title, "_damped")
             plots.save(plots.damping_comparison(undamped, damped, title), folder / "damping.png")
             figures.append((f"{path}/damping.png", f"{title}: damped against undamped"))
+            if bounded:
+                plots.save(plots.bounded_comparison(undamped, bounded, title), folder / "bounded.png")
+                figures.append((f"{path}/bounded.png", f"{title}: torque limits enforced against ignored"))
             sections.append((title, figures))
         write_index(tmp / "index.html", title, intro, rows, sections)
     print_table(rows, title, console)

@@ -58,8 +58,13 @@ def run_row(run: Run) -> dict[str, Any]:
 
 
 def run_filename(run: Run) -> str:
-    """A file stem naming the run: path_method_dD."""
-    return f"{run.task.name}_{run.scheme.method}_d{run.scheme.damping:g}"
+    """A file stem naming the run: path_method_dD, with _bounded or _mujoco when so."""
+    stem = f"{run.task.name}_{run.scheme.method}_d{run.scheme.damping:g}"
+    if run.extra.get("bounded"):
+        stem += "_bounded"
+    if run.extra.get("plant", "ideal") != "ideal":
+        stem += f"_{run.extra['plant']}"
+    return stem
 
 
 def write_rows(path: Path, rows: Sequence[dict[str, Any]]) -> None:

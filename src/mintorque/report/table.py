@@ -14,6 +14,7 @@ COLUMNS = (
     ("method", "method", "{}"),
     ("damping", "d", "{:g}"),
     ("preview", "p", "{}"),
+    ("bounded", "limits", "{}"),
     ("peak_torque_norm", "peak ‖τ‖\n[N·m]", "{:.2f}"),
     ("torque_norm_sq_integral", "∫‖τ‖²\n[N²m²s]", "{:.1f}"),
     ("impulse", "impulse\n[N·m·s]", "{:.2f}"),
@@ -35,7 +36,7 @@ def metrics_table(rows: Sequence[dict[str, Any]], title: str = "metrics") -> Tab
             value = row.get(key, "")
             if key == "peak_tracking_error":
                 value = 1e3 * value
-            elif key == "diverged":
+            elif key in ("diverged", "bounded"):
                 value = "yes" if value else "no"
             cells.append(fmt.format(value) if value != "" else "")
         table.add_row(*cells)
@@ -66,6 +67,10 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
         )
     table.add_row("MBP, Pinocchio + NumPy", f"{pin_us:.1f}", "", "1")
     table.add_row("MBP, NumPy reference", f"{result['numpy_mbp_us_per_step']:.1f}", "", "")
+    share = 100 * result["bounded_mbp_qp_fraction"]
+    table.add_row(
+        f"MBP bounded (QP on {share:.0f} % of steps)", f"{result['bounded_mbp_us_per_step']:.1f}", "", ""
+    )
     console.print(table)
     b = result["batch"]
     batch = Table(title=f"batch of {b['rollouts']} long-path MBP rollouts", header_style="bold")
