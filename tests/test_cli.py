@@ -167,7 +167,19 @@ def test_reproduce(tmp_path: Path) -> None:
     out = tmp_path / "results"
     assert run(["reproduce", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
-    assert len(rows) == 30
+    assert len(rows) == 36
+    optima = [r for r in rows if r["method"] == "OPT"]
+    assert {(r["path"], r["weighting"]) for r in optima} == {
+        (p, w) for p in ("long", "short") for w in ("I", "Minv", "Minv2")
+    }
+    assert all(
+        r["ipopt_status"] == "Solve_Succeeded" and float(r["constraint_violation"]) < 1e-8 for r in optima
+    )
+    # every local run is feasible for the optimum of its own weighting: none does better
+    assert min(float(r["cost_ratio"]) for r in rows) >= 1 - 1e-9
+    assert float(next(r for r in rows if (r["path"], r["method"], r["damping"]) == ("long", "MTN", "0.0"))[
+        "cost_ratio"]) > 3  # fmt: skip
+    rows = [r for r in rows if r["method"] != "OPT"]
     bounded = [r for r in rows if r["bounded"] == "True"]
     assert len(bounded) == 6 and all(float(r["peak_torque_j2"]) <= 24 + 1e-6 for r in bounded)
     rows = [r for r in rows if r["bounded"] == "False"]
@@ -183,7 +195,28 @@ def test_reproduce(tmp_path: Path) -> None:
                 assert (out / path / f"{name}{suffix}.png").stat().st_size > 10_000
         assert (out / path / "damping.png").exists()
     assert (out / "long" / "bounded.png").exists()
-    assert len(list((out / "series").glob("*.csv"))) == 30
+    assert len(list((out / "series").glob("*.csv"))) == 36
     page = (out / "index.html").read_text()
     assert page.count("<img") == 19 and "MBSIWP" in page
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
+
+
+def test_optimal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    exp = write(tmp_path, '[task]\npath = "short"\n[control]\nmethod = "MTIWN"\nts = 0.005\n')
+    out = tmp_path / "opt"
+    assert run(["optimal", str(exp), "--out", str(out)]) == 0
+    (row,) = list(csv.DictReader((out / "metrics.csv").open()))
+    assert row["method"] == "OPT" and row["weighting"] == "Minv" and row["ipopt_status"] == "Solve_Succeeded"
+    assert float(row["constraint_violation"]) < 1e-8
+    assert (out / "series.csv").exists() and (out / "norms.png").exists()
+    assert "Solve_Succeeded" in capsys.readouterr().err
+
+
+def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    exp = write(tmp_path, '[task]\npath = "short"\n[control]\nts = 0.005\n')
+    out = tmp_path / "opt"
+    assert run(["optimal", str(exp), "--rest", "--max-iter", "1", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "none of" in err and "converged" in err
+    assert not out.exists()
+    assert run(["optimal", str(exp), "--weight", "Mfoo"]) == 2

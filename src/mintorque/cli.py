@@ -1,4 +1,4 @@
-"""The command line: `mintorque reproduce | simulate | bench | methods`.
+"""The command line: `mintorque reproduce | simulate | optimal | bench | methods`.
 
 Bad input is reported as one line on stderr with exit status 2, before anything is written.
 """
@@ -50,8 +50,14 @@ ENGINE = click.option(
     show_default=True,
     help="ideal: the schemes' own integration; mujoco: MuJoCo integrates the applied torques.",
 )
+@click.option(
+    "--optimum/--no-optimum",
+    default=True,
+    show_default=True,
+    help="Solve the whole-trajectory optimum of each path (W = I, M⁻¹, M⁻²) and add cost_ratio.",
+)
 @ENGINE
-def reproduce(out: Path, robot: str, plant: str, engine: str) -> None:
+def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str) -> None:
     """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths), and the six
     schemes with the paper's torque limits enforced on the long path."""
     from mintorque.report.jobs import (
@@ -60,6 +66,7 @@ def reproduce(out: Path, robot: str, plant: str, engine: str) -> None:
         panda_intro,
         run_experiments,
         seed_experiments,
+        seed_optima,
         write_seed_report,
     )
 
@@ -69,7 +76,8 @@ def reproduce(out: Path, robot: str, plant: str, engine: str) -> None:
         title = "mintorque: the seed's comparison on the Franka Panda"
         write_seed_report(out, runs, title=title, intro=panda_intro(experiments[0]))
     else:
-        write_seed_report(out, runs)
+        optima = seed_optima(runs) if optimum else []
+        write_seed_report(out, runs, optima=optima)
     folders = ", ".join(f"{out}/{name}" for name in dict.fromkeys(e.task.name for e in experiments))
     click.echo(f"wrote {out}/index.html, {out}/metrics.csv, figures in {folders}", err=True)
 
@@ -93,6 +101,72 @@ def simulate(experiment: Path, out: Path | None, engine: str) -> None:
     (run,) = run_experiments([setup], SIMULATORS[engine])
     write_run_report(out, run, setup.name)
     click.echo(f"wrote {out}/index.html", err=True)
+
+
+@main.command()
+@click.argument("experiment", type=click.Path(path_type=Path))
+@click.option("--rest", is_flag=True, help="Require the self-motion to have stopped at the end.")
+@click.option(
+    "--weight",
+    type=click.Choice(["I", "Minv", "Minv2"]),
+    default=None,
+    help="W of Σ‖τ‖²_W Ts (default: the weighting of the experiment's scheme).",
+)
+@click.option("--bounded", is_flag=True, help="Keep |τ_i| within the robot's torque limits too.")
+@click.option(
+    "--max-iter",
+    type=click.IntRange(1, 100_000),
+    default=500,
+    show_default=True,
+    help="IPOPT iterations per start.",
+)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Folder for the results (default: runs/<experiment name>_opt).",
+)
+def optimal(
+    experiment: Path, rest: bool, weight: str | None, bounded: bool, max_iter: int, out: Path | None
+) -> None:
+    """The whole-trajectory optimum of an experiment (CasADi + IPOPT, multi-start from the
+    local schemes); exit status 1 when no start converges."""
+    from mintorque.exceptions import ConfigError
+    from mintorque.experiment import load
+    from mintorque.optimum import TrajectoryProblem, multistart
+    from mintorque.report.jobs import write_run_report
+    from mintorque.robots.planar import PlanarArm
+    from mintorque.schemes import Weighting
+
+    setup = load(experiment)
+    if not isinstance(setup.robot, PlanarArm):
+        raise ConfigError(f"{experiment}: robot.model: the whole-trajectory optimum is for planar arms")
+    limits = None
+    if bounded:
+        if setup.robot.torque_limits is None:
+            raise ConfigError(f"{experiment}: --bounded needs robot.torque_limits")
+        limits = setup.robot.torque_limits
+    weighting = Weighting.parse(weight) if weight else setup.scheme.info.weighting
+    s = setup.scheme
+    problem = TrajectoryProblem(
+        setup.robot, setup.task, tuple(float(v) for v in setup.q0), weighting, rest, limits, s.kp, s.kd, s.ts,
+        setup.hold,
+    )  # fmt: skip
+    with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
+        result = multistart(problem, max_iter=max_iter)
+    name = f"{setup.name}_opt"
+    out = out or Path("runs") / name
+    run = result.to_run()
+    run.extra["bounded"] = bounded
+    write_run_report(out, run, name)
+    converged = sum(a.success for a in result.attempts)
+    starts = f"{converged} of {len(result.attempts)} starts converged"
+    click.echo(
+        f"IPOPT {result.status} from {result.start} ({starts}), "
+        f"{result.iterations} iterations, cost Σ‖τ‖²_W Ts = {result.cost:.6g}, "
+        f"constraint violation {result.violation:.1e}; wrote {out}/index.html",
+        err=True,
+    )
 
 
 @main.command()
@@ -155,8 +229,10 @@ def run(argv: list[str] | None = None) -> int:
         click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
         return 130
     except MintorqueError as error:
+        from mintorque.optimum import OptimumError
+
         click.echo(f"mintorque: error: {error}", err=True)
-        return 2
+        return 1 if isinstance(error, OptimumError) else 2
     except KeyboardInterrupt:
         click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
         return 130

@@ -15,7 +15,15 @@ from mintorque.plots.style import color, linestyle
 from mintorque.simulation.run import Run
 
 
+def _method(run: Run) -> str:
+    """The scheme's name, or OPT for a whole-trajectory optimum."""
+    return str(run.extra.get("method", run.scheme.method))
+
+
 def _title(run: Run) -> str:
+    if _method(run) == "OPT":
+        weighting = {"I": "I", "Minv": "M⁻¹", "Minv2": "M⁻²"}.get(str(run.extra.get("weighting")), "")
+        return f"OPT (W = {weighting}{', rest' if run.extra.get('rest') else ''})"
     return run.scheme.label()
 
 
@@ -28,7 +36,7 @@ def norms(runs: Sequence[Run], title: str) -> Figure:
     """‖q̇‖ and ‖τ‖ over time, one line per scheme."""
     fig, (ax_v, ax_t) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
     for run in runs:
-        style = {"color": color(run.scheme.method), "ls": linestyle(run.scheme.method), "lw": 1.4}
+        style = {"color": color(_method(run)), "ls": linestyle(_method(run)), "lw": 1.4}
         ax_v.plot(run.t, np.linalg.norm(run.qd, axis=1), label=_title(run), **style)
         ax_t.plot(run.t, np.linalg.norm(run.tau, axis=1), label=_title(run), **style)
     ax_v.set_ylabel("joint velocity norm ‖q̇‖ [rad/s]")
@@ -49,7 +57,7 @@ def joints(runs: Sequence[Run], title: str) -> Figure:
     )
     limits = runs[0].robot.torque_limits
     for run in runs:
-        style = {"color": color(run.scheme.method), "ls": linestyle(run.scheme.method), "lw": 1.1}
+        style = {"color": color(_method(run)), "ls": linestyle(_method(run)), "lw": 1.1}
         for i in range(n):
             axes[0, i].plot(run.t, run.q[:, i], label=_title(run), **style)
             axes[1, i].plot(run.t, run.qd[:, i], **style)

@@ -134,6 +134,45 @@ def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Exp
     return experiments
 
 
+def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any]:
+    """The whole-trajectory optimum of each path for W = I, M⁻¹ and M⁻², started from that
+    path's undamped local runs (their best converged solution; see `mintorque.optimum`)."""
+    from mintorque.optimum import TrajectoryProblem, multistart
+    from mintorque.schemes import Weighting
+
+    optima = []
+    paths = list(dict.fromkeys(r.task.name for r in runs))
+    with (console or Console(stderr=True)).status("") as status:
+        for path in paths:
+            local = [r for r in runs if r.task.name == path and not r.extra.get("bounded")]
+            starts = [r for r in local if r.scheme.damping == 0] or local
+            first = starts[0]
+            for weighting in Weighting:
+                status.update(
+                    f"whole-trajectory optimum: {path} path, W = {weighting.label} ({len(starts)} starts)"
+                )
+                problem = TrajectoryProblem(
+                    first.robot, first.task, tuple(first.q[0]), weighting,  # type: ignore[arg-type]
+                    kp=first.scheme.kp, kd=first.scheme.kd, ts=first.scheme.ts,
+                )  # fmt: skip
+                optima.append(multistart(problem, starts))
+    return optima
+
+
+def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima: Sequence[Any]) -> None:
+    """cost_ratio of each local run: its Σ‖τ‖²_W Ts over the optimum's, W the scheme's own."""
+    from mintorque.optimum import run_cost
+
+    best = {(o.problem.task.name, o.problem.weighting): o.cost for o in optima}
+    for row, run in zip(rows, runs, strict=True):
+        weighting = run.scheme.info.weighting
+        key = (run.task.name, weighting)
+        if row["method"] == "OPT":
+            row["cost_ratio"] = 1.0
+        elif key in best:
+            row["cost_ratio"] = run_cost(run, weighting) / best[key]
+
+
 def run_experiments(
     experiments: Sequence[Experiment], simulator: Simulator, console: Console | None = None
 ) -> list[Run]:
@@ -162,10 +201,17 @@ def run_experiments(
     return runs
 
 
-def _figure_set(runs: Sequence[Run], folder: Path, title: str, suffix: str) -> list[tuple[str, str]]:
+def _figure_set(
+    runs: Sequence[Run], folder: Path, title: str, suffix: str, optimal: Sequence[Run] = ()
+) -> list[tuple[str, str]]:
     made = []
+    file = folder / f"norms{suffix}.png"
+    plots.save(plots.norms([*runs, *optimal], title), file)
+    caption = "joint-velocity norm and torque norm over time" + (
+        "; the whole-trajectory optimum (W = I) dotted" if optimal else ""
+    )
+    made.append((file, caption))
     for name, draw, caption in (
-        ("norms", plots.norms, "joint-velocity norm and torque norm over time"),
         ("joints", plots.joints, "joint positions, velocities and torques; the paper's torque limits dotted"),
         (
             "motion",
@@ -194,9 +240,15 @@ def write_seed_report(
     console: Console | None = None,
     title: str = "mintorque: the seed reproduced",
     intro: str = SEED_INTRO,
+    optima: Sequence[Any] = (),
 ) -> list[dict[str, Any]]:
-    """metrics.csv, the time series, every figure and index.html for the seed's runs (per path)."""
+    """metrics.csv, the time series, every figure and index.html for the seed's runs (per path),
+    with the whole-trajectory optima (`optima`) as rows of their own and each run's cost_ratio."""
+    runs = [*runs, *(o.to_run() for o in optima)]
     rows = [run_row(run) for run in runs]
+    if optima:
+        add_cost_ratios(rows, runs, optima)
+    optimal = [r for r in runs if r.extra.get("method") == "OPT"]
     with atomic_directory(out) as tmp:
         write_rows(tmp / "metrics.csv", rows)
         (tmp / "series").mkdir()
@@ -206,13 +258,18 @@ def write_seed_report(
         for path in dict.fromkeys(r.task.name for r in runs):
             folder = tmp / path
             folder.mkdir()
-            local = [r for r in runs if r.task.name == path and not r.extra.get("bounded")]
+            local = [
+                r
+                for r in runs
+                if r.task.name == path and not r.extra.get("bounded") and r.extra.get("method") != "OPT"
+            ]
             undamped = [r for r in local if r.scheme.damping == 0]
             damped = [r for r in local if r.scheme.damping != 0]
             bounded = [r for r in runs if r.task.name == path and r.extra.get("bounded")]
             title = f"{path.capitalize()} path"
-            figures = _figure_set(undamped, folder, title, "")
-            figures += _figure_set(damped, folder, title, "_damped")
+            opt = [r for r in optimal if r.task.name == path and r.extra.get("weighting") == "I"]
+            figures = _figure_set(undamped, folder, title, "", opt)
+            figures += _figure_set(damped, folder, title, "_damped", opt)
             plots.save(plots.damping_comparison(undamped, damped, title), folder / "damping.png")
             figures.append((f"{path}/damping.png", f"{title}: damped against undamped"))
             if bounded:

@@ -59,6 +59,8 @@ def run_row(run: Run) -> dict[str, Any]:
 
 def run_filename(run: Run) -> str:
     """A file stem naming the run: path_method_dD, with _bounded or _mujoco when so."""
+    if run.extra.get("method") == "OPT":
+        return f"{run.task.name}_OPT_{run.extra['weighting']}{'_rest' if run.extra.get('rest') else ''}"
     stem = f"{run.task.name}_{run.scheme.method}_d{run.scheme.damping:g}"
     if run.extra.get("bounded"):
         stem += "_bounded"

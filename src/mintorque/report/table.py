@@ -22,6 +22,7 @@ COLUMNS = (
     ("peak_joint_speed", "peak ‖q̇‖\n[rad/s]", "{:.3f}"),
     ("final_joint_speed", "final ‖q̇‖\n[rad/s]", "{:.4f}"),
     ("peak_tracking_error", "track err\n[mm]", "{:.3f}"),
+    ("cost_ratio", "cost /\noptimum", "{:.3f}"),
     ("diverged", "diverged", "{}"),
 )
 

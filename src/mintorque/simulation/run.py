@@ -12,7 +12,7 @@ from mintorque.schemes.scheme import Scheme
 from mintorque.tasks.line import LineTask
 
 
-@dataclass
+@dataclass(eq=False)  # runs are records, compared by identity, not by their arrays
 class Run:
     """Samples k = 0 … K−1 of a run: t_k, q_k, q̇_k, q̈_k, τ_k, x_k = f(q_k), x_d(t_k).
 

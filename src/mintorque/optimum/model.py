@@ -1,0 +1,133 @@
+"""The planar arm's model in CasADi symbols, derived by automatic differentiation.
+
+Only the positions are written by hand: with absolute angles θ_i = q_1 + … + q_i and
+e(θ) = (cos θ, sin θ), the centre of mass of link i and the end effector are
+
+    p_i = Σ_{j<i} l_j e(θ_j) + c_i e(θ_i),     x = f(q) = Σ_j l_j e(θ_j).
+
+Everything else is differentiated from them, a second derivation of what
+:class:`~mintorque.robots.PlanarArm` writes in closed form:
+
+    J = ∂f/∂q,   h = J̇ q̇ = ∂(J q̇)/∂q · q̇,
+    M = Σ_i m_i J_ciᵀ J_ci + I_i 1_iᵀ 1_i,   J_ci = ∂p_i/∂q,
+    S_ik = Σ_j Γ_ijk q̇_j,   Γ_ijk = ½ (∂M_ik/∂q_j + ∂M_ij/∂q_k − ∂M_jk/∂q_i),
+    g = ∂V/∂q,   V = −Σ_i m_i g₀ · p_i.
+
+The torque the NLP uses, τ = M q̈ + S q̇ + g, comes from the recursive Newton–Euler algorithm
+instead (:func:`rnea`, O(n) operations rather than the O(n³) of the Christoffel sum, which keeps
+the NLP's exact Hessian cheap); S q̇ is the same vector for every factorisation of the Coriolis
+terms, so the two must agree, and the tests check both against PlanarArm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from mintorque.robots.planar import PlanarArm
+from mintorque.schemes.objectives import Weighting
+
+
+@dataclass(frozen=True)
+class SymbolicArm:
+    """CasADi functions of a planar arm: M(q), S(q, q̇), Sqd(q, q̇) = S q̇, g(q), f(q), J(q),
+    h(q, q̇) and tau(q, q̇, q̈); all SX, so they can be expanded and mapped."""
+
+    n: int
+    M: ca.Function
+    S: ca.Function
+    Sqd: ca.Function
+    g: ca.Function
+    f: ca.Function
+    J: ca.Function
+    h: ca.Function
+    tau: ca.Function
+
+
+def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
+    """The model of `robot` as CasADi SX functions (see the module docstring)."""
+    n = robot.n
+    q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
+    theta = ca.cumsum(q)
+    e = [ca.vertcat(ca.cos(theta[j]), ca.sin(theta[j])) for j in range(n)]
+    x = sum((robot.lengths[j] * e[j] for j in range(n)), ca.SX.zeros(2))
+    J = ca.jacobian(x, q)
+    h = ca.jtimes(J @ qd, q, qd)
+    M = ca.SX.zeros(n, n)
+    V = ca.SX.zeros(1)
+    g0 = ca.DM(robot.gravity_vector)
+    for i in range(n):
+        p = sum((robot.lengths[j] * e[j] for j in range(i)), ca.SX.zeros(2)) + robot.com[i] * e[i]
+        Jc = ca.jacobian(p, q)
+        ones = ca.DM([1.0] * (i + 1) + [0.0] * (n - i - 1))
+        M += robot.masses[i] * (Jc.T @ Jc) + robot.inertias[i] * (ones @ ones.T)
+        V -= robot.masses[i] * ca.dot(g0, p)
+    dM = [ca.jacobian(M[:, k], q) for k in range(n)]  # dM[k][i, j] = ∂M_ik/∂q_j
+    S = ca.SX.zeros(n, n)
+    for i in range(n):
+        for k in range(n):
+            S[i, k] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[k][j, i]) * qd[j] for j in range(n))
+    g = ca.gradient(V, q)
+    Sqd = rnea(robot, q, qd, ca.SX.zeros(n)) - rnea(robot, q, ca.SX.zeros(n), ca.SX.zeros(n))
+    return SymbolicArm(
+        n=n,
+        M=ca.Function("M", [q], [M], ["q"], ["M"]),
+        S=ca.Function("S", [q, qd], [S], ["q", "qd"], ["S"]),
+        Sqd=ca.Function("Sqd", [q, qd], [Sqd], ["q", "qd"], ["Sqd"]),
+        g=ca.Function("g", [q], [g], ["q"], ["g"]),
+        f=ca.Function("f", [q], [x], ["q"], ["x"]),
+        J=ca.Function("J", [q], [J], ["q"], ["J"]),
+        h=ca.Function("h", [q, qd], [h], ["q", "qd"], ["h"]),
+        tau=ca.Function("tau", [q, qd, qdd], [rnea(robot, q, qd, qdd)], ["q", "qd", "qdd"], ["tau"]),
+    )
+
+
+def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    """a × b of two planar vectors, the z component: a_x b_y − a_y b_x."""
+    return a[0] * b[1] - a[1] * b[0]
+
+
+def rnea(robot: PlanarArm, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
+    """τ = M(q) q̈ + S(q, q̇) q̇ + g(q) by the recursive Newton–Euler algorithm of a planar arm.
+
+    Forward, with ω_i = Σ_{j≤i} q̇_j, α_i = Σ_{j≤i} q̈_j and a_i the acceleration of joint i:
+        a_ci = a_i + c_i (α_i e⊥_i − ω_i² e_i),   a_{i+1} = a_i + l_i (α_i e⊥_i − ω_i² e_i);
+    backward, with the force f_i and moment n_i that link i−1 exerts on link i:
+        f_i = m_i (a_ci − g₀) + f_{i+1},
+        n_i = n_{i+1} + I_i α_i + c_i e_i × m_i (a_ci − g₀) + l_i e_i × f_{i+1},   τ_i = n_i.
+    """
+    n = robot.n
+    theta, omega, alpha = ca.cumsum(q), ca.cumsum(qd), ca.cumsum(qdd)
+    g0 = ca.DM(robot.gravity_vector)
+    a = ca.SX.zeros(2)
+    inertial = []  # m_i (a_ci − g₀) and the unit vector e_i of every link
+    for i in range(n):
+        e = ca.vertcat(ca.cos(theta[i]), ca.sin(theta[i]))
+        e_perp = ca.vertcat(-e[1], e[0])
+        rate = alpha[i] * e_perp - omega[i] ** 2 * e
+        inertial.append((robot.masses[i] * (a + robot.com[i] * rate - g0), e))
+        a = a + robot.lengths[i] * rate
+    f, moment = ca.SX.zeros(2), ca.SX.zeros(1)
+    tau = [ca.SX.zeros(1)] * n
+    for i in reversed(range(n)):
+        F, e = inertial[i]
+        moment = (
+            moment
+            + robot.inertias[i] * alpha[i]
+            + robot.com[i] * _cross(e, F)
+            + robot.lengths[i] * _cross(e, f)
+        )
+        f = F + f
+        tau[i] = moment
+    return ca.vertcat(*tau)
+
+
+def weighted_norm_sq(weighting: Weighting, M: ca.SX, tau: ca.SX) -> ca.SX:
+    """‖τ‖²_W = τᵀ W τ with W = I, M⁻¹ or M⁻² (M⁻¹ τ by a symbolic solve, never an inverse)."""
+    if weighting is Weighting.I:
+        return ca.dot(tau, tau)
+    Minv_tau = ca.solve(M, tau)
+    if weighting is Weighting.Minv:
+        return ca.dot(tau, Minv_tau)
+    return ca.dot(Minv_tau, Minv_tau)

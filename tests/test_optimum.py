@@ -1,0 +1,203 @@
+"""The whole-trajectory optimum: its CasADi model, its KKT conditions, and the bound it gives."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mintorque import LineTask, PlanarArm
+from mintorque.optimum import (
+    CONVERGED,
+    OptimumError,
+    OptimumResult,
+    TrajectoryNLP,
+    TrajectoryProblem,
+    constraint_violation,
+    local_starts,
+    multistart,
+    residuals,
+    run_cost,
+    symbolic_arm,
+)
+from mintorque.report.outputs import run_row
+from mintorque.schemes import Weighting
+from mintorque.simulation import Run
+from strategies import arm_states, speeds
+
+TS = 2e-3  # short tasks at 2 ms keep N ≈ 150–220 samples
+CASES = {
+    # name: (arm, q0 in degrees, direction, length)
+    "seed-3R": (PlanarArm.seed(), (-45.0, 135.0, -135.0), (1.0, 1.0), 0.04),
+    "3R-other": (PlanarArm.seed(), (30.0, -70.0, 100.0), (-0.3, 1.0), 0.03),
+    "5R-gravity": (PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81)),
+                   (60.0, -30.0, -30.0, -30.0, -30.0), (0.2, -1.0), 0.04),
+}  # fmt: skip
+
+
+def problem(case: str, weighting: Weighting = Weighting.I, **kwargs: object) -> TrajectoryProblem:
+    arm, q0_deg, direction, length = CASES[case]
+    q0 = np.radians(q0_deg)
+    task = LineTask.from_start(arm.f(q0), direction, length, 1.0, name=case)
+    return TrajectoryProblem(arm, task, tuple(q0), weighting, ts=TS, **kwargs)  # type: ignore[arg-type]
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, list[Run]]:
+    """The six local schemes, undamped and with D = 10 I, on every case."""
+    return {case: local_starts(problem(case)) for case in CASES}
+
+
+@pytest.fixture(scope="module")
+def solved(
+    runs: dict[str, list[Run]],
+) -> dict[tuple[str, Weighting, bool], tuple[TrajectoryNLP, OptimumResult]]:
+    """Each case's optimum for every W, and with `rest` for W = I, from the local runs."""
+    out = {}
+    for case in CASES:
+        for weighting in Weighting:
+            for rest in (False, True) if weighting is Weighting.I else (False,):
+                p = problem(case, weighting, rest=rest)
+                nlp = TrajectoryNLP(p)
+                results = [nlp.solve(run) for run in runs[case][::5]]  # MTN, MBSIWP, MTSIWN D=10I
+                out[case, weighting, rest] = nlp, min(results, key=lambda r: r.cost if r.success else np.inf)
+    return out
+
+
+# ------------------------------------------------------------------------------------ the model
+@given(arm_states(), st.data())
+def test_symbolic_model_equals_planar_arm(state: tuple, data: st.DataObject) -> None:
+    arm, q, qd = state
+    qdd = data.draw(speeds(arm.n))
+    model = symbolic_arm(arm)
+
+    def close(symbolic: object, numeric: np.ndarray) -> None:
+        value = np.asarray(symbolic).reshape(numeric.shape)
+        np.testing.assert_allclose(value, numeric, rtol=1e-10, atol=1e-10)
+
+    close(model.M(q), arm.M(q))
+    close(model.S(q, qd), arm.S(q, qd))
+    close(model.Sqd(q, qd), arm.S(q, qd) @ qd)
+    close(model.g(q), arm.g(q))
+    close(model.f(q), arm.f(q))
+    close(model.J(q), arm.J(q))
+    close(model.h(q, qd), arm.h(q, qd))
+    close(model.tau(q, qd, qdd), arm.tau(q, qd, qdd))
+
+
+# ------------------------------------------------------------------------- the problem's residuals
+def test_local_runs_are_feasible(runs: dict[str, list[Run]]) -> None:
+    """Every local run satisfies the integration, the start and the task constraint to round-off."""
+    for case, case_runs in runs.items():
+        p = problem(case)
+        for run in case_runs:
+            assert not run.diverged
+            assert constraint_violation(p, run.q, run.qd, run.qdd) < 1e-11, (case, run.scheme.label())
+
+
+def test_residuals_see_a_violation(runs: dict[str, list[Run]]) -> None:
+    run, p = runs["seed-3R"][0], problem("seed-3R")
+    qdd = run.qdd.copy()
+    qdd[50, 1] += 1e-3
+    found = residuals(p, run.q, run.qd, qdd)
+    assert found["integration"] > 1e-10 and found["task"] > 1e-5
+
+
+# ----------------------------------------------------------------------------------- the optimum
+@pytest.mark.parametrize("weighting", list(Weighting), ids=lambda w: w.name)
+@pytest.mark.parametrize("case", list(CASES))
+def test_optimum_satisfies_kkt(solved: dict, case: str, weighting: Weighting) -> None:
+    nlp, result = solved[case, weighting, False]
+    assert result.success and result.status == "Solve_Succeeded"
+    assert result.violation < 1e-8
+    f, g = nlp.evaluate(result.z)
+    assert f == pytest.approx(result.cost, rel=1e-10)  # the NLP's objective is the NumPy cost
+    assert np.abs(g).max() < 1e-8
+    stationarity = nlp.stationarity(result.z, result.lam_g)
+    assert np.abs(stationarity).max() < 1e-7 * max(1.0, np.abs(nlp.objective_gradient(result.z)).max())
+
+
+@pytest.mark.parametrize("weighting", list(Weighting), ids=lambda w: w.name)
+@pytest.mark.parametrize("case", list(CASES))
+def test_optimum_bounds_every_local_scheme(
+    solved: dict, runs: dict[str, list[Run]], case: str, weighting: Weighting
+) -> None:
+    """Σ‖τ‖²_W T_s of the optimum is at most that of each of the twelve local runs, same W."""
+    _, result = solved[case, weighting, False]
+    for run in runs[case]:
+        assert result.cost <= run_cost(run, weighting) * (1 + 1e-9), run.scheme.label()
+
+
+def test_optimum_time_series_are_a_run(solved: dict, runs: dict[str, list[Run]]) -> None:
+    _, result = solved["seed-3R", Weighting.I, False]
+    local = runs["seed-3R"][0]
+    for name in ("t", "q", "qd", "qdd", "tau", "x", "x_d"):
+        assert getattr(result, name).shape == getattr(local, name).shape, name
+    np.testing.assert_allclose(result.x_d, local.x_d, atol=1e-15)
+    arm = result.problem.robot
+    np.testing.assert_allclose(result.tau[7], arm.tau(result.q[7], result.qd[7], result.qdd[7]))
+    row = run_row(result.to_run())
+    assert row["method"] == "OPT" and row["path"] == "seed-3R" and row["objective"] == result.cost
+    assert result.metrics()["torque_norm_sq_integral"] == pytest.approx(result.cost, rel=1e-12)
+    assert row["torque_norm_sq_integral"] == pytest.approx(result.cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_rest_stops_the_self_motion(solved: dict, case: str) -> None:
+    _, free = solved[case, Weighting.I, False]
+    nlp, rest = solved[case, Weighting.I, True]
+    assert rest.success and rest.violation < 1e-8
+    assert np.abs(nlp.stationarity(rest.z, rest.lam_g)).max() < 1e-7 * max(
+        1.0, np.abs(nlp.objective_gradient(rest.z)).max()
+    )
+
+    def null_part(result: OptimumResult) -> float:
+        J = result.problem.robot.J(result.q[-1])
+        qd = result.qd[-1]
+        return float(np.abs(qd - np.linalg.pinv(J) @ J @ qd).max())
+
+    assert null_part(rest) < 1e-8
+    assert null_part(free) > 1e-4  # without `rest` the arm is still moving in its null space
+    assert rest.cost >= free.cost * (1 - 1e-9)
+
+
+def test_torque_bounds_are_respected(solved: dict, runs: dict[str, list[Run]]) -> None:
+    _, free = solved["seed-3R", Weighting.I, False]
+    peak = np.abs(free.tau).max(axis=0)
+    limits = (0.8 * peak[0], 2.0 * peak[1], 2.0 * peak[2])  # lowering joint 1's peak is feasible
+    p = problem("seed-3R", torque_limits=limits)
+    result = multistart(p, runs["seed-3R"][:2])
+    assert result.success and result.violation < 1e-8
+    assert np.all(np.abs(result.tau) <= np.asarray(limits) + 1e-6)
+    assert np.abs(result.tau[:, 0]).max() >= limits[0] * (1 - 1e-4)  # the bound is active (interior point)
+    assert result.cost >= free.cost
+
+
+# ---------------------------------------------------------------------------------------- failure
+def test_iteration_limit_is_a_failure(runs: dict[str, list[Run]]) -> None:
+    p = problem("seed-3R")
+    result = TrajectoryNLP(p, max_iter=1).solve(runs["seed-3R"][0])
+    assert not result.success and result.status == "Maximum_Iterations_Exceeded"
+    with pytest.raises(OptimumError, match="Maximum_Iterations_Exceeded") as error:
+        multistart(p, runs["seed-3R"][:2], max_iter=1)
+    assert "\n" not in str(error.value) and "none of 2 starts converged" in str(error.value)
+
+
+def test_infeasible_torque_bound_is_a_failure(runs: dict[str, list[Run]]) -> None:
+    p = problem("seed-3R", torque_limits=(1e-3, 1e-3, 1e-3))
+    result = TrajectoryNLP(p, max_iter=200).solve(runs["seed-3R"][0])
+    assert not result.success and result.status not in CONVERGED
+    assert result.violation > 1e-3
+    with pytest.raises(OptimumError, match=result.status):
+        multistart(p, runs["seed-3R"][:1], max_iter=200)
+
+
+def test_diverged_start_is_skipped(runs: dict[str, list[Run]]) -> None:
+    p = problem("seed-3R")
+    good = runs["seed-3R"][0]
+    bad = Run(good.robot, good.task, good.scheme, *(getattr(good, n)[:10] for n in
+              ("t", "q", "qd", "qdd", "tau", "x", "x_d")), diverged=True)  # fmt: skip
+    result = multistart(p, [bad, good])
+    assert result.success and result.start == good.scheme.label()
+    assert [a.success for a in result.attempts] == [False, True]
