@@ -24,4 +24,5 @@ for k in range(round(task.duration / scheme.ts) + 1):
         q, qd = q + qd * h + 0.5 * qdd * h**2, qd + qdd * h
 
 error = np.linalg.norm(task.desired(task.duration)[0] - arm.f(q))
-print(f"end-effector error at the end: {1e3 * error:.3f} mm, final joint speed {np.linalg.norm(qd):.4f} rad/s")
+speed = np.linalg.norm(qd)
+print(f"end-effector error at the end: {1e3 * error:.3f} mm, final joint speed {speed:.4f} rad/s")

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from mintorque.report.table import COLUMNS
+from mintorque.report.table import COLUMNS, WEIGHT_LABELS
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; }
@@ -32,6 +32,8 @@ def _table(rows: Sequence[dict[str, Any]]) -> str:
                 value = 1e3 * value
             elif key in ("diverged", "bounded"):
                 value = "yes" if value else "no"
+            elif key == "method" and value == "OPT":
+                value = f"OPT {WEIGHT_LABELS.get(row.get('weighting', ''), '')}".strip()
             cells.append(f"<td>{html.escape(fmt.format(value) if value != '' else '')}</td>")
         css = ' class="diverged"' if row.get("diverged") else ""
         body.append(f"<tr{css}>{''.join(cells)}</tr>")

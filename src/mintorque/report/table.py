@@ -9,6 +9,9 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
+#: how a whole-trajectory optimum's weighting is shown beside its name
+WEIGHT_LABELS = {"I": "I", "Minv": "M⁻¹", "Minv2": "M⁻²"}
+
 COLUMNS = (
     ("path", "path", "{}"),
     ("method", "method", "{}"),
@@ -39,6 +42,8 @@ def metrics_table(rows: Sequence[dict[str, Any]], title: str = "metrics") -> Tab
                 value = 1e3 * value
             elif key in ("diverged", "bounded"):
                 value = "yes" if value else "no"
+            elif key == "method" and value == "OPT":
+                value = f"OPT {WEIGHT_LABELS.get(row.get('weighting', ''), '')}".strip()
             cells.append(fmt.format(value) if value != "" else "")
         table.add_row(*cells)
     return table
