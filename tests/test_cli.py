@@ -197,7 +197,8 @@ def test_reproduce(tmp_path: Path) -> None:
     assert (out / "long" / "bounded.png").exists()
     assert len(list((out / "series").glob("*.csv"))) == 36
     page = (out / "index.html").read_text()
-    assert page.count("<img") == 19 and "MBSIWP" in page
+    assert page.count("<img") == 19 and "MBSIWP" in page and "OPT M⁻¹" in page
+    assert "<h1>mintorque: the seed reproduced</h1>" in page
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
 
 

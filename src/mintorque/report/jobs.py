@@ -230,7 +230,10 @@ SEED_INTRO = (
     "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
     "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
     "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
-    "K_P = 10 I, K_D = I. Time series in series/."
+    "K_P = 10 I, K_D = I. Then the six undamped schemes with the paper's torque limits (±54, ±24, ±6 N·m) "
+    "enforced on the long path (limits: yes), and the whole-trajectory optimum of each path for "
+    "W = I, M⁻¹ and M⁻² (OPT); cost / optimum is a run's Σ‖τ‖²_W Ts over the optimum's with the "
+    "scheme's own W. Time series in series/."
 )
 
 
@@ -266,16 +269,16 @@ def write_seed_report(
             undamped = [r for r in local if r.scheme.damping == 0]
             damped = [r for r in local if r.scheme.damping != 0]
             bounded = [r for r in runs if r.task.name == path and r.extra.get("bounded")]
-            title = f"{path.capitalize()} path"
+            heading = f"{path.capitalize()} path"
             opt = [r for r in optimal if r.task.name == path and r.extra.get("weighting") == "I"]
-            figures = _figure_set(undamped, folder, title, "", opt)
-            figures += _figure_set(damped, folder, title, "_damped", opt)
-            plots.save(plots.damping_comparison(undamped, damped, title), folder / "damping.png")
-            figures.append((f"{path}/damping.png", f"{title}: damped against undamped"))
+            figures = _figure_set(undamped, folder, heading, "", opt)
+            figures += _figure_set(damped, folder, heading, "_damped", opt)
+            plots.save(plots.damping_comparison(undamped, damped, heading), folder / "damping.png")
+            figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
             if bounded:
-                plots.save(plots.bounded_comparison(undamped, bounded, title), folder / "bounded.png")
-                figures.append((f"{path}/bounded.png", f"{title}: torque limits enforced against ignored"))
-            sections.append((title, figures))
+                plots.save(plots.bounded_comparison(undamped, bounded, heading), folder / "bounded.png")
+                figures.append((f"{path}/bounded.png", f"{heading}: torque limits enforced against ignored"))
+            sections.append((heading, figures))
         write_index(tmp / "index.html", title, intro, rows, sections)
     print_table(rows, title, console)
     return rows
