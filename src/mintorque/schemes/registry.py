@@ -18,8 +18,8 @@ class Method:
 
     @property
     def summary(self) -> str:
-        horizon = "τ_k and previewed τ_{k+1}" if self.preview else "τ_k"
-        return f"{self.name:<7} {self.title}: minimise ‖·‖²_W of {horizon}, W = {self.weighting.label}"
+        cost = "ω_k ‖τ_k‖²_W + ω_k+1 ‖τ_k+1‖²_W (one step previewed)" if self.preview else "‖τ_k‖²_W"
+        return f"{self.name:<7} {self.title}: min {cost}, W = {self.weighting.label}"
 
 
 METHODS: dict[str, Method] = {
