@@ -241,3 +241,9 @@ def run(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     sys.exit(run())
+
+
+from mintorque.sweeps.commands import plot_sweep, sweep  # noqa: E402
+
+main.add_command(sweep)
+main.add_command(plot_sweep, "plot-sweep")

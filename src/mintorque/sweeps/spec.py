@@ -1,0 +1,531 @@
+"""Sweep files: a base experiment and the keys to vary, expanded lazily into rollouts.
+
+A sweep file is an experiment file (the [robot], [task] and [control] tables of
+`mintorque simulate`, every key defaulting to the seed) with up to three more tables:
+
+    [sweep]   chunk = 256            rollouts per chunk: the unit of work, of a Parquet file, of resuming
+              base = "exp.toml"      optional: an experiment file to start from (relative to this
+                                     file); the [robot], [task], [control] keys here override its keys
+    [grid]    KEY = [v1, v2, …]                   each of these values
+              KEY = { start = a, stop = b, num = n }   n evenly spaced values from a to b, both
+                                                  included (real-valued keys)
+    [random]  samples = S                         number of random samples (required)
+              seed = 0                            seed of the sampler (default 0)
+              KEY = { low = a, high = b }         uniform on [a, b) (integers: a … b, both included;
+                                                  a list-valued key takes a list for a and b)
+              KEY = [v1, v2, …]                   one of the values, each equally likely
+
+KEY is `table.key` of the experiment (`control.method`, `control.preview`, `control.damping`,
+`task.length`, `robot.q0_deg`, …), or `table.key.i` for component i (1-based) of a list-valued
+key (`robot.q0_deg.2`: the start angle of joint 2, the other components those of the base).
+TOML nests dotted keys, so `control.method = [...]` and `"control.method" = [...]` are the same.
+A list-valued key swept whole takes a list of lists, e.g. `robot.q0_deg = [[-45, 135, -135], …]`.
+
+The rollouts are the cartesian product of the grid's keys (the last key varying fastest),
+repeated for each of the S random samples (S = 1 without [random]): rollout r is grid point
+g = r mod G of sample s = r div G, so the same random draws meet every grid point (MTN and MBP
+on the same random start configurations). Sample s's draws are the uniforms
+u[sD], …, u[sD + D − 1] of one PCG64 stream (D = one per key, or per component of a vector
+range), so any chunk is expanded without the others.
+
+Checked before anything runs, each failure one line: unknown tables and keys, empty lists and
+ranges, and every value (each grid value, each choice, both ends of each range) validated by
+the experiment schema (`mintorque.experiment.parse_config`) in the base; since the schema checks
+each key on its own, that is every rollout's configuration validated. What only a built
+experiment can tell (a line out of reach from that start, a singular start, a divergence) is a
+row of the results saying so.
+
+    # examples/sweeps/stability_map.toml: final joint speed over start configurations
+    [task]
+    path = "long"
+    [control]
+    damping = 0.0
+    [grid]
+    control.method = ["MTN", "MBP"]
+    robot.q0_deg.2 = { start = -175.0, stop = 175.0, num = 71 }
+    robot.q0_deg.3 = { start = -175.0, stop = 175.0, num = 71 }
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import types
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Union, get_args, get_origin
+
+import numpy as np
+from pydantic import BaseModel
+
+from mintorque.exceptions import ConfigError
+from mintorque.experiment import (
+    URDF_LINE,
+    ControlConfig,
+    ExperimentConfig,
+    RobotConfig,
+    TaskConfig,
+    parse_config,
+    read_toml,
+)
+from mintorque.robots import SEED_Q0_DEG
+from mintorque.schemes.registry import method as lookup_method
+from mintorque.tasks import SEED_DIRECTION
+
+#: version of the normalised document stored with the results
+FORMAT = 1
+DEFAULT_CHUNK = 256
+SECTIONS: dict[str, type[BaseModel]] = {"robot": RobotConfig, "task": TaskConfig, "control": ControlConfig}
+TABLES = (*SECTIONS, "sweep", "grid", "random")
+SWEEP_OPTIONS = ("chunk", "base")
+RANDOM_OPTIONS = ("samples", "seed")
+#: keys that only a line task reads
+LINE_KEYS = ("task.direction", "task.length", "task.accel")
+
+#: what one value of a key is: a column type of the results
+Kind = Literal["float", "int", "str", "bool", "floats", "strs"]
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept key: the values of its grid, the values a sample chooses from, or a range [low, high).
+
+    Values are as the schema validated them (integers of real-valued keys become floats; vectors
+    are tuples). A range has `low` and `high` (numbers, or tuples for a list-valued key) and no values.
+    """
+
+    key: str
+    kind: Kind
+    values: tuple[Any, ...] = ()
+    low: Any = None
+    high: Any = None
+
+    @property
+    def is_range(self) -> bool:
+        return self.low is not None
+
+    @property
+    def width(self) -> int:
+        """Uniforms a sample draws for this key: one per component of a vector range, else one."""
+        return len(self.low) if self.is_range and self.kind == "floats" else 1
+
+    def draw(self, u: np.ndarray) -> list[Any]:
+        """Values for B samples from their uniforms u ∈ [0, 1) (B × width)."""
+        if not self.is_range:
+            k = len(self.values)
+            return [self.values[i] for i in np.minimum((u[:, 0] * k).astype(np.int64), k - 1)]
+        if self.kind == "int":
+            span = self.high - self.low
+            steps = np.minimum(np.floor(u[:, 0] * (span + 1)).astype(np.int64), span)
+            return [int(self.low + i) for i in steps]
+        low, high = np.asarray(self.low, dtype=float), np.asarray(self.high, dtype=float)
+        x = low + u * (high - low) if self.kind == "floats" else low + u[:, 0] * (high - low)
+        return [tuple(float(v) for v in row) for row in x] if self.kind == "floats" else [float(v) for v in x]
+
+    def document(self) -> dict[str, Any]:
+        """The axis as JSON: key, kind, then values or low and high."""
+        out: dict[str, Any] = {"key": self.key, "kind": self.kind}
+        if self.is_range:
+            out.update(low=_plain(self.low), high=_plain(self.high))
+        else:
+            out["values"] = [_plain(v) for v in self.values]
+        return out
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A base experiment and its swept keys: G grid points × S samples = `size` rollouts, in chunks.
+
+    `rows(start, stop)` gives the swept values of rollouts start … stop − 1 and `config(values)`
+    the experiment document of one of them (the base with those values in it).
+    """
+
+    name: str
+    base: dict[str, dict[str, Any]]
+    grid: tuple[Axis, ...]
+    random: tuple[Axis, ...]
+    samples: int
+    seed: int
+    chunk: int
+    #: the most joints any rollout's robot can have: the per-joint metric columns
+    joints: int
+
+    @property
+    def axes(self) -> tuple[Axis, ...]:
+        return self.grid + self.random
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(axis.key for axis in self.axes)
+
+    @property
+    def grid_size(self) -> int:
+        return math.prod(len(axis.values) for axis in self.grid)
+
+    @property
+    def size(self) -> int:
+        return self.grid_size * self.samples
+
+    @property
+    def chunks(self) -> int:
+        return -(-self.size // self.chunk)
+
+    def chunk_runs(self, index: int) -> range:
+        """The run ids of chunk `index`."""
+        return range(index * self.chunk, min((index + 1) * self.chunk, self.size))
+
+    def uniforms(self, first: int, last: int) -> np.ndarray:
+        """The draws of samples first … last − 1: (last − first) × D uniforms of the seeded stream."""
+        width = sum(axis.width for axis in self.random)
+        bits = np.random.PCG64(self.seed)
+        bits.advance(first * width)
+        return np.random.Generator(bits).random((last - first, width))
+
+    def rows(self, start: int, stop: int) -> list[dict[str, Any]]:
+        """The swept values of rollouts start … stop − 1, one dict (key → value) each."""
+        runs = np.arange(start, stop)
+        sample, point = np.divmod(runs, self.grid_size)
+        columns: dict[str, list[Any]] = {}
+        if self.grid:
+            index = np.unravel_index(point, [len(axis.values) for axis in self.grid])
+            for axis, i in zip(self.grid, index, strict=True):
+                columns[axis.key] = [axis.values[k] for k in i]
+        if self.random and len(runs):
+            first = int(sample[0])
+            u = self.uniforms(first, int(sample[-1]) + 1)[sample - first]
+            column = 0
+            for axis in self.random:
+                columns[axis.key] = axis.draw(u[:, column : column + axis.width])
+                column += axis.width
+        return [{key: _plain(columns[key][i]) for key in self.keys} for i in range(len(runs))]
+
+    def config(self, values: dict[str, Any]) -> dict[str, dict[str, Any]]:
+        """The experiment document of one rollout: the base with its swept values in place."""
+        doc = {section: dict(table) for section, table in self.base.items()}
+        for key, value in values.items():
+            _assign(doc, key, value)
+        return doc
+
+    def document(self) -> dict[str, Any]:
+        """The normalised sweep, as JSON: what identifies it (not its name)."""
+        random = None
+        if self.random:
+            random = {"samples": self.samples, "seed": self.seed, "keys": [a.document() for a in self.random]}
+        return {
+            "format": FORMAT,
+            "base": self.base,
+            "grid": [axis.document() for axis in self.grid],
+            "random": random,
+            "chunk": self.chunk,
+        }
+
+    @property
+    def digest(self) -> str:
+        """SHA-256 of the normalised document: equal for the same rollouts in the same chunks."""
+        text = json.dumps(self.document(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _plain(value: Any) -> Any:
+    """Tuples as lists, so that values are what TOML and JSON give."""
+    return [_plain(v) for v in value] if isinstance(value, tuple | list) else value
+
+
+def _assign(doc: dict[str, dict[str, Any]], key: str, value: Any) -> None:
+    section, field, *component = key.split(".")
+    table = doc.setdefault(section, {})
+    if component:
+        vector = list(table[field])
+        vector[int(component[0]) - 1] = value
+        table[field] = vector
+    else:
+        table[field] = list(value) if isinstance(value, tuple | list) else value
+
+
+def _origins(annotation: Any) -> set[Any]:
+    """The types a field's annotation admits (list for list[...], Literal for literals)."""
+    if get_origin(annotation) in (Union, types.UnionType):
+        return set().union(*(_origins(a) for a in get_args(annotation)))
+    return {get_origin(annotation) or annotation}
+
+
+def _kind(value: Any) -> Kind | None:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    if isinstance(value, str):
+        return "str"
+    if isinstance(value, list | tuple) and value:
+        kinds = {_kind(v) for v in value}
+        if kinds <= {"float", "int"}:
+            return "floats"
+        if kinds == {"str"}:
+            return "strs"
+    return None
+
+
+def _swept_keys(table: dict[str, Any], where: str) -> list[tuple[str, Any]]:
+    """The (dotted key, specification) pairs of a [grid] or [random] table, keys checked."""
+    found: list[tuple[str, Any]] = []
+
+    def visit(parts: list[str], value: Any) -> None:
+        dotted = ".".join(parts)
+        section = parts[0]
+        if section not in SECTIONS:
+            raise ConfigError(
+                f"[{where}] {dotted}: unknown key; a swept key is robot.KEY, task.KEY or control.KEY"
+            )
+        if len(parts) == 1:
+            if not isinstance(value, dict):
+                example = next(iter(SECTIONS[section].model_fields))
+                raise ConfigError(f"[{where}] {section}: needs a key, e.g. {section}.{example}")
+            for name, inner in value.items():
+                visit([*parts, *name.split(".")], inner)
+            return
+        field = parts[1]
+        model = SECTIONS[section]
+        if field not in model.model_fields:
+            known = ", ".join(model.model_fields)
+            raise ConfigError(f"[{where}] {section}.{field}: unknown key {field!r} (known: {known})")
+        if len(parts) == 2 and isinstance(value, dict) and value and all(k.isdigit() for k in value):
+            for name, inner in value.items():
+                visit([*parts, name], inner)
+            return
+        if len(parts) == 3:
+            if list not in _origins(model.model_fields[field].annotation):
+                raise ConfigError(f"[{where}] {dotted}: {section}.{field} is not a list; sweep it whole")
+            if not parts[2].isdigit() or int(parts[2]) < 1:
+                raise ConfigError(f"[{where}] {dotted}: a component is numbered 1, 2, …, got {parts[2]!r}")
+        elif len(parts) > 3:
+            raise ConfigError(f"[{where}] {dotted}: unknown key; a swept key is table.key or table.key.i")
+        found.append((dotted, value))
+
+    for name, value in table.items():
+        visit(name.split("."), value)
+    return found
+
+
+class _Validator:
+    """Checks values of swept keys by the experiment schema, in the base experiment."""
+
+    def __init__(self, base: dict[str, dict[str, Any]]) -> None:
+        self.base = base
+
+    def value(self, key: str, value: Any, where: str) -> Any:
+        """The value as the schema validated it (in the base with only this key changed)."""
+        doc = {section: dict(table) for section, table in self.base.items()}
+        if isinstance(value, dict):
+            raise ConfigError(
+                f"[{where}] {key}: a value must be a number, string, boolean or list, got a table"
+            )
+        _assign(doc, key, value)
+        try:
+            config = parse_config(doc)
+        except ConfigError as error:
+            message = str(error)
+            section, field, *_ = key.split(".")
+            message = message.removeprefix(f"{section}.{field}: ")
+            raise ConfigError(f"[{where}] {key}: {message}") from None
+        section, field, *component = key.split(".")
+        out = getattr(getattr(config, section), field)
+        if component:
+            out = out[int(component[0]) - 1]
+        if key == "control.method":
+            try:
+                lookup_method(out)
+            except KeyError as error:
+                raise ConfigError(f"[{where}] {key}: {error.args[0]}") from None
+        return tuple(out) if isinstance(out, list) else out
+
+    def values(self, key: str, raw: Iterable[Any], where: str) -> tuple[tuple[Any, ...], Kind]:
+        out = tuple(self.value(key, v, where) for v in raw)
+        if not out:
+            raise ConfigError(f"[{where}] {key}: empty list; give at least one value")
+        kinds = {_kind(v) for v in out}
+        kind = kinds.pop() if len(kinds) == 1 else None
+        if kind is None:
+            raise ConfigError(f"[{where}] {key}: the values must all be of one kind, got {list(out)!r}")
+        return out, kind
+
+
+def _grid_axis(check: _Validator, key: str, raw: Any) -> Axis:
+    if isinstance(raw, list):
+        values, kind = check.values(key, raw, "grid")
+        return Axis(key, kind, values)
+    if isinstance(raw, dict) and set(raw) == {"start", "stop", "num"}:
+        num = raw["num"]
+        if type(num) is not int or num < 1:
+            raise ConfigError(f"[grid] {key}: num must be an integer ≥ 1, got {num!r}")
+        ends, kind = check.values(key, [raw["start"], raw["stop"]], "grid")
+        if kind != "float":
+            raise ConfigError(
+                f"[grid] {key}: start/stop/num is for real-valued keys; list the values instead"
+            )
+        values, _ = check.values(key, np.linspace(ends[0], ends[1], num).tolist(), "grid")
+        return Axis(key, "float", values)
+    if isinstance(raw, dict) and set(raw) == {"low", "high"}:
+        raise ConfigError(
+            f"[grid] {key}: {{low, high}} ranges are for [random]; "
+            "a grid takes a list or {start, stop, num}"
+        )
+    raise ConfigError(f"[grid] {key}: needs a list of values or {{start, stop, num}}, got {raw!r}")
+
+
+def _random_axis(check: _Validator, key: str, raw: Any) -> Axis:
+    if isinstance(raw, list):
+        values, kind = check.values(key, raw, "random")
+        return Axis(key, kind, values)
+    if not (isinstance(raw, dict) and set(raw) == {"low", "high"}):
+        raise ConfigError(
+            f"[random] {key}: needs {{low, high}} or a list of values to choose from, got {raw!r}"
+        )
+    (low, high), kind = check.values(key, [raw["low"], raw["high"]], "random")
+    if kind not in ("float", "int", "floats"):
+        raise ConfigError(f"[random] {key}: a range needs numbers; list the values to choose from instead")
+    if kind == "floats" and len(low) != len(high):
+        raise ConfigError(
+            f"[random] {key}: low and high need as many components, got {len(low)} and {len(high)}"
+        )
+    pairs = list(zip(low, high, strict=True)) if kind == "floats" else [(low, high)]
+    empty = [(a, b) for a, b in pairs if (b < a if kind == "int" else b <= a)]
+    if empty:
+        raise ConfigError(f"[random] {key}: empty range: low = {_plain(low)!r}, high = {_plain(high)!r}")
+    return Axis(key, kind, low=low, high=high)
+
+
+def _base_vector(config: ExperimentConfig, section: str, field: str) -> list[Any] | None:
+    """The value of a list-valued key in the base, or the default the experiment builder uses."""
+    value = getattr(getattr(config, section), field)
+    planar = config.robot.model == "planar"
+    if value is None and (section, field) == ("robot", "q0_deg"):
+        from mintorque.robots.urdf import PANDA_Q0_DEG
+
+        value = list(SEED_Q0_DEG) if planar else list(PANDA_Q0_DEG) if config.robot.model == "panda" else None
+    if value is None and (section, field) == ("task", "direction"):
+        value = list(SEED_DIRECTION) if planar else list(URDF_LINE["direction"])  # type: ignore[call-overload]
+    return list(value) if isinstance(value, list) else None
+
+
+def _option(table: dict[str, Any], where: str, name: str, default: int | None, least: int) -> int:
+    value = table.get(name, default)
+    if value is None:
+        raise ConfigError(f"[{where}] {name}: needed")
+    if type(value) is not int or value < least:
+        raise ConfigError(f"[{where}] {name}: must be an integer ≥ {least}, got {value!r}")
+    return value
+
+
+def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = None) -> Sweep:
+    """Check and normalise a decoded sweep file; raise ConfigError with one line on failure.
+
+    `root` is the folder that a relative `[sweep] base` is read from.
+    """
+    unknown = [t for t in data if t not in TABLES]
+    if unknown:
+        raise ConfigError(f"unknown table {unknown[0]!r} (known: {', '.join(TABLES)})")
+    for table in TABLES:
+        if table in data and not isinstance(data[table], dict):
+            raise ConfigError(f"{table}: must be a table ([{table}])")
+    options = data.get("sweep", {})
+    extra = [k for k in options if k not in SWEEP_OPTIONS]
+    if extra:
+        raise ConfigError(f"[sweep] unknown key {extra[0]!r} (known: {', '.join(SWEEP_OPTIONS)})")
+    chunk = _option(options, "sweep", "chunk", DEFAULT_CHUNK, 1)
+
+    base: dict[str, dict[str, Any]] = {}
+    if "base" in options:
+        if not isinstance(options["base"], str):
+            raise ConfigError(
+                f"[sweep] base: must be the path of an experiment file, got {options['base']!r}"
+            )
+        path = Path(options["base"])
+        path = path if path.is_absolute() or root is None else root / path
+        base = {k: dict(v) if isinstance(v, dict) else v for k, v in read_toml(path).items()}
+    for section in SECTIONS:
+        if section in data:
+            base[section] = {**base.get(section, {}), **data[section]}
+    config = parse_config(base)
+
+    grid_keys = _swept_keys(data.get("grid", {}), "grid")
+    random_table = dict(data.get("random", {}))
+    random_options = {k: random_table.pop(k) for k in RANDOM_OPTIONS if k in random_table}
+    random_keys = _swept_keys(random_table, "random")
+    if not grid_keys and not random_keys:
+        raise ConfigError("nothing to sweep: give keys to vary in [grid] or [random]")
+    if random_keys:
+        samples = _option(random_options, "random", "samples", None, 1)
+        seed = _option(random_options, "random", "seed", 0, 0)
+    elif random_options:
+        raise ConfigError(f"[random] {next(iter(random_options))}: there are no keys to sample")
+    else:
+        samples, seed = 1, 0
+
+    keys = [key for key, _ in grid_keys + random_keys]
+    table_of = {key: "random" for key, _ in random_keys} | {key: "grid" for key, _ in grid_keys}
+    for key in keys:
+        where = table_of[key]
+        if keys.count(key) > 1:
+            raise ConfigError(f"[{where}] {key}: swept twice (a key is in [grid] or in [random], once)")
+        parent = key.rsplit(".", 1)[0]
+        if key.count(".") == 2 and parent in keys:
+            raise ConfigError(f"[{where}] {key}: {parent} is swept whole too; sweep it whole or by component")
+    for key in keys:
+        if key.count(".") == 2:
+            section, field, index = key.split(".")
+            vector = _base_vector(config, section, field)
+            if vector is None:
+                raise ConfigError(
+                    f"[{table_of[key]}] {key}: sweeping a component needs {section}.{field} "
+                    "as a list in the base experiment"
+                )
+            if int(index) > len(vector):
+                raise ConfigError(
+                    f"[{table_of[key]}] {key}: {section}.{field} has {len(vector)} components in the base"
+                )
+            base.setdefault(section, {})[field] = vector
+    task_path = config.task.path or ("long" if config.robot.model == "planar" else "line")
+    if "task.path" not in keys and task_path != "line":
+        for key in keys:
+            if key.startswith(LINE_KEYS):
+                raise ConfigError(
+                    f"[{table_of[key]}] {key}: only for task.path = 'line'; the base's path is {task_path!r}"
+                )
+
+    check = _Validator(base)
+    grid = tuple(_grid_axis(check, key, raw) for key, raw in grid_keys)
+    random = tuple(_random_axis(check, key, raw) for key, raw in random_keys)
+    parse_config(base)  # the base with the filled-in vectors
+    return Sweep(name, base, grid, random, samples, seed, chunk, _joints(config, grid + random))
+
+
+def _joints(config: ExperimentConfig, axes: tuple[Axis, ...]) -> int:
+    """The most joints of any rollout that can run: the length of its start configuration."""
+    swept = {axis.key: axis for axis in axes}
+    if "robot.q0_deg" in swept:
+        axis = swept["robot.q0_deg"]
+        return len(axis.low) if axis.is_range else max(len(v) for v in axis.values)
+    models = swept["robot.model"].values if "robot.model" in swept else (config.robot.model,)
+    lengths = []
+    for model in models:
+        vector = _base_vector(
+            config.model_copy(update={"robot": config.robot.model_copy(update={"model": model})}),
+            "robot",
+            "q0_deg",
+        )
+        lengths.append(len(vector) if vector is not None else 0)
+    return max(lengths)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check the sweep file at `path`; errors name the file."""
+    path = Path(path)
+    data = read_toml(path)
+    try:
+        return parse_sweep(data, name=path.stem, root=path.parent)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None

@@ -1,0 +1,394 @@
+"""Sweeps: the file format, rows that fail without failing the sweep, local and Dask runs that agree
+row for row, dead workers, interrupted and resumed sweeps, bad input, and the figure."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from mintorque.cli import run
+from mintorque.sweeps import (
+    ChunkDone,
+    Sweep,
+    evaluate_chunk,
+    load_sweep,
+    parse_sweep,
+    read_results,
+    run_sweep,
+)
+from mintorque.sweeps import run as sweep_run
+from mintorque.sweeps.run import init_folder, write_chunk
+
+EXAMPLES = Path(__file__).parent.parent / "examples" / "sweeps"
+
+#: 2 × 10 grid points × 15 samples = 300 short-path rollouts in 15 chunks
+SMALL = """
+[task]
+path = "short"
+[sweep]
+chunk = 20
+[grid]
+control.method = ["MTN", "MBP"]
+robot.q0_deg.2 = { start = 20.0, stop = 160.0, num = 10 }
+[random]
+samples = 15
+seed = 3
+robot.q0_deg.3 = { low = -170.0, high = -10.0 }
+control.damping = [0.0, 10.0]
+"""
+
+#: 2 × 20 × 20 = 800 long-path rollouts in 16 chunks: long enough to interrupt
+LONG = """
+[task]
+path = "long"
+[sweep]
+chunk = 50
+[grid]
+control.method = ["MTN", "MBP"]
+robot.q0_deg.2 = { start = 10.0, stop = 170.0, num = 20 }
+robot.q0_deg.3 = { start = -170.0, stop = -10.0, num = 20 }
+"""
+
+
+def write(folder: Path, text: str, name: str = "sweep.toml") -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+def runs_once(out: Path, size: int) -> pa.Table:
+    table = read_results(out)
+    runs = table.column("run").to_pylist()
+    assert sorted(runs) == list(range(size)), "every rollout exactly once"
+    return table
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory: pytest.TempPathFactory) -> tuple[Sweep, Path, pa.Table]:
+    """The small sweep, its results folder from a local run on two processes, and its rows."""
+    folder = tmp_path_factory.mktemp("small")
+    sweep = load_sweep(write(folder, SMALL))
+    out = folder / "local"
+    summary = run_sweep(sweep, out, workers=2)
+    assert (summary.rollouts, summary.computed, summary.skipped) == (300, 300, 0)
+    return sweep, out, runs_once(out, 300)
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[str]:
+    """A Dask scheduler and two worker processes on 127.0.0.1; yields the scheduler's address."""
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as local:
+        yield local.scheduler_address
+
+
+# ---------------------------------------------------------------------------- the file format
+
+
+def test_rows_are_the_grid_times_the_samples(tmp_path: Path) -> None:
+    sweep = load_sweep(write(tmp_path, SMALL))
+    assert (sweep.grid_size, sweep.samples, sweep.size, sweep.chunks, sweep.joints) == (20, 15, 300, 15, 3)
+    rows = sweep.rows(0, sweep.size)
+    # the grid varies fastest, its last key first; every grid point meets the same draws
+    assert [r["control.method"] for r in rows[:11]] == ["MTN"] * 10 + ["MBP"]
+    assert [r["robot.q0_deg.2"] for r in rows[:3]] == pytest.approx([20.0, 35.5555, 51.1111], abs=1e-3)
+    for sample in range(15):
+        block = rows[20 * sample : 20 * (sample + 1)]
+        assert len({(r["robot.q0_deg.3"], r["control.damping"]) for r in block}) == 1
+    assert all(-170.0 <= r["robot.q0_deg.3"] < -10.0 for r in rows)
+    assert {r["control.damping"] for r in rows} == {0.0, 10.0}
+    # a chunk expands on its own to the same rows
+    assert [row for i in range(sweep.chunks) for row in sweep.rows(*_ends(sweep, i))] == rows
+    config = sweep.config(rows[0])
+    assert config["robot"]["q0_deg"] == [-45.0, 20.0, rows[0]["robot.q0_deg.3"]]
+    assert config["control"] == {"method": "MTN", "damping": rows[0]["control.damping"]}
+
+
+def _ends(sweep: Sweep, index: int) -> tuple[int, int]:
+    runs = sweep.chunk_runs(index)
+    return runs.start, runs.stop
+
+
+def test_the_digest_is_of_the_normalised_sweep(tmp_path: Path) -> None:
+    a = load_sweep(write(tmp_path, SMALL, "a.toml"))
+    b = load_sweep(write(tmp_path, SMALL.replace("num = 10", "num = 10 ").replace("20.0,", "20,"), "b.toml"))
+    c = load_sweep(write(tmp_path, SMALL.replace("seed = 3", "seed = 4"), "c.toml"))
+    assert a.digest == b.digest != c.digest
+    grid = parse_sweep({"grid": {"control": {"damping": [0, 10]}}})
+    same = parse_sweep({"grid": {"control.damping": [0.0, 10.0]}})
+    assert grid.digest == same.digest and grid.grid[0].values == (0.0, 10.0)
+
+
+def test_a_base_experiment_file_under_the_sweep_keys(tmp_path: Path) -> None:
+    base = Path(__file__).parent.parent / "examples" / "seed_long_mbp.toml"
+    text = f'[sweep]\nbase = "{base}"\n[control]\ndamping = 0.0\n[grid]\ncontrol.method = ["MTN", "MBP"]\n'
+    sweep = load_sweep(write(tmp_path, text))
+    assert sweep.base["control"]["damping"] == 0.0 and sweep.base["control"]["hold"] == 0.5
+    assert sweep.config(sweep.rows(0, 1)[0])["control"]["method"] == "MTN"
+
+
+def test_the_example_sweep_is_the_stability_map() -> None:
+    sweep = load_sweep(EXAMPLES / "stability_map.toml")
+    assert sweep.size == 2 * 71 * 71
+    assert sweep.keys == ("control.method", "robot.q0_deg.2", "robot.q0_deg.3")
+
+
+BAD = {
+    "unknown key": ("[grid]\ncontrol.metod = [1.0]", "unknown key 'metod'"),
+    "unknown table of keys": ('[grid]\ncontroller.method = ["MTN"]', "unknown key"),
+    "unknown table": ("[grids]\nx = 1", "unknown table 'grids'"),
+    "empty list": ("[grid]\ncontrol.method = []", "empty list"),
+    "empty range": ("[random]\nsamples = 3\ncontrol.damping = { low = 5.0, high = 1.0 }", "empty range"),
+    "empty linspace": ("[grid]\ncontrol.damping = { start = 0.0, stop = 1.0, num = 0 }", "num must be"),
+    "wrong type": ('[grid]\ncontrol.damping = ["ten"]', "valid number"),
+    "wrong integer": ("[grid]\ncontrol.preview = [1.5]", "valid integer"),
+    "unknown scheme": ('[grid]\ncontrol.method = ["MTX"]', "unknown scheme 'MTX'"),
+    "no such component": ("[grid]\nrobot.q0_deg.4 = [1.0]", "has 3 components"),
+    "no samples": ("[random]\ncontrol.damping = { low = 0.0, high = 1.0 }", "samples: needed"),
+    "nothing to sweep": ('[control]\nmethod = "MBP"', "nothing to sweep"),
+    "swept twice": (
+        "[grid]\ncontrol.damping = [0.0]\n[random]\nsamples = 2\ncontrol.damping = [1.0]",
+        "swept twice",
+    ),
+    "range of strings": (
+        '[random]\nsamples = 2\ncontrol.method = { low = "MTN", high = "MBP" }',
+        "needs numbers",
+    ),
+    "bad base": ("[control]\nmethod = 3\n[grid]\ncontrol.damping = [0.0]", "control.method"),
+    "line keys on the seed's path": ("[grid]\ntask.length = [0.5]", "only for task.path = 'line'"),
+    "not TOML": ("[grid\n", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", BAD, ids=list(BAD))
+def test_bad_sweep_file_is_one_line_and_nothing_written(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text, expected = BAD[case]
+    out = tmp_path / "out"
+    assert run(["sweep", str(write(tmp_path, text)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mintorque: error: "), err
+    assert expected in err[0]
+    assert not out.exists()
+
+
+def test_unreachable_scheduler_is_one_line_and_nothing_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep_run, "CONNECT_TIMEOUT", 1.0)
+    file, out = write(tmp_path, SMALL), tmp_path / "out"
+    for address in ("tcp://127.0.0.1:1", "localhost:port"):
+        assert run(["sweep", str(file), "--out", str(out), "--cluster", address]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("mintorque: error: ") and address in err[0], err
+        assert not out.exists()
+
+
+def test_a_folder_of_another_sweep_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    init_folder(out, load_sweep(write(tmp_path, SMALL, "a.toml")))
+    before = (out / "_sweep.json").read_text()
+    other = write(tmp_path, SMALL.replace("seed = 3", "seed = 4"), "b.toml")
+    assert run(["sweep", str(other), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds another sweep" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["_sweep.json"]
+    assert (out / "_sweep.json").read_text() == before
+
+
+# ---------------------------------------------------------------------------- rows that fail
+
+
+def test_rollouts_that_fail_or_diverge_are_rows_saying_so() -> None:
+    sweep = parse_sweep(
+        {
+            "task": {"path": "long"},
+            "control": {"method": "MTN", "damping": 0.0},
+            "grid": {
+                "robot": {
+                    "q0_deg": [
+                        [-45.0, 135.0, -135.0],  # the seed: runs
+                        [-45.0, 0.0, 0.0],  # stretched: J(q0) loses rank
+                        [-45.0, 20.0, 20.0],  # the line leaves the workspace
+                        [-45.0, -175.0, 165.0],  # MTN whips past 10⁴ rad/s
+                    ]
+                },
+                "control.weights": [[1.0, 1.0], [1.0, -1.0]],  # ω_k+1 < 0: only the scheme rejects it
+            },
+        }
+    )
+    rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    assert [r["status"] for r in rows] == [
+        "ok",
+        "failed",
+        "failed",
+        "failed",
+        "failed",
+        "failed",
+        "diverged",
+        "failed",
+    ]
+    assert "loses rank" in rows[2]["error"] and "leaves the reachable workspace" in rows[4]["error"]
+    assert "weights" in rows[1]["error"]
+    assert rows[0]["error"] is None and rows[0]["final_joint_speed"] == pytest.approx(4.6362, abs=1e-4)
+    assert rows[6]["diverged"] and rows[6]["samples"] < 1823
+    assert rows[2]["final_joint_speed"] is None
+
+
+def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    sweep = parse_sweep({"task": {"path": "short"}, "grid": {"control.bounded": [False, True]}})
+    unbounded, bounded = evaluate_chunk(sweep, 0).table.to_pylist()
+    assert unbounded["status"] == bounded["status"] == "ok"
+    assert unbounded["relaxed_steps"] is None and bounded["relaxed_steps"] == 0
+    # the short path stays inside the paper's limits: the bounded QP path gives the batch's numbers
+    for name in ("peak_torque_norm", "work", "final_joint_speed", "peak_torque_j2"):
+        assert bounded[name] == pytest.approx(unbounded[name], rel=1e-9)
+
+    def broken(e: object) -> None:
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr(sweep_run, "_run_one", broken)
+    unbounded, bounded = evaluate_chunk(sweep, 0).table.to_pylist()
+    assert unbounded["status"] == "ok"
+    assert (bounded["status"], bounded["error"]) == ("failed", "RuntimeError: solver exploded")
+
+
+# ---------------------------------------------------------------------------- local, Dask, dead workers
+
+
+def test_dask_cluster_gives_the_same_rows_as_the_local_run(
+    small: tuple[Sweep, Path, pa.Table], cluster: str, tmp_path: Path
+) -> None:
+    sweep, _, local = small
+    summary = run_sweep(sweep, tmp_path / "dask", cluster=cluster)
+    assert summary.computed == 300
+    assert runs_once(tmp_path / "dask", 300).equals(local)
+
+
+def test_dask_worker_killed_mid_sweep(
+    small: tuple[Sweep, Path, pa.Table], cluster: str, tmp_path: Path
+) -> None:
+    from distributed import Client
+
+    sweep, _, local = small
+    with Client(cluster) as client:
+        pids = client.run(os.getpid)
+    killed: list[int] = []
+
+    def kill_one(done: ChunkDone) -> None:
+        if not killed:  # the worker that just finished a chunk, and was given the next one
+            victim = done.pid if done.pid in pids.values() else next(iter(pids.values()))
+            os.kill(victim, signal.SIGKILL)
+            killed.append(victim)
+
+    summary = run_sweep(sweep, tmp_path / "dask", cluster=cluster, on_chunk=kill_one)
+    assert killed and summary.computed == 300
+    assert runs_once(tmp_path / "dask", 300).equals(local)
+
+
+def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_path: Path) -> None:
+    sweep, _, local = small
+    killed: list[int] = []
+    pids: set[int] = set()
+
+    def kill_one(done: ChunkDone) -> None:
+        pids.add(done.pid)
+        if not killed:
+            os.kill(done.pid, signal.SIGKILL)
+            killed.append(done.pid)
+
+    summary = run_sweep(sweep, tmp_path / "out", workers=2, on_chunk=kill_one)
+    assert summary.computed == 300 and len(pids) > 2  # the broken pool was restarted
+    assert runs_once(tmp_path / "out", 300).equals(local)
+
+
+# ---------------------------------------------------------------------------- interrupted, resumed
+
+
+def test_interrupted_sweep_resumes_without_recomputing(
+    small: tuple[Sweep, Path, pa.Table], tmp_path: Path
+) -> None:
+    sweep, _, local = small
+    out = tmp_path / "out"
+    first: list[int] = []
+
+    def stop_after_three(done: ChunkDone) -> None:
+        first.append(done.index)
+        if len(first) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, workers=2, on_chunk=stop_after_three)
+    on_disk = {p.name: p.stat().st_mtime_ns for p in out.glob("chunk-*.parquet")}
+    assert len(on_disk) == 3 and not list(out.glob(".*"))
+    second: list[int] = []
+    summary = run_sweep(sweep, out, workers=2, on_chunk=lambda done: second.append(done.index))
+    assert sorted(first + second) == list(range(sweep.chunks))  # none computed twice
+    assert (summary.skipped, summary.computed) == (60, 240)
+    assert {name: (out / name).stat().st_mtime_ns for name in on_disk} == on_disk
+    assert runs_once(out, 300).equals(local)
+    assert pq.read_table(out).num_rows == 300  # the folder is a Parquet dataset as it is
+
+
+@pytest.mark.slow
+def test_ctrl_c_and_a_killed_client_resume(tmp_path: Path) -> None:
+    file = write(tmp_path, LONG)
+    sweep, out = load_sweep(file), tmp_path / "out"
+    command = [sys.executable, "-m", "mintorque", "sweep", str(file), "--out", str(out), "--workers", "2"]
+    on_disk: set[Path] = set()
+    for sig, status in ((signal.SIGINT, 130), (signal.SIGKILL, -signal.SIGKILL)):
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while not set(out.glob("chunk-*.parquet")) - on_disk and time.monotonic() < deadline:
+            time.sleep(0.05)
+        process.send_signal(sig)
+        _, err = process.communicate(timeout=30)
+        assert process.returncode == status, err
+        if sig == signal.SIGINT:
+            (line,) = err.strip().splitlines()
+            assert line.startswith("mintorque: interrupted;") and "run the same command to resume" in line
+        on_disk = set(out.glob("chunk-*.parquet"))
+        assert 0 < len(on_disk) < sweep.chunks
+    summary = run_sweep(sweep, out, workers=2)
+    assert summary.skipped == sum(pq.read_metadata(p).num_rows for p in on_disk)
+    assert summary.skipped + summary.computed == sweep.size
+    table = runs_once(out, sweep.size)
+    assert set(table.column("status").to_pylist()) <= {"ok", "diverged", "failed"}
+
+
+# ---------------------------------------------------------------------------- the figure
+
+
+def test_plot_sweep_writes_heat_maps_and_lines(tmp_path: Path, small: tuple[Sweep, Path, pa.Table]) -> None:
+    grid = load_sweep(write(tmp_path, LONG.replace("num = 20", "num = 4")))
+    out = tmp_path / "grid"
+    init_folder(out, grid)
+    for index in range(grid.chunks):
+        write_chunk(out, evaluate_chunk(grid, index))
+    files = [tmp_path / f"{name}.png" for name in ("heat", "line", "scatter")]
+    keys = ["--x", "robot.q0_deg.2", "--metric", "final_joint_speed"]
+    assert run(["plot-sweep", str(out), *keys, "--y", "robot.q0_deg.3", "--log", "--out", str(files[0])]) == 0
+    assert run(["plot-sweep", str(out), *keys, "--where", "robot.q0_deg.3=-170", "--out", str(files[1])]) == 0
+    assert run(["plot-sweep", str(small[1]), *keys, "--y", "robot.q0_deg.3", "--out", str(files[2])]) == 0
+    for file in files:
+        assert file.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert run(["plot-sweep", str(out), *keys, "--y", "robot.q0_deg.3"]) == 0
+    assert (out / "_plots" / "final_joint_speed_robot.q0_deg.2_robot.q0_deg.3.png").exists()
+    assert pq.read_table(out).num_rows == grid.size  # a figure in the folder leaves the dataset readable
+    assert run(["plot-sweep", str(out), "--x", "robot.q0_deg.2", "--metric", "nope"]) == 2
+    assert run(["plot-sweep", str(out), "--x", "control.damping", "--metric", "work"]) == 2
+    assert json.loads((out / "_sweep.json").read_text())["rollouts"] == grid.size
