@@ -41,6 +41,9 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
         for name, value in row.items():
             if name in ("path", "method", "damping", "preview", "plant", "bounded", "diverged"):
                 continue
+            if name.startswith("preview_"):  # the window's mean and range: p itself for a fixed window
+                assert value == row["preview"]
+                continue
             worst = max(worst, abs(value - float(ref[name])) / abs(float(ref[name])))
     # the runs are not chaotic: a convention that differs shows up far above round-off
     assert worst < 1e-8

@@ -111,15 +111,20 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     K = sample_count(task, 1e-3)
     params = arm_arrays(arm)
     x0, u = np.asarray(task.x0), np.asarray(task.direction)
-    empty1, empty2, empty_x, metrics = np.empty(0), np.empty((0, 3)), np.empty((0, 2)), np.zeros(12)
+    empty1, empty2, empty_x, metrics = (
+        np.empty(0),
+        np.empty((0, 3)),
+        np.empty((0, 2)),
+        np.zeros(kernels.N_SCALAR_METRICS + arm.n),
+    )
     token = (0.0,) * arm.n
 
     def rollout(name: str) -> Callable[[], object]:
         info = method(name)
         weight = WEIGHT_CODE[info.weighting]
         args = (q0, x0, u, task.length, task.profile.accel, K, 1e-3, weight, info.preview,
-                100, 0.0, 1.0, 1.0, 10.0, 1.0, 1.0, *params, False, empty1, empty2, empty2, empty2, empty2,
-                empty_x, empty_x, metrics, token)  # fmt: skip
+                100, np.zeros(5), 1, 1, False, 0.0, 1.0, 1.0, 10.0, 1.0, 1.0, *params, False, empty1, empty2,
+                empty2, empty2, empty2, empty_x, empty_x, metrics, token)  # fmt: skip
         return lambda: kernels.rollout(*args)
 
     start = time.perf_counter()

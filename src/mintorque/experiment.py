@@ -24,6 +24,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mintorque.exceptions import ConfigError, MintorqueError
+from mintorque.preview import named_policy
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.schemes import Scheme
 from mintorque.simulation import check_start
@@ -64,7 +65,8 @@ class TaskConfig(BaseModel):
 class ControlConfig(BaseModel):
     model_config = _STRICT
     method: str = "MBP"
-    preview: int = 100
+    #: the window p (samples), or a policy that changes it each step: "adaptive" or "learned"
+    preview: int | Literal["adaptive", "learned"] = 100
     damping: float = 0.0
     weights: list[float] = Field(default_factory=lambda: [1.0, 1.0])
     kp: float = 10.0
@@ -253,9 +255,13 @@ def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
     compensate = (
         cc.gravity_compensation if cc.gravity_compensation is not None else config.robot.model != "planar"
     )
+    window = None if isinstance(cc.preview, int) else named_policy(cc.preview)
+    p = cc.preview if isinstance(cc.preview, int) else named_policy(cc.preview).p_max
     scheme = Scheme(
-        cc.method, cc.damping, cc.preview, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts, compensate
+        cc.method, cc.damping, p, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts, compensate, window
     )
+    if window is not None and (cc.bounded or cc.plant != "ideal"):
+        raise ConfigError(f"control.preview: {cc.preview!r} runs on the ideal plant without torque bounds")
     if not (math.isfinite(cc.hold) and cc.hold >= 0):
         raise ConfigError(f"control.hold: must be non-negative, got {cc.hold}")
     if cc.substeps < 1:

@@ -22,8 +22,9 @@ import numpy as np
 from numba import njit, prange
 
 #: metric columns written by `rollout`, before the n per-joint peaks
-PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES = range(9)
-N_SCALAR_METRICS = 9
+(PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES,
+ PREVIEW_SUM, PREVIEW_MIN, PREVIEW_MAX) = range(12)  # fmt: skip
+N_SCALAR_METRICS = 12
 DIVERGENCE_SPEED = 1e4
 
 
@@ -376,6 +377,38 @@ def control_step(
     return True
 
 
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def window_policy(q, qd, t_left, accel, ts, theta, p_min, p_max, mass, length, com, inertia, grav, ws, ntok):
+    """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.preview.policy`.
+
+    φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(t_left, T̄)⁺ / T̄, A), T̄ = p_max T_s;
+    uses the k and k+ parts of the workspace as scratch (the control step refills them).
+    """
+    M, S, g, J, h, x = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    Mp, Sp, gp, Jp, hp, xp = ws[6], ws[7], ws[8], ws[9], ws[10], ws[11]
+    scratch, q_plus = ws[12], ws[26]
+    n = len(ntok)
+    T = p_max * ts
+    speed2 = 0.0
+    for i in range(n):
+        q_plus[i] = q[i] + qd[i] * T
+        speed2 += qd[i] * qd[i]
+    planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok)
+    planar_terms(q_plus, qd, mass, length, com, inertia, grav, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+    num, den = 0.0, 0.0
+    for a in range(n):
+        for c in range(n):
+            dm = Mp[a, c] - M[a, c]
+            num += dm * dm
+            den += M[a, c] * M[a, c]
+    left = min(max(t_left, 0.0), T) / T
+    v = theta[0] + theta[1] * (math.sqrt(speed2) * T) + theta[2] * math.sqrt(num / den)
+    v += theta[3] * left + theta[4] * accel
+    if not math.isfinite(v):
+        return p_max
+    return min(max(math.floor(v + 0.5), p_min), p_max)
+
+
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def rollout(
     q0,
@@ -388,6 +421,10 @@ def rollout(
     weight,
     preview,
     p,
+    theta,
+    p_min,
+    p_max,
+    variable,
     d,
     wk,
     wk1,
@@ -413,7 +450,8 @@ def rollout(
     """The closed loop from rest at q0 along x_d = x0 + s(t) u, for `samples` samples.
 
     Fills `metrics` (see the column constants) and, when `record`, the logs. Returns the number
-    of samples kept (fewer than `samples` when the run diverged).
+    of samples kept (fewer than `samples` when the run diverged). With `variable` (and a preview
+    scheme) the window p_k comes from the policy (θ, p_min, p_max) at each step, else p_k = p.
     """
     n = q0.shape[0]
     ws = make_workspace(n)
@@ -422,9 +460,10 @@ def rollout(
     qdd = np.zeros(n)
     tau = np.zeros(n)
     xr, xdr, xddr, xdd_prev = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
-    T = p * ts if preview else 0.0
+    Tf = 2.0 * math.sqrt(L / Aacc)
     for c in range(metrics.shape[0]):
         metrics[c] = 0.0
+    metrics[PREVIEW_MIN] = math.inf
     kept = 0
     diverged = False
     for k in range(samples):
@@ -439,6 +478,12 @@ def rollout(
             diverged = True
             break
         t = k * ts
+        pk = p
+        if variable and preview:
+            pk = window_policy(
+                q, qd, Tf - t, Aacc, ts, theta, p_min, p_max, mass, length, com, inertia, grav, ws, ntok
+            )
+        T = pk * ts if preview else 0.0
         s, sd, sdd = bang_bang(t, L, Aacc)
         sdd_prev = bang_bang(t + T, L, Aacc)[2]
         for i in range(2):
@@ -496,6 +541,10 @@ def rollout(
         metrics[PEAK_SPEED] = max(metrics[PEAK_SPEED], speed)
         metrics[FINAL_SPEED] = speed
         metrics[PEAK_ERR] = max(metrics[PEAK_ERR], err)
+        pw = pk if preview else 0
+        metrics[PREVIEW_SUM] += pw
+        metrics[PREVIEW_MIN] = min(metrics[PREVIEW_MIN], pw)
+        metrics[PREVIEW_MAX] = max(metrics[PREVIEW_MAX], pw)
         if record:
             t_log[k] = t
             for i in range(n):
@@ -527,6 +576,10 @@ def batch(
     weight,
     preview,
     p,
+    theta,
+    p_min,
+    p_max,
+    variable,
     d,
     wk,
     wk1,
@@ -541,7 +594,10 @@ def batch(
     out,
     ntok,
 ):
-    """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept."""
+    """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept.
+
+    One window policy (θ, p_min, p_max, variable) for all rollouts; with a fixed one p[b] is each one's p.
+    """
     B, n = Q0.shape
     empty1 = np.empty(0)
     empty2 = np.empty((0, n))
@@ -558,6 +614,10 @@ def batch(
             weight[bi],
             preview[bi],
             p[bi],
+            theta,
+            p_min,
+            p_max,
+            variable,
             d[bi],
             wk[bi],
             wk1[bi],

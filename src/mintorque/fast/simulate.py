@@ -11,6 +11,7 @@ import numpy as np
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import kernels
 from mintorque.metrics import METRIC_NAMES
+from mintorque.preview.policy import WindowPolicy
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
@@ -40,11 +41,19 @@ def arm_arrays(robot: PlanarArm) -> tuple[Array, Array, Array, Array, Array]:
     )
 
 
-def _scheme_args(scheme: Scheme) -> tuple[int, bool, int, float, float, float, float, float, float]:
+def policy_args(window: WindowPolicy | None) -> tuple[Array, int, int, bool]:
+    """(θ, p_min, p_max, variable) of a window policy for the kernels (a fixed window: variable False)."""
+    if window is None or window.constant:
+        return np.zeros(5), 1, 1, False
+    return np.asarray(window.theta, dtype=float), window.p_min, window.p_max, True
+
+
+def _scheme_args(scheme: Scheme) -> tuple[Any, ...]:
     return (
         WEIGHT_CODE[scheme.info.weighting],
         scheme.info.preview,
         scheme.preview,
+        *policy_args(scheme.window),
         scheme.damping,
         scheme.weights[0],
         scheme.weights[1],
@@ -75,17 +84,29 @@ def simulate_fast(
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
     x, x_d = np.empty((K, 2)), np.empty((K, 2))
     metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
-    kept = kernels.rollout(
+    kept = kernels.rollout(  # type: ignore[call-arg]
         q0, np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float), task.length,
         task.profile.accel, K, scheme.ts, *_scheme_args(scheme), *arm_arrays(robot),
         True, t, q, qd, qdd, tau, x, x_d, metrics, (0.0,) * n,
     )  # fmt: skip
     if progress is not None:
         progress(kept)
+    stats = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
     return Run(
         robot, task, scheme, t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept], x_d[:kept],
-        bool(metrics[kernels.DIVERGED]), extra={"plant": "ideal"},
+        bool(metrics[kernels.DIVERGED]), extra={"plant": "ideal", **stats},
     )  # fmt: skip
+
+
+def _window_stats(out: Array) -> dict[str, Array]:
+    """preview_mean, preview_min, preview_max from the kernels' metric rows (one value per row)."""
+    kept = out[:, kernels.SAMPLES]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {
+            "preview_mean": np.where(kept > 0, out[:, kernels.PREVIEW_SUM] / kept, np.nan),
+            "preview_min": np.where(kept > 0, out[:, kernels.PREVIEW_MIN], np.nan),
+            "preview_max": np.where(kept > 0, out[:, kernels.PREVIEW_MAX], np.nan),
+        }
 
 
 def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
@@ -141,11 +162,13 @@ def run_batch(
     hold: Array | float = 0.0,
     gravity_compensation: Array | bool = False,
     threads: int | None = None,
+    window: WindowPolicy | None = None,
 ) -> dict[str, np.ndarray]:
     """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
 
     q0 is B × n (rad), direction B × 2 (normalised here); every other argument is one value
-    for all rollouts or one per rollout. Returns the SPEC metrics plus `samples`.
+    for all rollouts or one per rollout; `window`, one policy for all, makes the preview window change
+    from step to step. Returns the SPEC metrics plus `samples` and preview_mean, _min and _max.
     """
     q0 = np.atleast_2d(np.asarray(q0, dtype=float))
     B, n = q0.shape
@@ -214,6 +237,7 @@ def run_batch(
             weight,
             is_preview,
             p,
+            *policy_args(window),
             d,
             np.ascontiguousarray(w[:, 0]),
             np.ascontiguousarray(w[:, 1]),
@@ -227,13 +251,13 @@ def run_batch(
     finally:
         numba.set_num_threads(previous)
     columns: dict[str, np.ndarray] = {
-        name: out[:, column]
-        for name, column in zip(METRIC_NAMES, range(kernels.N_SCALAR_METRICS - 2), strict=False)
+        name: out[:, column] for name, column in zip(METRIC_NAMES, range(len(METRIC_NAMES)), strict=True)
     }
     for i in range(n):
         columns[f"peak_torque_j{i + 1}"] = out[:, kernels.N_SCALAR_METRICS + i]
     columns["diverged"] = out[:, kernels.DIVERGED] > 0
     columns["samples"] = out[:, kernels.SAMPLES].astype(np.int64)
+    columns.update(_window_stats(out))
     return columns
 
 
@@ -254,7 +278,7 @@ class CompiledStep:
         self._token = (0.0,) * robot.n
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference) -> Step:
-        weight, preview, _, d, wk, wk1, kp, kd, gobj = self._args
+        weight, preview, _, _, _, _, _, d, wk, wk1, kp, kd, gobj = self._args
         qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
         ok = kernels.control_step(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),

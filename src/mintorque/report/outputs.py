@@ -45,7 +45,7 @@ def run_row(run: Run) -> dict[str, Any]:
         "path": run.task.name,
         "method": run.scheme.method,
         "damping": run.scheme.damping,
-        "preview": run.scheme.preview_steps,
+        "preview": run.scheme.preview_name,
         "plant": run.extra.get("plant", "ideal"),
         "bounded": bool(run.extra.get("bounded", False)),
     }

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintorque.exceptions import ConfigError
+from mintorque.preview.policy import WindowPolicy
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective
@@ -49,7 +50,8 @@ class Step:
 class Scheme:
     """One of the six schemes with its damping d, preview window p, weights (ω_k, ω_{k+1}),
     task gains K_P = kp I, K_D = kd I and sample time T_s = ts; with `gravity_compensation`
-    the objective measures τ − g(q) instead of τ."""
+    the objective measures τ − g(q) instead of τ. With a `window` policy the preview window
+    changes from step to step (p_k, see :mod:`mintorque.preview`); `preview` is then its p_max."""
 
     method: str = "MBP"
     damping: float = 0.0
@@ -59,6 +61,7 @@ class Scheme:
     kd: float = 1.0
     ts: float = 1e-3
     gravity_compensation: bool = False
+    window: WindowPolicy | None = None
     info: Method = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -78,6 +81,13 @@ class Scheme:
         if isinstance(self.preview, bool) or int(self.preview) != self.preview or self.preview < 1:
             raise ConfigError(f"control.preview: must be an integer ≥ 1, got {self.preview}")
         object.__setattr__(self, "preview", int(self.preview))
+        if self.window is not None:
+            if self.window.constant:  # a constant policy is the fixed window
+                p = self.window.window(np.array([1.0, 0.0, 0.0, 0.0, 0.0]))
+                object.__setattr__(self, "preview", p)
+                object.__setattr__(self, "window", None)
+            else:
+                object.__setattr__(self, "preview", self.window.p_max)
         weights = tuple(float(w) for w in self.weights)
         if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
             raise ConfigError(
@@ -95,9 +105,24 @@ class Scheme:
         """T = p T_s, the preview time (0 for an instantaneous scheme)."""
         return self.preview_steps * self.ts
 
+    @property
+    def preview_name(self) -> int | str:
+        """p (0 for an instantaneous scheme), or the window policy's name when p changes."""
+        if self.window is not None and self.info.preview:
+            return self.window.name
+        return self.preview_steps
+
+    def window_at(self, robot: Robot, q: Array, qd: Array, t_left: float, accel: float) -> int:
+        """p_k at the state (q_k, q̇_k), with T_f − t_k = t_left (p for a fixed window)."""
+        if self.window is None or not self.info.preview:
+            return self.preview_steps
+        return self.window.choose(robot, q, qd, t_left, accel, self.ts)
+
     def label(self) -> str:
         parts = [self.method]
-        if self.info.preview and self.preview != 100:
+        if self.info.preview and self.window is not None:
+            parts.append(f"p={self.window.name}")
+        elif self.info.preview and self.preview != 100:
             parts.append(f"p={self.preview}")
         if self.damping:
             parts.append(f"D={self.damping:g}I")
@@ -110,8 +135,11 @@ class Scheme:
         J = robot.J(q)
         return ref.xdd + self.kd * (ref.xd - J @ qd) + self.kp * (ref.x - robot.f(q)) - robot.h(q, qd)
 
-    def problem(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> LQProblem:
-        """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k)."""
+    def problem(
+        self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None
+    ) -> LQProblem:
+        """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k), with the window
+        p_k = p (default: the scheme's own p); ref.xdd_preview must be ẍ_d(t_k + p_k T_s)."""
         d, W = self.damping, self.info.weighting.W
         M, J = robot.M(q), robot.J(q)
         gamma = 0.0 if self.gravity_compensation else 1.0  # share of gravity in the objective
@@ -122,7 +150,7 @@ class Scheme:
         if not self.info.preview:
             Q, r = torque_objective([TorqueStage(M, e0, W(M), omega_k)])
             return LQProblem(Q, r, J, b_k)
-        n, T = robot.n, self.horizon
+        n, T = robot.n, (self.preview_steps if p is None else p) * self.ts
         q_plus = q + qd * T
         Mp, Jp = robot.M(q_plus), robot.J(q_plus)
         Sdp = robot.S(q_plus, qd) + d * Mp
@@ -135,8 +163,8 @@ class Scheme:
         Q, r = torque_objective([stage0, stage1])
         return LQProblem(Q, r, A, b)
 
-    def step(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Step:
+    def step(self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """q̈_k from the general solution, and the real torque τ_k = M q̈_k + S q̇_k + g."""
-        z = solve(self.problem(robot, q, qd, ref))
+        z = solve(self.problem(robot, q, qd, ref, p))
         qdd = z[: robot.n]
         return Step(qdd, robot.tau(q, qd, qdd))

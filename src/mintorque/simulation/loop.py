@@ -69,6 +69,10 @@ def simulate(
     task.check_reachable(robot)
     plant = plant or IdealPlant()
     step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
+    variable = scheme.window is not None and scheme.info.preview
+    if variable and stepper is not None:
+        raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
+    windows: list[int] = []
     ts, K, n = scheme.ts, sample_count(task, scheme.ts, hold), robot.n
     t = np.arange(K) * ts
     q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
@@ -81,9 +85,15 @@ def simulate(
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.linalg.norm(qd) > DIVERGENCE_SPEED:
             diverged = True
             break
-        ref = task.reference(t[k], scheme.horizon)
         try:
-            step = step_fn(q, qd, ref)
+            if variable:
+                p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.profile.accel)
+                ref = task.reference(t[k], p_k * ts)
+                step = scheme.step(robot, q, qd, ref, p_k)
+            else:
+                p_k = scheme.preview_steps
+                ref = task.reference(t[k], scheme.horizon)
+                step = step_fn(q, qd, ref)
         except np.linalg.LinAlgError:
             diverged = True
             break
@@ -93,13 +103,23 @@ def simulate(
         if getattr(step, "relaxed", False):  # a bounded scheme that had to relax the task
             relaxed.append(k)
         q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
+        windows.append(p_k)
         x_log[k], xd_log[k] = robot.f(q), ref.x
         plant.advance(step.tau, step.qdd, ts)
         if progress is not None:
             progress(1)
     else:
         k = K
+    extra = {"plant": plant.name, **window_stats(windows), **({"relaxed_steps": relaxed} if relaxed else {})}
     return Run(
         robot, task, scheme, t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k],
-        diverged, extra={"plant": plant.name, **({"relaxed_steps": relaxed} if relaxed else {})},
+        diverged, extra=extra,
     )  # fmt: skip
+
+
+def window_stats(windows: list[int]) -> dict[str, float]:
+    """preview_mean, preview_min and preview_max of the windows p_k of a run's samples."""
+    if not windows:
+        return {"preview_mean": float("nan"), "preview_min": float("nan"), "preview_max": float("nan")}
+    return {"preview_mean": float(np.mean(windows)), "preview_min": float(min(windows)),
+            "preview_max": float(max(windows))}  # fmt: skip

@@ -1,0 +1,79 @@
+"""Preview windows that change from step to step: fixed, adaptive and learned policies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mintorque import LineTask, PlanarArm, Scheme
+from mintorque.cli import run
+from mintorque.fast import run_batch, simulate_fast
+from mintorque.preview import ADAPTIVE, WindowPolicy, learned
+from mintorque.robots import SEED_Q0_DEG
+from mintorque.simulation import simulate
+
+
+@pytest.fixture(scope="module")
+def seed_short() -> tuple[PlanarArm, LineTask, np.ndarray]:
+    arm = PlanarArm.seed()
+    q0 = np.radians(SEED_Q0_DEG)
+    return arm, LineTask.seed("short", arm.f(q0)), q0
+
+
+class _Constant(WindowPolicy):
+    """A policy whose features are computed but whose output never changes (θ₁… ≠ 0, p_min = p_max)."""
+
+    @property
+    def constant(self) -> bool:
+        return False
+
+
+@pytest.mark.parametrize("method", ["MBP", "MBIWP", "MBSIWP"])
+def test_constant_window_is_the_fixed_scheme(method: str, seed_short: tuple) -> None:
+    arm, task, q0 = seed_short
+    fixed = Scheme(method, preview=37)
+    for policy in (WindowPolicy("c", (37.0, 0.0, 0.0, 0.0, 0.0), 1, 200), WindowPolicy.fixed(37)):
+        assert Scheme(method, window=policy) == fixed  # a constant policy is the fixed window
+    varying = Scheme(method, preview=37)
+    object.__setattr__(varying, "window", _Constant("c", (37.0, 5.0, 5.0, 5.0, 5.0), 37, 37))
+    a, b = simulate(arm, task, fixed, q0), simulate(arm, task, varying, q0)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert b.extra["preview_min"] == b.extra["preview_max"] == 37
+    fa, fb = simulate_fast(arm, task, fixed, q0), simulate_fast(arm, task, varying, q0)
+    np.testing.assert_array_equal(fa.tau, fb.tau)
+    args = (arm, q0[None, :], task.direction, task.length, task.profile.accel, method)
+    ba = run_batch(*args, preview=37)
+    bb = run_batch(*args, window=_Constant("c", (37.0, 1.0, 1.0, 1.0, 1.0), 37, 37))
+    assert ba["torque_norm_sq_integral"][0] == bb["torque_norm_sq_integral"][0]
+    assert bb["preview_min"][0] == bb["preview_max"][0] == 37
+
+
+def test_adaptive_window_compiled_equals_reference(seed_short: tuple) -> None:
+    arm, task, q0 = seed_short
+    scheme = Scheme("MBP", window=ADAPTIVE)
+    a, b = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
+    assert a.extra == b.extra
+    assert 20 <= a.extra["preview_min"] < a.extra["preview_max"] <= 200
+    np.testing.assert_allclose(a.tau, b.tau, rtol=1e-7, atol=1e-7 * np.abs(b.tau).max())
+
+
+def test_learned_policy_ships_with_the_package() -> None:
+    policy = learned()
+    assert policy.name == "learned" and 1 <= policy.p_min <= policy.p_max
+
+
+def test_bad_preview_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[control]\npreview = "sometimes"\n')
+    assert run(["simulate", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "control.preview" in err
+
+
+def test_adaptive_experiment_reports_the_window(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    good = tmp_path / "adaptive.toml"
+    good.write_text('[task]\npath = "short"\n[control]\npreview = "adaptive"\n')
+    assert run(["simulate", str(good), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "metrics.csv").read_text()
+    header, row = text.splitlines()[:2]
+    assert "preview_mean" in header and "adaptive" in row
