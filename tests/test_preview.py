@@ -77,3 +77,55 @@ def test_adaptive_experiment_reports_the_window(tmp_path) -> None:  # type: igno
     text = (tmp_path / "out" / "metrics.csv").read_text()
     header, row = text.splitlines()[:2]
     assert "preview_mean" in header and "adaptive" in row
+
+
+def test_environment_passes_gymnasium_checker() -> None:
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    from mintorque.preview.env import ENV_ID
+
+    env = gym.make(ENV_ID)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, done, _, _ = env.step(env.action_space.sample())
+        total += float(reward)
+        assert env.observation_space.contains(obs)
+    assert total < 0
+
+
+def test_training_writes_a_policy_that_loads(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "policy.json"
+    assert run(["train-preview", "--steps", "200", "--tasks", "4", "--out", str(out)]) == 0
+    from mintorque.preview import load_policy
+
+    policy = load_policy(out)
+    assert policy.p_min >= 1 and len(policy.theta) == 5
+
+
+@pytest.mark.slow
+def test_evaluate_preview_on_three_tasks(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "eval"
+    assert run(["evaluate-preview", "--tasks", "3", "--seed", "5", "--out", str(out)]) == 0
+    lines = (out / "summary.csv").read_text().splitlines()
+    assert len(lines) == 1 + 7 and lines[0].startswith("method,window,mean_cost_ratio")
+    assert (out / "cost_ratio.png").stat().st_size > 0
+    assert "learned" in capsys.readouterr().out
+
+
+def test_policy_file_that_does_not_parse_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert run(["evaluate-preview", "--tasks", "1", "--policy", str(bad), "--out", str(tmp_path / "e")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "not a window policy" in err
+
+
+def test_training_and_evaluation_tasks_differ() -> None:
+    from mintorque.preview.tasks import random_tasks
+
+    a, b = random_tasks(5, 0, "train"), random_tasks(5, 0, "evaluate")
+    assert not np.allclose(a.q0, b.q0)
+    np.testing.assert_array_equal(random_tasks(5, 0, "train").q0, a.q0)

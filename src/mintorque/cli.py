@@ -1,4 +1,5 @@
-"""The command line: `mintorque reproduce | simulate | optimal | bench | methods`.
+"""The command line: `mintorque reproduce | simulate | optimal | bench | methods | train-preview |
+evaluate-preview`.
 
 Bad input is reported as one line on stderr with exit status 2, before anything is written.
 """
@@ -198,6 +199,114 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
         click.echo(json.dumps(result))
     else:
         print_bench(result)
+
+
+@main.command("train-preview")
+@click.option(
+    "--steps",
+    type=click.IntRange(1, 1_000_000),
+    default=2000,
+    show_default=True,
+    help="Candidate policies evaluated by CMA-ES (each one a batch of compiled rollouts).",
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Seed of the training tasks and of CMA-ES."
+)
+@click.option(
+    "--tasks",
+    type=click.IntRange(1, 100_000),
+    default=64,
+    show_default=True,
+    help="Random training tasks each candidate is scored on.",
+)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=Path("learned.json"),
+    show_default=True,
+    help="JSON file for the trained window policy θ.",
+)
+def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
+    """Train the preview-window policy with CMA-ES on random line tasks of the seed's 3R."""
+    from rich.progress import Progress
+
+    from mintorque.preview.train import train
+
+    with Progress(transient=True) as bar:
+        job = bar.add_task("CMA-ES over the window policy", total=steps)
+        result = train(steps, seed, tasks, progress=lambda k: bar.advance(job, k))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(result.policy.to_json())
+    click.echo(
+        f"{result.evaluations} candidates: score {result.score:.4f} (fixed p = 100: {result.baseline:.4f}), "
+        f"θ = {[round(v, 3) for v in result.policy.theta]}; wrote {out}",
+        err=True,
+    )
+
+
+@main.command("evaluate-preview")
+@click.option(
+    "--tasks",
+    "count",
+    type=click.IntRange(1, 100_000),
+    default=20,
+    show_default=True,
+    help="Held-out random tasks (never the training ones).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the held-out tasks.")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=Path("results/preview"),
+    show_default=True,
+    help="Folder for summary.csv, tasks.csv and cost_ratio.png.",
+)
+@click.option(
+    "--policy",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="A policy file from train-preview (default: the shipped learned policy).",
+)
+@click.option(
+    "--method",
+    "methods",
+    multiple=True,
+    type=click.Choice(["MBP", "MBIWP", "MBSIWP"]),
+    default=("MBP",),
+    show_default=True,
+    help="Preview schemes to evaluate (repeatable).",
+)
+def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, methods: tuple[str, ...]) -> None:
+    """Fixed, adaptive and learned windows against the whole-trajectory optimum on held-out tasks."""
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from mintorque.preview import load_policy
+    from mintorque.preview.evaluate import evaluate, wins, write
+
+    trained = load_policy(policy) if policy is not None else None
+    if trained is not None:
+        trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
+    with Progress(transient=True) as bar:
+        job = bar.add_task("whole-trajectory optima", total=count * len(methods))
+        _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
+    write(out, rows)
+    table = Table(title=f"cost ratio against the optimum, {count} held-out tasks (seed {seed})")
+    for header in ("scheme", "window", "mean", "worst", "diverged", "final ‖q̇‖", "mean p"):
+        table.add_column(header, justify="right")
+    for r in rows:
+        s = r.summary()
+        cells = (s["method"], s["window"], f"{s['mean_cost_ratio']:.4f}", f"{s['worst_cost_ratio']:.4f}",
+                 s["diverged"], f"{s['mean_final_joint_speed']:.3f}", f"{s['mean_window']:.1f}")  # fmt: skip
+        table.add_row(*(str(c) for c in cells))
+    Console().print(table)
+    for name in ("adaptive", "learned"):
+        best, won, total, gain = wins(rows, name)
+        side = "lower" if gain > 0 else "higher"
+        click.echo(f"{name}: beats the best fixed window (p = {best}) on {won} of {total} tasks; "
+                   f"its mean cost ratio is {100 * abs(gain):.2f} % {side}")  # fmt: skip
+    click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv, {out}/cost_ratio.png", err=True)
 
 
 def _status(message: str):  # type: ignore[no-untyped-def]

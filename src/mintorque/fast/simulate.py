@@ -277,14 +277,16 @@ class CompiledStep:
         self._ws = kernels.make_workspace(robot.n)
         self._token = (0.0,) * robot.n
 
-    def __call__(self, q: Array, qd: Array, ref: TaskReference) -> Step:
+    def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
+        """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
         weight, preview, _, _, _, _, _, d, wk, wk1, kp, kd, gobj = self._args
+        T = self.scheme.horizon if p is None else p * self.scheme.ts
         qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
         ok = kernels.control_step(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
             np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
             np.asarray(ref.xdd, dtype=float), np.asarray(ref.xdd_preview, dtype=float),
-            weight, preview, self.scheme.horizon, d, wk, wk1, kp, kd, gobj,
+            weight, preview, T, d, wk, wk1, kp, kd, gobj,
             *self._arm, self._ws, qdd, tau, self._token,
         )  # fmt: skip
         if not ok:
