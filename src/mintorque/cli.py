@@ -205,7 +205,7 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
 @click.option(
     "--steps",
     type=click.IntRange(1, 1_000_000),
-    default=2000,
+    default=600,
     show_default=True,
     help="Candidate policies evaluated by CMA-ES (each one a batch of compiled rollouts).",
 )
@@ -215,7 +215,7 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
 @click.option(
     "--tasks",
     type=click.IntRange(1, 100_000),
-    default=64,
+    default=192,
     show_default=True,
     help="Random training tasks each candidate is scored on.",
 )
@@ -293,11 +293,12 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
         _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
     write(out, rows)
     table = Table(title=f"cost ratio against the optimum, {count} held-out tasks (seed {seed})")
-    for header in ("scheme", "window", "mean", "worst", "diverged", "final ‖q̇‖", "mean p"):
+    for header in ("scheme", "window", "mean", "median", "worst", "diverged", "final ‖q̇‖", "mean p"):
         table.add_column(header, justify="right")
     for r in rows:
         s = r.summary()
-        cells = (s["method"], s["window"], f"{s['mean_cost_ratio']:.4f}", f"{s['worst_cost_ratio']:.4f}",
+        cells = (s["method"], s["window"], f"{s['mean_cost_ratio']:.4f}", f"{s['median_cost_ratio']:.4f}",
+                 f"{s['worst_cost_ratio']:.4f}",
                  s["diverged"], f"{s['mean_final_joint_speed']:.3f}", f"{s['mean_window']:.1f}")  # fmt: skip
         table.add_row(*(str(c) for c in cells))
     Console().print(table)

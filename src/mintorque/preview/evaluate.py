@@ -44,6 +44,7 @@ class Row:
             "method": self.method,
             "window": self.window,
             "mean_cost_ratio": float(self.ratio[good].mean()) if good.any() else float("nan"),
+            "median_cost_ratio": float(np.median(self.ratio[good])) if good.any() else float("nan"),
             "worst_cost_ratio": float(self.ratio[good].max()) if good.any() else float("nan"),
             "diverged": self.diverged,
             "mean_final_joint_speed": float(self.final_speed[good].mean()) if good.any() else float("nan"),

@@ -44,9 +44,9 @@ def score(tasks: TaskSet, policy: WindowPolicy | None, reference: np.ndarray, me
 
 
 def train(
-    steps: int = 2000,
+    steps: int = 600,
     seed: int = 0,
-    tasks: int = 64,
+    tasks: int = 192,
     method: str = "MBP",
     progress: Callable[[int], None] | None = None,
 ) -> TrainResult:
