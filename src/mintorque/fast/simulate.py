@@ -17,7 +17,7 @@ from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import Scheme, Step
-from mintorque.simulation.loop import RANK_TOLERANCE, check_start, sample_count
+from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_start, sample_count
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -74,11 +74,7 @@ def simulate_fast(
     """`mintorque.simulation.simulate`, run by the compiled kernels (planar arms)."""
     if not isinstance(robot, PlanarArm):
         raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
-    q0 = np.asarray(q0, dtype=float)
-    check_start(robot, q0)
-    if not (np.isfinite(hold) and hold >= 0):
-        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
-    task.check_reachable(robot)
+    q0 = check_run(robot, task, q0, hold)
     K, n = sample_count(task, scheme.ts, hold), robot.n
     t = np.empty(K)
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))

@@ -47,6 +47,19 @@ def check_start(robot: Robot, q0: Array) -> None:
         )
 
 
+def check_run(robot: Robot, task: LineTask, q0: Array, hold: float) -> Array:
+    """The checks before any run: the start configuration, the hold time and the line's reach.
+
+    Returns q0 as a float array; raises a one-line MintorqueError on bad input.
+    """
+    q0 = np.asarray(q0, dtype=float)
+    check_start(robot, q0)
+    if not (np.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    task.check_reachable(robot)
+    return q0
+
+
 def simulate(
     robot: Robot,
     task: LineTask,
@@ -62,11 +75,7 @@ def simulate(
     `plant` defaults to the ideal one; `stepper(q, q̇, ref)` defaults to `scheme.step` on `robot`
     (the compiled path passes its own, with the same result).
     """
-    q0 = np.asarray(q0, dtype=float)
-    check_start(robot, q0)
-    if not (np.isfinite(hold) and hold >= 0):
-        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
-    task.check_reachable(robot)
+    q0 = check_run(robot, task, q0, hold)
     plant = plant or IdealPlant()
     step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     variable = scheme.window is not None and scheme.info.preview
