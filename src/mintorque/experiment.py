@@ -108,7 +108,12 @@ class Experiment:
 
 
 def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> str:
-    first = error.errors()[0]
+    errors = error.errors()
+    first = errors[0]
+    if isinstance(first.get("input"), str):
+        # a string given to a union (an integer or a name): the names it accepts say more
+        named = [e for e in errors if e["type"] == "literal_error" and e.get("input") == first.get("input")]
+        first = named[0] if named else first
     # drop list indices and the tags pydantic gives the members of a union ("float", "list[float]")
     loc = [str(part) for part in first["loc"] if not isinstance(part, int) and not _TYPE_TAG.match(str(part))]
     where = ".".join(loc)
