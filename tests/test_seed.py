@@ -11,8 +11,8 @@ import pytest
 from mintorque.report.jobs import reference_simulator, seed_experiments
 from mintorque.report.outputs import run_row
 
-#: metrics of the 24 runs from a separate implementation of SPEC.md that writes the preview
-#: schemes' Q and r with the seed's explicit block formulas (tests/data/seed_reference.csv)
+#: metrics of the 24 runs from a separate implementation of the same conventions, which writes
+#: the preview schemes' Q and r with the seed's explicit block formulas (data/seed_reference.csv)
 REFERENCE = Path(__file__).parent / "data" / "seed_reference.csv"
 
 
@@ -74,7 +74,7 @@ def test_every_run_tracks_the_line(seed_rows: list[dict]) -> None:
 
 
 def test_perturbed_start_changes_nothing_but_round_off() -> None:
-    """SPEC.md: perturbing q0 by 1e-9 rad moves every metric by less than 1e-6 relative."""
+    """The runs are not chaotic: perturbing q0 by 1e-9 rad moves every metric by less than 1e-6 relative."""
     from dataclasses import replace
 
     from mintorque.tasks import LineTask
