@@ -19,7 +19,8 @@ than as N(q_N) q̇_N = 0 with the projector N = I − J⁺J: the projector gives
 n − m only, and such redundant rows break the full-rank constraint Jacobian IPOPT's Newton steps
 rely on (and J⁺ puts a matrix inverse under the derivatives). q̇_N − J(q_N)ᵀ μ = 0 has the
 Jacobian [I, −Jᵀ] with respect to (q̇_N, μ), of full row rank, and describes the same set
-whenever J(q_N) has full rank. q̇_N = 0 itself is not imposed: with the feedback inside the task constraint it is ill-posed.
+whenever J(q_N) has full rank. q̇_N = 0 itself is not imposed: with the feedback inside the task
+constraint it is ill-posed.
 
 Transcription (multiple shooting): the states (q_k, q̇_k), k = 1 … N, and q̈_k, k = 0 … N, are all
 variables and the integration is a set of linear equality constraints; the per-sample terms
