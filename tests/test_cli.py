@@ -91,11 +91,14 @@ preview = 50
 BAD = {
     "unknown scheme": ("[control]\nmethod = 'MXX'\n", "unknown scheme 'MXX' (known: MTN, MTIWN"),
     "unknown key": ("[control]\nmethd = 'MBP'\n", "unknown key 'methd' (known: method"),
-    "unknown section": ("[contrl]\nmethod = 'MBP'\n", "unknown key 'contrl' (known: robot, task, control)"),
+    "unknown section": (
+        "[contrl]\nmethod = 'MBP'\n",
+        "unknown key 'contrl' at the top level (known: robot, task, control)",
+    ),
     "wrong type": ("[control]\ndamping = 'lots'\n", "control.damping"),
     "ts zero": ("[control]\nts = 0.0\n", "control.ts: must be positive"),
     "ts negative": ("[control]\nts = -0.001\n", "control.ts: must be positive"),
-    "p below one": ("[control]\npreview = 0\n", "control.preview: must be an integer ≥ 1"),
+    "p below one": ("[control]\npreview = 0\n", "control.preview: must be ≥ 1, got 0"),
     "p not integer": ("[control]\npreview = 2.5\n", "control.preview"),
     "negative gain": ("[control]\nkp = -1.0\n", "control.kp: must be non-negative"),
     "negative damping": ("[control]\ndamping = -10.0\n", "control.damping: must be non-negative"),

@@ -4,14 +4,29 @@ The six local schemes of the seed (MTN, MTIWN, MTSIWN and their short-preview ve
 MBIWP, MBSIWP), each a set of substitutions (Q, r, A, b) into one closed-form solution of
 
     min_z ½ zᵀ Q z + rᵀ z   subject to   A z = b.
+
+The names below are loaded on first use, so that the command line starts (and answers Ctrl-C)
+before NumPy and the models are imported.
 """
 
-from mintorque.robots import PlanarArm, Robot
-from mintorque.schemes import METHODS, Scheme, Step
-from mintorque.simulation import Run, simulate
-from mintorque.tasks import LineTask, TaskReference
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+_HOMES = {
+    "METHODS": "mintorque.schemes",
+    "LineTask": "mintorque.tasks",
+    "PlanarArm": "mintorque.robots",
+    "Robot": "mintorque.robots",
+    "Run": "mintorque.simulation",
+    "Scheme": "mintorque.schemes",
+    "Step": "mintorque.schemes",
+    "TaskReference": "mintorque.tasks",
+    "simulate": "mintorque.simulation",
+}
 
 __all__ = [
     "METHODS",
@@ -25,3 +40,17 @@ __all__ = [
     "__version__",
     "simulate",
 ]
+
+if TYPE_CHECKING:
+    from mintorque.robots import PlanarArm, Robot
+    from mintorque.schemes import METHODS, Scheme, Step
+    from mintorque.simulation import Run, simulate
+    from mintorque.tasks import LineTask, TaskReference
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOMES:
+        value = getattr(importlib.import_module(_HOMES[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mintorque' has no attribute {name!r}")

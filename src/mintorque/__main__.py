@@ -1,3 +1,3 @@
-from mintorque.cli import entry
+from mintorque.entry import entry
 
 entry()

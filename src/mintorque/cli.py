@@ -1,7 +1,10 @@
 """The command line: `mintorque reproduce | simulate | optimal | bench | methods | train-preview |
-evaluate-preview`.
+evaluate-preview | sweep | plot-sweep`.
 
-Bad input is reported as one line on stderr with exit status 2, before anything is written.
+Exit statuses: 0 done; 2 bad input, one line on stderr, before anything is written; 1 an
+internal error, one line (the traceback with --debug); 130 interrupted (Ctrl-C), earlier
+results left as they were. `--out` never replaces what mintorque did not write
+(see `mintorque.files`).
 """
 
 from __future__ import annotations
@@ -11,12 +14,17 @@ from pathlib import Path
 
 import click
 
+from mintorque.entry import INTERRUPTED
 from mintorque.exceptions import MintorqueError
+from mintorque.files import check_output_file, check_results_folder
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="mintorque")
-def main() -> None:
+@click.option(
+    "--debug", is_flag=True, help="Print the traceback of an internal error (also after the command)."
+)
+def main(debug: bool) -> None:
     """Torque-optimal redundancy resolution: the six local schemes of the seed and their runs."""
 
 
@@ -71,6 +79,7 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str) -> 
         write_seed_report,
     )
 
+    check_results_folder(out)
     experiments = seed_experiments(robot, plant) + bounded_experiments(robot, plant)
     runs = run_experiments(experiments, SIMULATORS[engine])
     if robot == "panda":
@@ -99,8 +108,10 @@ def simulate(experiment: Path, out: Path | None, engine: str) -> None:
 
     setup = load(experiment)
     out = out or Path("runs") / setup.name
+    inputs = _inputs(experiment, setup)
+    check_results_folder(out, inputs)
     (run,) = run_experiments([setup], SIMULATORS[engine])
-    write_run_report(out, run, setup.name)
+    write_run_report(out, run, setup.name, inputs=inputs)
     click.echo(f"wrote {out}/index.html", err=True)
 
 
@@ -148,6 +159,10 @@ def optimal(
             raise ConfigError(f"{experiment}: --bounded needs robot.torque_limits")
         limits = setup.robot.torque_limits
     weighting = Weighting.parse(weight) if weight else setup.scheme.info.weighting
+    name = f"{setup.name}_opt"
+    out = out or Path("runs") / name
+    inputs = _inputs(experiment, setup)
+    check_results_folder(out, inputs)
     s = setup.scheme
     problem = TrajectoryProblem(
         setup.robot, setup.task, tuple(float(v) for v in setup.q0), weighting, rest, limits, s.kp, s.kd, s.ts,
@@ -155,11 +170,9 @@ def optimal(
     )  # fmt: skip
     with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, max_iter=max_iter)
-    name = f"{setup.name}_opt"
-    out = out or Path("runs") / name
     run = result.to_run()
     run.extra["bounded"] = bounded
-    write_run_report(out, run, name)
+    write_run_report(out, run, name, inputs=inputs)
     converged = sum(a.success for a in result.attempts)
     starts = f"{converged} of {len(result.attempts)} starts converged"
     click.echo(
@@ -210,7 +223,11 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
     help="Candidate policies evaluated by CMA-ES (each one a batch of compiled rollouts).",
 )
 @click.option(
-    "--seed", type=int, default=0, show_default=True, help="Seed of the training tasks and of CMA-ES."
+    "--seed",
+    type=click.IntRange(0, 2**32 - 1),
+    default=0,
+    show_default=True,
+    help="Seed of the training tasks and of CMA-ES.",
 )
 @click.option(
     "--tasks",
@@ -230,13 +247,20 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     """Train the preview-window policy with CMA-ES on random line tasks of the seed's 3R."""
     from rich.progress import Progress
 
+    from mintorque.files import write_file
+    from mintorque.preview.policy import is_policy_file
     from mintorque.preview.train import train
 
+    check_output_file(out, is_policy_file)
     with Progress(transient=True) as bar:
         job = bar.add_task("CMA-ES over the window policy", total=steps)
         result = train(steps, seed, tasks, progress=lambda k: bar.advance(job, k))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(result.policy.to_json())
+    text = result.policy.to_json()
+
+    def write(path: Path) -> None:
+        path.write_text(text)
+
+    write_file(out, write, is_policy_file)
     click.echo(
         f"{result.evaluations} candidates: score {result.score:.4f} (fixed p = 100: {result.baseline:.4f}), "
         f"θ = {[round(v, 3) for v in result.policy.theta]}; wrote {out}",
@@ -253,7 +277,13 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     show_default=True,
     help="Held-out random tasks (never the training ones).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the held-out tasks.")
+@click.option(
+    "--seed",
+    type=click.IntRange(0, 2**32 - 1),
+    default=0,
+    show_default=True,
+    help="Seed of the held-out tasks.",
+)
 @click.option(
     "--out",
     type=click.Path(path_type=Path),
@@ -285,13 +315,14 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     from mintorque.preview import load_policy
     from mintorque.preview.evaluate import evaluate, wins, write
 
+    check_results_folder(out, [policy] if policy is not None else [])
     trained = load_policy(policy) if policy is not None else None
     if trained is not None:
         trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
     with Progress(transient=True) as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(methods))
         _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
-    write(out, rows)
+    write(out, rows, inputs=[policy] if policy is not None else [])
     table = Table(title=f"cost ratio against the optimum, {count} held-out tasks (seed {seed})")
     for header in ("scheme", "window", "mean", "median", "worst", "diverged", "final ‖q̇‖", "mean p"):
         table.add_column(header, justify="right")
@@ -325,32 +356,47 @@ def methods() -> None:
         click.echo(info.summary)
 
 
+def _inputs(experiment: Path, setup: object) -> list[Path]:
+    """The files a run reads: the experiment file and, for URDF arms, the URDF."""
+    urdf = getattr(getattr(setup, "robot", None), "source", None)
+    return [experiment, *([Path(urdf)] if urdf else [])]
+
+
 def run(argv: list[str] | None = None) -> int:
-    """Entry point: run the command line and map errors to exit statuses."""
+    """Entry point: run the command line and map errors to exit statuses (0, 1, 2, 130)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args
+    args = [a for a in args if a != "--debug"]
+    import numpy as np
+
     try:
-        main.main(args=argv, prog_name="mintorque", standalone_mode=False)
+        # overflow in a run that diverges is reported in its metrics (diverged), not as warnings
+        with np.errstate(all="ignore"):
+            code = main.main(args=args, prog_name="mintorque", standalone_mode=False)
     except click.exceptions.Exit as stop:
         return int(stop.exit_code)
     except click.UsageError as error:
         message = error.format_message().replace("\n", " ")
         click.echo(f"mintorque: error: {message}", err=True)
         return 2
-    except click.Abort:
-        click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
+    except (click.Abort, KeyboardInterrupt):
+        click.echo(INTERRUPTED, err=True, nl=False)
         return 130
     except MintorqueError as error:
         from mintorque.optimum import OptimumError
 
         click.echo(f"mintorque: error: {error}", err=True)
         return 1 if isinstance(error, OptimumError) else 2
-    except KeyboardInterrupt:
-        click.echo("mintorque: interrupted; earlier results are left as they were", err=True)
-        return 130
-    return 0
+    except Exception as error:  # a bug: one line, the traceback on request
+        if debug:
+            import traceback
 
-
-def entry() -> None:
-    sys.exit(run())
+            traceback.print_exc()
+        message = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        hint = "" if debug else "; rerun with --debug for the traceback"
+        click.echo(f"mintorque: internal error: {type(error).__name__}: {message}{hint}", err=True)
+        return 1
+    return code if isinstance(code, int) else 0
 
 
 from mintorque.sweeps.commands import plot_sweep, sweep  # noqa: E402

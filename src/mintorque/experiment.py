@@ -14,67 +14,72 @@ Types and key names are checked here; values (signs, sizes, reach) by the object
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mintorque.exceptions import ConfigError, MintorqueError
+from mintorque.files import read_text
+from mintorque.input_limits import MAX_JOINTS, MAX_MAGNITUDE, MAX_PREVIEW, MAX_SUBSTEPS, check_plant_steps
 from mintorque.preview import named_policy
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.schemes import Scheme
-from mintorque.simulation import check_start
+from mintorque.simulation.loop import check_size, check_start
 from mintorque.tasks import SEED_ACCEL, SEED_DIRECTION, SEED_LENGTHS, LineTask
 
-_TYPE_TAG = re.compile(r"^(float|int|str|bool|list\[.*\]|literal\[.*\]|function-.*)$")
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+#: a real number of an experiment: finite, and small enough that its square is too
+Real = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
+#: one value per joint (or per link, per component)
+Reals = Annotated[list[Real], Field(max_length=MAX_JOINTS)]
 
 
 class RobotConfig(BaseModel):
     model_config = _STRICT
     model: Literal["planar", "panda", "urdf"] = "planar"
     # planar arms
-    links: int = 3
-    mass: float | list[float] = 10.0
-    length: float | list[float] = 1.0
-    com: list[float] | None = None
-    inertia: list[float] | None = None
+    links: int = Field(3, ge=2, le=MAX_JOINTS)
+    mass: Real | Reals = 10.0
+    length: Real | Reals = 1.0
+    com: Reals | None = None
+    inertia: Reals | None = None
     # URDF arms
     urdf: str | None = None
     frame: str | None = None
     space: Literal["position", "planar"] = "position"
-    lock: list[str] = Field(default_factory=list)
+    lock: Annotated[list[str], Field(max_length=10 * MAX_JOINTS)] = Field(default_factory=list)
     # all
-    gravity: list[float] | None = None
-    q0_deg: list[float] | None = None
-    torque_limits: Literal["paper", "urdf", "none"] | list[float] | None = None
+    gravity: Annotated[list[Real], Field(max_length=3)] | None = None
+    q0_deg: Reals | None = None
+    torque_limits: Literal["paper", "urdf", "none"] | Reals | None = None
 
 
 class TaskConfig(BaseModel):
     model_config = _STRICT
     path: Literal["long", "short", "line"] | None = None
-    direction: list[float] | None = None
-    length: float | None = None
-    accel: float | None = None
+    direction: Annotated[list[Real], Field(max_length=3)] | None = None
+    length: Real | None = None
+    accel: Real | None = None
 
 
 class ControlConfig(BaseModel):
     model_config = _STRICT
-    method: str = "MBP"
+    method: str = Field("MBP", max_length=64)
     #: the window p (samples), or a policy that changes it each step: "adaptive" or "learned"
-    preview: int | Literal["adaptive", "learned"] = 100
-    damping: float = 0.0
-    weights: list[float] = Field(default_factory=lambda: [1.0, 1.0])
-    kp: float = 10.0
-    kd: float = 1.0
-    ts: float = 1e-3
-    hold: float = 0.0
+    preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned"] = 100
+    damping: Real = 0.0
+    weights: Annotated[list[Real], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
+    kp: Real = 10.0
+    kd: Real = 1.0
+    ts: Real = 1e-3
+    hold: Real = 0.0
     plant: Literal["ideal", "mujoco"] = "ideal"
-    substeps: int = 10
+    substeps: int = Field(10, ge=1, le=MAX_SUBSTEPS)
     #: minimise τ − g(q) instead of τ; default: false for planar arms, true for URDF arms
     gravity_compensation: bool | None = None
     #: enforce the robot's torque limits each step (a QP, ProxSuite)
@@ -107,6 +112,26 @@ class Experiment:
     bounded: bool = False
 
 
+def _location(loc: tuple[Any, ...], model: type[BaseModel]) -> tuple[list[str], type[BaseModel]]:
+    """The keys of an error's location, and the table (model) that holds the last one.
+
+    The location is walked along the models: list indices, and the tags pydantic gives the
+    members of a union below a field ("float", "list[...]"), are dropped.
+    """
+    keys: list[str] = []
+    holder: type[BaseModel] = model
+    section: type[BaseModel] | None = model
+    for part in loc:
+        if not isinstance(part, str) or section is None:
+            continue
+        keys.append(part)
+        holder = section
+        field = section.model_fields.get(part)
+        annotation = field.annotation if field is not None else None
+        section = annotation if isinstance(annotation, type) and issubclass(annotation, BaseModel) else None
+    return keys, holder
+
+
 def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> str:
     errors = error.errors()
     first = errors[0]
@@ -114,20 +139,31 @@ def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> 
         # a string given to a union (an integer or a name): the names it accepts say more
         named = [e for e in errors if e["type"] == "literal_error" and e.get("input") == first.get("input")]
         first = named[0] if named else first
-    # drop list indices and the tags pydantic gives the members of a union ("float", "list[float]")
-    loc = [str(part) for part in first["loc"] if not isinstance(part, int) and not _TYPE_TAG.match(str(part))]
-    where = ".".join(loc)
+    keys, holder = _location(tuple(first["loc"]), model)
+    where = ".".join(keys) or "the file"
     if first["type"] == "extra_forbidden":
-        section: type[BaseModel] = model
-        for part in loc[:-1]:
-            annotation = section.model_fields[part].annotation
-            assert isinstance(annotation, type) and issubclass(annotation, BaseModel)
-            section = annotation
-        known = ", ".join(section.model_fields)
-        return f"{where}: unknown key {loc[-1]!r} (known: {known})"
+        top = " at the top level" if len(keys) == 1 else ""
+        return f"{where}: unknown key {keys[-1]!r}{top} (known: {', '.join(holder.model_fields)})"
     value = first.get("input")
-    shown = f", got {value!r}" if not isinstance(value, dict) else ""
+    shown = f", got {_short(value)}" if not isinstance(value, dict) else ""
+    bounds = {
+        "less_than_equal": ("le", "≤"),
+        "greater_than_equal": ("ge", "≥"),
+        "too_long": ("max_length", ""),
+    }
+    if first["type"] in bounds:
+        name, sign = bounds[first["type"]]
+        limit = first.get("ctx", {}).get(name)
+        if first["type"] == "too_long":
+            return f"{where}: at most {limit} values, got {_short(value)}"
+        shown_limit = f"{limit:g}" if isinstance(limit, float) else f"{limit:,}"
+        return f"{where}: must be {sign} {shown_limit}{shown}"
     return f"{where}: {first['msg'].lower()}{shown}"
+
+
+def _short(value: Any, width: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 1] + "…"
 
 
 def parse_config(data: dict[str, Any]) -> ExperimentConfig:
@@ -139,19 +175,15 @@ def parse_config(data: dict[str, Any]) -> ExperimentConfig:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Decode a TOML file; raise ConfigError naming the file on any failure."""
+    """Decode a TOML file (a regular file, at most `files.MAX_INPUT_BYTES`); ConfigError naming it."""
     path = Path(path)
+    text = read_text(path, "a TOML file")
     try:
-        with path.open("rb") as handle:
-            return tomllib.load(handle)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not an experiment file") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: not valid TOML: {error}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot be read: {error}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: not valid TOML: nested too deeply") from None
 
 
 def _planar_robot(rc: RobotConfig) -> PlanarArm:
@@ -183,7 +215,7 @@ def _planar_robot(rc: RobotConfig) -> PlanarArm:
     )
 
 
-def _urdf_robot(rc: RobotConfig) -> Robot:
+def _urdf_robot(rc: RobotConfig, root: Path | None = None) -> Robot:
     from mintorque.robots.urdf import load_urdf, panda
 
     for key in ("links", "mass", "length", "com", "inertia"):
@@ -197,7 +229,7 @@ def _urdf_robot(rc: RobotConfig) -> Robot:
     else:
         if rc.urdf is None or rc.frame is None:
             raise ConfigError("robot.urdf and robot.frame: both are needed for model = 'urdf'")
-        arm = load_urdf(rc.urdf, rc.frame, rc.space, rc.lock, rc.gravity)
+        arm = load_urdf(resolve(rc.urdf, root), rc.frame, rc.space, rc.lock, rc.gravity)
     if rc.torque_limits == "paper":
         raise ConfigError("robot.torque_limits: 'paper' is for the seed's planar 3R arm")
     if rc.torque_limits == "none":
@@ -209,13 +241,19 @@ def _urdf_robot(rc: RobotConfig) -> Robot:
     return arm
 
 
-def build_robot(rc: RobotConfig) -> tuple[Robot, np.ndarray]:
-    """The robot and its start configuration (rad)."""
+def resolve(file: str | Path, root: Path | None) -> Path:
+    """A path named in a file: relative paths are from that file's folder `root`."""
+    path = Path(file).expanduser()
+    return path if path.is_absolute() or root is None else root / path
+
+
+def build_robot(rc: RobotConfig, root: Path | None = None) -> tuple[Robot, np.ndarray]:
+    """The robot and its start configuration (rad); a relative URDF path is from `root`."""
     if rc.model == "planar":
         robot: Robot = _planar_robot(rc)
         q0_deg = rc.q0_deg if rc.q0_deg is not None else list(SEED_Q0_DEG)
     else:
-        robot = _urdf_robot(rc)
+        robot = _urdf_robot(rc, root)
         if rc.q0_deg is not None:
             q0_deg = rc.q0_deg
         elif rc.model == "panda":
@@ -250,10 +288,14 @@ def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray) -> LineTask:
     return LineTask.from_start(x0, direction, float(length), float(accel))  # type: ignore[arg-type]
 
 
-def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
-    """Build and check the robot, task and scheme an experiment describes."""
+def build(config: ExperimentConfig, name: str = "experiment", root: Path | None = None) -> Experiment:
+    """Build and check the robot, task and scheme an experiment describes.
+
+    `root` is the folder of the experiment file, that relative paths in it are read from. The
+    run's size is checked here too (`mintorque.input_limits`), before anything is allocated.
+    """
     cc = config.control
-    robot, q0 = build_robot(config.robot)
+    robot, q0 = build_robot(config.robot, root)
     task = build_task(config.task, robot, robot.f(q0))
     if len(cc.weights) != 2:
         raise ConfigError(f"control.weights: needs two values (ω_k, ω_k+1), got {len(cc.weights)}")
@@ -269,8 +311,9 @@ def build(config: ExperimentConfig, name: str = "experiment") -> Experiment:
         raise ConfigError(f"control.preview: {cc.preview!r} runs on the ideal plant without torque bounds")
     if not (math.isfinite(cc.hold) and cc.hold >= 0):
         raise ConfigError(f"control.hold: must be non-negative, got {cc.hold}")
-    if cc.substeps < 1:
-        raise ConfigError(f"control.substeps: must be ≥ 1, got {cc.substeps}")
+    samples = check_size(robot, task, scheme.ts, cc.hold)
+    if cc.plant != "ideal":
+        check_plant_steps(samples, cc.substeps)
     if cc.bounded and robot.torque_limits is None:
         raise ConfigError('control.bounded: needs robot.torque_limits ("paper", "urdf" or one per joint)')
     task.check_reachable(robot)
@@ -282,6 +325,6 @@ def load(path: str | Path) -> Experiment:
     path = Path(path)
     data = read_toml(path)
     try:
-        return build(parse_config(data), name=path.stem)
+        return build(parse_config(data), name=path.stem, root=path.parent)
     except MintorqueError as error:
         raise type(error)(f"{path}: {error}") from None

@@ -10,6 +10,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import kernels
+from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
 from mintorque.metrics import METRIC_NAMES
 from mintorque.preview.policy import WindowPolicy
 from mintorque.robots.base import Array, Robot
@@ -17,7 +18,7 @@ from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import Scheme, Step
-from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_start, sample_count
+from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -75,7 +76,7 @@ def simulate_fast(
     if not isinstance(robot, PlanarArm):
         raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
     q0 = check_run(robot, task, q0, hold)
-    K, n = sample_count(task, scheme.ts, hold), robot.n
+    K, n = check_size(robot, task, scheme.ts, hold), robot.n
     t = np.empty(K)
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
     x, x_d = np.empty((K, 2)), np.empty((K, 2))
@@ -106,7 +107,10 @@ def _window_stats(out: Array) -> dict[str, Array]:
 
 
 def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
-    array: np.ndarray = np.asarray(value, dtype=dtype)
+    try:
+        array: np.ndarray = np.asarray(value, dtype=dtype)
+    except (OverflowError, ValueError, TypeError):
+        raise ConfigError(f"{name}: needs numbers that fit a {np.dtype(dtype).name}, got {value!r}") from None
     if array.ndim == 0:
         return np.full(size, array, dtype=dtype)
     if array.shape != (size,):
@@ -174,10 +178,13 @@ def run_batch(
         u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, 2)))  # a copy: normalised below
     except ValueError:
         raise ConfigError(f"direction: needs one 2-vector or {B}, got shape {np.shape(direction)}") from None
-    norms = np.linalg.norm(u, axis=1)
-    if u.shape != (B, 2) or not np.all(norms > 0):
+    if u.shape != (B, 2) or not np.all(np.isfinite(u)):
+        raise ConfigError("direction: needs a finite 2-vector per rollout")
+    scale = np.abs(u).max(axis=1)
+    if not np.all(scale > 0):
         raise ConfigError("direction: needs a non-zero 2-vector per rollout")
-    u /= norms[:, None]
+    u /= scale[:, None]  # scaled first, so that neither 1e308 nor 1e-200 over- or underflows
+    u /= np.linalg.norm(u, axis=1)[:, None]
     L, A = _column("length", length, B, float), _column("accel", accel, B, float)
     methods = [method] * B if isinstance(method, str) else list(method)
     if len(methods) != B:
@@ -213,6 +220,14 @@ def run_batch(
     if singular.any():
         check_start(robot, q0[int(np.argmax(singular))])  # raises with the full message
     check_lines(robot, x0, u, L)
+    with np.errstate(over="ignore", divide="ignore"):
+        count = 2.0 * np.sqrt(L / A) / ts_ + hold_ / ts_ + 1
+    too_long = ~(count <= MAX_SAMPLES)
+    if too_long.any():
+        i = int(np.argmax(too_long))
+        raise ConfigError(f"ts: rollout {i} would have {count[i]:.3g} samples; the limit is {MAX_SAMPLES:,}")
+    if (p > MAX_PREVIEW).any():
+        raise ConfigError(f"preview: must be ≤ {MAX_PREVIEW:,}, got {int(p.max())}")
     samples = (
         np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1
     )

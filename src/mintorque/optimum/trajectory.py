@@ -43,6 +43,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.fast import simulate_fast
+from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
 from mintorque.metrics import compute_metrics
 from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
@@ -105,6 +106,11 @@ class TrajectoryProblem:
         check_start(self.robot, q0)
         object.__setattr__(self, "q0", tuple(float(v) for v in q0))
         self.scheme("MTN")  # validates kp, kd and ts
+        if self.samples > MAX_OPTIMUM_SAMPLES:
+            raise ConfigError(
+                f"control.ts: the whole-trajectory optimum of {self.samples:,} samples is too large an NLP; "
+                f"the limit is {MAX_OPTIMUM_SAMPLES:,} samples"
+            )
         if not (math.isfinite(self.hold) and self.hold >= 0):
             raise ConfigError(f"control.hold: must be non-negative and finite, got {self.hold}")
         self.task.check_reachable(self.robot)

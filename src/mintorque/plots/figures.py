@@ -95,17 +95,24 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
         fig.add_subplot(rows, cols, i + 1, projection="3d" if spatial else None) for i in range(len(runs))
     ]
     # one box for every panel, fitted to every drawn configuration and the desired line
+    drawn = [r for r in runs if r.samples]
     points = np.vstack(
-        [r.robot.joint_positions(q) for r in runs for q in r.q[:: max(1, len(r.q) // frames)]]
-        + [r.robot.joint_positions(r.q[-1]) for r in runs]
-        + [r.x_d for r in runs]
-        + [np.zeros((1, runs[0].robot.m))]  # the base
+        [r.robot.joint_positions(q) for r in drawn for q in r.q[:: max(1, len(r.q) // frames)]]
+        + [r.robot.joint_positions(r.q[-1]) for r in drawn]
+        + [r.x_d for r in drawn]
+        + [np.zeros((1, runs[0].robot.m)), np.asarray(runs[0].task.x0)[None, :]]  # the base, the start
     )
     margin = 0.05 if spatial else 0.15
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
     dims = 3 if spatial else 2
     for ax, run, letter in zip(axes, runs, "abcdefghijkl", strict=False):
         c = color(run.scheme.method)
+        if not run.samples:
+            ax.set_title(f"({letter}) {_title(run)} (diverged)")
+            ax.text(0.5, 0.5, "diverged at its first sample:\nnothing to draw", ha="center", va="center",
+                    transform=ax.transAxes)  # fmt: skip
+            ax.set_axis_off()
+            continue
 
         def draw(p: np.ndarray, *args: object, ax: Any = ax, **kwargs: object) -> None:
             ax.plot(*(p[:, i] for i in range(dims)), *args, **kwargs)
@@ -132,7 +139,9 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
             ax.grid(alpha=0.3)
         status = " (diverged)" if run.diverged else ""
         ax.set_title(f"({letter}) {_title(run)}{status}")
-    axes[0].legend(fontsize=7, loc="lower left")
+    labelled = [ax for ax in axes if ax.get_legend_handles_labels()[0]]
+    if labelled:
+        labelled[0].legend(fontsize=7, loc="lower left")
     fig.suptitle(f"{title}: motions{_suffix(runs)}")
     return fig
 
@@ -239,5 +248,8 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
 
 
 def save(fig: Figure, path: Path) -> None:
-    fig.savefig(path, dpi=110)
+    """Write the figure as PNG, marked as mintorque's (its Software text chunk)."""
+    from mintorque.files import PNG_SOFTWARE
+
+    fig.savefig(path, dpi=110, format="png", metadata={"Software": PNG_SOFTWARE})
     plt.close(fig)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mintorque.fast.simulate import run_batch, simulate_fast
+from mintorque.files import PNG_SOFTWARE, results_folder
 from mintorque.optimum import OptimumError, TrajectoryProblem, multistart
 from mintorque.preview.policy import ADAPTIVE, WindowPolicy, learned
 from mintorque.preview.tasks import TaskSet, random_tasks
@@ -115,11 +116,16 @@ def evaluate(
     return tasks, rows
 
 
-def write(out: Path, rows: Sequence[Row]) -> None:
-    """summary.csv (one line per window), tasks.csv (every task's ratio) and cost_ratio.png."""
+def write(out: Path, rows: Sequence[Row], inputs: Sequence[Path] = ()) -> None:
+    """summary.csv (one line per window), tasks.csv (every task's ratio) and cost_ratio.png, as a
+    results folder (`mintorque.files.results_folder`)."""
+    with results_folder(out, {"command": "evaluate-preview"}, inputs) as tmp:
+        _write(tmp, rows)
+
+
+def _write(out: Path, rows: Sequence[Row]) -> None:
     import matplotlib.pyplot as plt
 
-    out.mkdir(parents=True, exist_ok=True)
     summaries = [r.summary() for r in rows]
     with (out / "summary.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(summaries[0]))
@@ -144,7 +150,7 @@ def write(out: Path, rows: Sequence[Row]) -> None:
     ax.set_yscale("log")
     ax.set_ylim(bottom=min(0.95, *means))
     ax.legend()
-    fig.savefig(out / "cost_ratio.png", dpi=120)
+    fig.savefig(out / "cost_ratio.png", dpi=120, metadata={"Software": PNG_SOFTWARE})
     plt.close(fig)
 
 

@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from mintorque.exceptions import ConfigError
+from mintorque.files import read_text
+from mintorque.input_limits import MAX_MAGNITUDE, MAX_PREVIEW
 from mintorque.robots.base import Array, Robot
 
 FEATURES = ("bias", "joint_travel", "inertia_change", "time_left", "task_accel")
@@ -43,9 +45,15 @@ class WindowPolicy:
         if len(theta) != len(FEATURES) or not all(math.isfinite(v) for v in theta):
             raise ConfigError(f"preview policy {self.name!r}: θ needs {len(FEATURES)} finite numbers")
         if not (
-            isinstance(self.p_min, int) and isinstance(self.p_max, int) and 1 <= self.p_min <= self.p_max
+            isinstance(self.p_min, int)
+            and isinstance(self.p_max, int)
+            and 1 <= self.p_min <= self.p_max <= MAX_PREVIEW
         ):
-            raise ConfigError(f"preview policy {self.name!r}: needs integers 1 ≤ p_min ≤ p_max")
+            raise ConfigError(
+                f"preview policy {self.name!r}: needs integers 1 ≤ p_min ≤ p_max ≤ {MAX_PREVIEW:,}"
+            )
+        if not all(abs(v) <= MAX_MAGNITUDE for v in theta):
+            raise ConfigError(f"preview policy {self.name!r}: θ must be within ±{MAX_MAGNITUDE:g}")
         object.__setattr__(self, "theta", theta)
 
     @classmethod
@@ -91,7 +99,7 @@ class WindowPolicy:
         try:
             data = json.loads(text)
             return cls(str(data["name"]), tuple(data["theta"]), int(data["p_min"]), int(data["p_max"]))
-        except (ValueError, KeyError, TypeError) as error:
+        except (ValueError, KeyError, TypeError, OverflowError, RecursionError) as error:
             raise ConfigError(f"{source}: not a window policy ({type(error).__name__}: {error})") from None
 
 
@@ -121,11 +129,16 @@ LEARNED_FILE = "learned.json"
 def load_policy(path: str | Path) -> WindowPolicy:
     """A policy written by `mintorque train-preview`."""
     path = Path(path)
+    return WindowPolicy.from_json(read_text(path, "a policy file"), str(path))
+
+
+def is_policy_file(path: Path) -> bool:
+    """Whether the file is a window policy (one that `train-preview` may replace)."""
     try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot be read: {error}") from None
-    return WindowPolicy.from_json(text, str(path))
+        WindowPolicy.from_json(read_text(path, "a policy file"), str(path))
+    except ConfigError:
+        return False
+    return True
 
 
 def learned() -> WindowPolicy:

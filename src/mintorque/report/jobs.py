@@ -13,8 +13,9 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 
 from mintorque import plots
 from mintorque.experiment import Experiment, build, parse_config
+from mintorque.files import results_folder
 from mintorque.report.html import write_index
-from mintorque.report.outputs import atomic_directory, run_filename, run_row, write_rows
+from mintorque.report.outputs import run_filename, run_row, write_rows
 from mintorque.report.table import print_table
 from mintorque.schemes import SEED_ORDER
 from mintorque.simulation import Run, sample_count, simulate
@@ -252,7 +253,7 @@ def write_seed_report(
     if optima:
         add_cost_ratios(rows, runs, optima)
     optimal = [r for r in runs if r.extra.get("method") == "OPT"]
-    with atomic_directory(out) as tmp:
+    with results_folder(out, {"command": "reproduce", "title": title}) as tmp:
         write_rows(tmp / "metrics.csv", rows)
         (tmp / "series").mkdir()
         for run in runs:
@@ -284,10 +285,13 @@ def write_seed_report(
     return rows
 
 
-def write_run_report(out: Path, run: Run, name: str, console: Console | None = None) -> dict[str, Any]:
-    """metrics.csv, series.csv, the figures and index.html for one run."""
+def write_run_report(
+    out: Path, run: Run, name: str, console: Console | None = None, inputs: Sequence[Path] = ()
+) -> dict[str, Any]:
+    """metrics.csv, series.csv, the figures and index.html for one run, as a results folder
+    (`mintorque.files.results_folder`: never over a folder or file mintorque did not write)."""
     row = run_row(run)
-    with atomic_directory(out) as tmp:
+    with results_folder(out, {"command": "run", "name": name}, inputs) as tmp:
         write_rows(tmp / "metrics.csv", [row])
         run.write_csv(str(tmp / "series.csv"))
         figures = []

@@ -1,12 +1,9 @@
-"""Writing results: a folder that appears whole or not at all, metrics rows and CSV files."""
+"""Writing results: metrics rows and CSV files (the folders they go in: `mintorque.files`)."""
 
 from __future__ import annotations
 
 import csv
-import shutil
-import tempfile
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,29 +11,6 @@ from mintorque.simulation.run import Run
 
 #: leading columns of metrics.csv, before the metrics themselves
 KEY_COLUMNS = ("path", "method", "damping", "preview", "plant", "bounded")
-
-
-@contextmanager
-def atomic_directory(target: Path) -> Iterator[Path]:
-    """Yield a temporary folder beside `target`; on success it replaces `target` in one rename.
-
-    On any error (or Ctrl-C) the temporary folder is removed and `target` is left as it was.
-    """
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if target.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=target.parent))
-        target.rename(old / target.name)
-    tmp.rename(target)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def run_row(run: Run) -> dict[str, Any]:

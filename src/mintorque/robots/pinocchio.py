@@ -56,6 +56,10 @@ class PinocchioArm(Robot):
     #: the prepared URDF text the model was built from, if any (a MuJoCo plant loads it too)
     urdf: str | None = field(default=None, init=False, repr=False)
     joint_names: tuple[str, ...] = field(default=(), init=False, repr=False)
+    #: the URDF file the arm was loaded from
+    source: str | None = field(default=None, init=False, repr=False)
+    #: joints the URDF calls continuous (revolute, without a position limit)
+    continuous_joints: tuple[str, ...] = field(default=(), init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.data = self.model.createData()

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from mintorque.exceptions import ConfigError
+from mintorque.files import read_text
+from mintorque.input_limits import MAX_JOINTS
 from mintorque.robots.pinocchio import PinocchioArm
 
 #: the Panda's ready pose (deg), a common non-singular start configuration
@@ -29,6 +31,10 @@ PANDA_FRAME = "panda_hand_tcp"
 PANDA_LOCKED = ("panda_finger_joint1", "panda_finger_joint2")
 
 TASK_AXES = {"position": (0, 1, 2), "planar": (0, 1)}
+#: the position range written for a continuous joint made revolute: no limit in practice
+CONTINUOUS_RANGE = 1e9
+#: the attribute that marks such a joint in the prepared URDF
+CONTINUOUS_MARK = "mintorque_continuous"
 
 
 def panda_urdf_path() -> Path:
@@ -60,6 +66,17 @@ def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") ->
         # joint friction and damping are not part of the rigid-body model τ = M q̈ + S q̇ + g
         for child in [c for c in joint if c.tag in ("dynamics", "safety_controller")]:
             joint.remove(child)
+    for joint in root.iter("joint"):
+        if joint.get("type") == "continuous":
+            # one angle, no position limit: the same dynamics as Pinocchio's unbounded revolute
+            # joint, whose configuration is (cos q, sin q), with q itself as the coordinate
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+            limit.set("lower", f"{-CONTINUOUS_RANGE:g}")
+            limit.set("upper", f"{CONTINUOUS_RANGE:g}")
+            joint.set(CONTINUOUS_MARK, "true")
     names = {j.get("name") for j in root.iter("joint")}
     for name in locked:
         if name not in names:
@@ -102,11 +119,9 @@ def load_urdf(
 
     path = Path(path)
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"robot.urdf: no such file {path}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"robot.urdf: cannot read {path}: {error}") from None
+        text = read_text(path, "a URDF file")
+    except ConfigError as error:
+        raise ConfigError(f"robot.urdf: {error}") from None
     if task not in TASK_AXES:
         raise ConfigError(f"robot.task: unknown task {task!r} (known: {', '.join(TASK_AXES)})")
     prepared = prepare_urdf(text, locked, str(path))
@@ -122,6 +137,14 @@ def load_urdf(
         raise ConfigError(f"robot.urdf: Pinocchio cannot build a model from {path}: {message}")
     if model.nv == 0:
         raise ConfigError(f"robot.urdf: {path} has no movable joint")
+    if model.nv > MAX_JOINTS:
+        raise ConfigError(f"robot.urdf: {path} has {model.nv} movable joints; the limit is {MAX_JOINTS}")
+    if model.nq != model.nv:  # prepare_urdf leaves only one-angle joints: this is some other kind
+        odd = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv]
+        raise ConfigError(
+            f"robot.urdf: joint {odd[0] if odd else '?'!r} of {path} is neither revolute, continuous "
+            "nor prismatic (floating and planar joints are not supported)"
+        )
     if not model.existFrame(frame):
         names = [f.name for f in model.frames if f.name != "universe"]
         shown = ", ".join(names[-12:]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
@@ -140,7 +163,10 @@ def load_urdf(
         limits if usable else None,
     )
     arm.urdf = prepared
+    arm.source = str(path)
     arm.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+    continuous = {j.get("name") for j in ET.fromstring(prepared).iter("joint") if j.get(CONTINUOUS_MARK)}
+    arm.continuous_joints = tuple(name for name in arm.joint_names if name in continuous)
     return arm
 
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from mintorque.exceptions import ConfigError, SingularityError
+from mintorque.input_limits import check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.simulation.plants import IdealPlant, Plant
@@ -29,8 +30,11 @@ RANK_TOLERANCE = 1e-6
 
 
 def sample_count(task: LineTask, ts: float, hold: float = 0.0) -> int:
-    """Number of samples of a run, N + 1 with N = round(T_f / T_s) + round(hold / T_s)."""
-    return round(task.duration / ts) + round(hold / ts) + 1
+    """Number of samples of a run, N + 1 with N = round(T_f / T_s) + round(hold / T_s).
+
+    Refused (ConfigError) above `mintorque.input_limits.MAX_SAMPLES`, before anything is allocated.
+    """
+    return samples_of(task.duration, ts, hold)
 
 
 def check_start(robot: Robot, q0: Array) -> None:
@@ -60,6 +64,13 @@ def check_run(robot: Robot, task: LineTask, q0: Array, hold: float) -> Array:
     return q0
 
 
+def check_size(robot: Robot, task: LineTask, ts: float, hold: float) -> int:
+    """The samples of a run, refused when they or their time series exceed the input limits."""
+    samples = sample_count(task, ts, hold)
+    check_series(samples, robot.n, robot.m)
+    return samples
+
+
 def simulate(
     robot: Robot,
     task: LineTask,
@@ -82,43 +93,51 @@ def simulate(
     if variable and stepper is not None:
         raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
     windows: list[int] = []
-    ts, K, n = scheme.ts, sample_count(task, scheme.ts, hold), robot.n
+    ts, K, n = scheme.ts, check_size(robot, task, scheme.ts, hold), robot.n
     t = np.arange(K) * ts
     q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
     x_log, xd_log = np.empty((K, robot.m)), np.empty((K, robot.m))
     plant.reset(q0)
     diverged, k = False, 0
     relaxed: list[int] = []
-    for k in range(K):
-        q, qd = plant.state()
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.linalg.norm(qd) > DIVERGENCE_SPEED:
-            diverged = True
-            break
-        try:
-            if variable:
-                p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.profile.accel)
-                ref = task.reference(t[k], p_k * ts)
-                step = scheme.step(robot, q, qd, ref, p_k)
-            else:
-                p_k = scheme.preview_steps
-                ref = task.reference(t[k], scheme.horizon)
-                step = step_fn(q, qd, ref)
-        except np.linalg.LinAlgError:
-            diverged = True
-            break
-        if not (np.all(np.isfinite(step.qdd)) and np.all(np.isfinite(step.tau))):
-            diverged = True
-            break
-        if getattr(step, "relaxed", False):  # a bounded scheme that had to relax the task
-            relaxed.append(k)
-        q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
-        windows.append(p_k)
-        x_log[k], xd_log[k] = robot.f(q), ref.x
-        plant.advance(step.tau, step.qdd, ts)
-        if progress is not None:
-            progress(1)
-    else:
-        k = K
+    # a run that overflows is reported as diverged, not warned about
+    with np.errstate(all="ignore"):
+        for k in range(K):
+            q, qd = plant.state()
+            if (
+                not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+                or np.linalg.norm(qd) > DIVERGENCE_SPEED
+            ):
+                diverged = True
+                break
+            try:
+                if variable:
+                    p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.profile.accel)
+                    ref = task.reference(t[k], p_k * ts)
+                    step = scheme.step(robot, q, qd, ref, p_k)
+                else:
+                    p_k = scheme.preview_steps
+                    ref = task.reference(t[k], scheme.horizon)
+                    step = step_fn(q, qd, ref)
+            except (
+                np.linalg.LinAlgError,
+                ValueError,
+            ):  # a singular or non-finite step: SciPy says ValueError
+                diverged = True
+                break
+            if not (np.all(np.isfinite(step.qdd)) and np.all(np.isfinite(step.tau))):
+                diverged = True
+                break
+            if getattr(step, "relaxed", False):  # a bounded scheme that had to relax the task
+                relaxed.append(k)
+            q_log[k], qd_log[k], qdd_log[k], tau_log[k] = q, qd, step.qdd, step.tau
+            windows.append(p_k)
+            x_log[k], xd_log[k] = robot.f(q), ref.x
+            plant.advance(step.tau, step.qdd, ts)
+            if progress is not None:
+                progress(1)
+        else:
+            k = K
     extra = {"plant": plant.name, **window_stats(windows), **({"relaxed_steps": relaxed} if relaxed else {})}
     return Run(
         robot, task, scheme, t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k],

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
 from mintorque.exceptions import ConfigError
+from mintorque.files import check_new_folder, check_output_file, is_own_png
 
 
 @click.command()
@@ -36,13 +36,16 @@ def sweep(
 ) -> None:
     """Many rollouts: a base experiment with keys on a grid and/or sampled at random (see
     examples/sweeps/), one Parquet row per rollout, resumable."""
-    from mintorque.sweeps.run import run_sweep
+    from mintorque.sweeps.run import LARGE_SWEEP, default_workers, estimate, run_sweep
     from mintorque.sweeps.spec import load_sweep
 
     if cluster is not None and workers is not None:
         raise click.UsageError("--workers is for the local pool; a cluster runs on its own workers")
     spec = load_sweep(sweep_file)
     out = out or Path("sweeps") / spec.name
+    check_new_folder(out, [sweep_file, *spec.inputs])
+    if spec.size >= LARGE_SWEEP:
+        click.echo(estimate(spec, None if cluster else workers or default_workers()), err=True)
     try:
         summary = run_sweep(spec, out, workers=workers, cluster=cluster)
     except KeyboardInterrupt:
@@ -50,8 +53,7 @@ def sweep(
             f"mintorque: interrupted; the chunks written are kept in {out}: run the same command to resume",
             err=True,
         )
-        # SystemExit, not ctx.exit: `mintorque.cli.run` returns 0 for a status that click returns
-        sys.exit(130)
+        ctx.exit(130)
     click.echo(summary.line(), err=True)
 
 
@@ -89,7 +91,8 @@ def plot_sweep(
     from mintorque.sweeps.plot import plot_sweep as draw
     from mintorque.sweeps.plot import save_figure
 
-    fig = draw(folder, x, metric, y, log=log, where=_where(where))
     out = out or folder / "_plots" / f"{metric}_{x}{'_' + y if y else ''}.png"
+    check_output_file(out, is_own_png)
+    fig = draw(folder, x, metric, y, log=log, where=_where(where))
     save_figure(fig, out)
     click.echo(f"wrote {out}", err=True)

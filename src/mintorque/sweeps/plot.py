@@ -303,8 +303,8 @@ def _line(ax: Any, xs: np.ndarray, v: np.ndarray, status: np.ndarray, on_grid: b
 
 
 def save_figure(fig: Figure, path: Path) -> None:
-    """Write the figure as PNG (its folder made if needed)."""
+    """Write the figure as PNG, never over a file mintorque did not write (`mintorque.files`)."""
+    from mintorque.files import is_own_png, write_file
     from mintorque.plots import save
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    save(fig, path)
+    write_file(path, lambda tmp: save(fig, tmp), is_own_png)

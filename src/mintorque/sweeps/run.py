@@ -60,6 +60,7 @@ from rich.text import Text
 from mintorque.exceptions import MintorqueError, WorkspaceError
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.metrics import METRIC_NAMES
+from mintorque.simulation.loop import sample_count
 from mintorque.sweeps.spec import Kind, Sweep
 
 if TYPE_CHECKING:
@@ -69,6 +70,8 @@ if TYPE_CHECKING:
 
 SPEC_FILE = "_sweep.json"
 CHUNK_GLOB = "chunk-*.parquet"
+#: a chunk's file name: at least six digits, as many as its index needs
+CHUNK_NAME = re.compile(r"chunk-(\d{6,})\.parquet")
 #: seconds to wait for a Dask scheduler to answer, and for it to have a worker
 CONNECT_TIMEOUT = 5.0
 #: a Dask scheduler's address: [tcp|tls|ws|wss|ucx://]HOST:PORT
@@ -190,6 +193,36 @@ def _run_one(e: Experiment) -> dict[str, Any]:
     return out
 
 
+#: a sweep of at least this many rollouts is announced with an estimate of its time
+LARGE_SWEEP = 100_000
+#: rough cost of one control step [s]: compiled batches of planar arms, and every other rollout
+#: (URDF arms, MuJoCo, torque bounds), from `mintorque bench` on a 2-core machine
+STEP_SECONDS = {"compiled": 1.5e-6, "other": 4e-4}
+
+
+def estimate(sweep: Sweep, workers: int | None) -> str:
+    """One line: the sweep's rollouts and chunks, and a rough time from its first rollout
+    (on `workers` processes; None: a cluster, whose size is not known here)."""
+    line = f"{sweep.size:,} rollouts in {sweep.chunks:,} chunks"
+    if workers is None:
+        return line
+    try:
+        e = build(parse_config(sweep.config(sweep.rows(0, 1)[0])))
+    except MintorqueError:
+        return line
+    steps = sample_count(e.task, e.scheme.ts, e.hold)
+    cost = STEP_SECONDS["compiled" if _batchable(e) else "other"]
+    seconds = sweep.size * steps * cost / max(workers, 1)
+    return f"{line}, about {_duration(seconds)} on {workers} workers ({steps:,} steps each)"
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("hours", 3600.0), ("minutes", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:,.0f} {unit}"
+    return f"{seconds:.0f} s"
+
+
 def evaluate_chunk(sweep: Sweep, index: int) -> ChunkResult:
     """Run the rollouts of chunk `index`; every rollout gives a row, failed or not."""
     import pyarrow as pa
@@ -261,7 +294,12 @@ def read_document(out: Path) -> dict[str, Any]:
 
 def done_chunks(out: Path) -> set[int]:
     """Indices of the chunks whose files are on disk (each written whole, then renamed)."""
-    return {int(p.name[6:12]) for p in Path(out).glob(CHUNK_GLOB)}
+    done = set()
+    for path in Path(out).glob(CHUNK_GLOB):
+        match = CHUNK_NAME.fullmatch(path.name)
+        if match and chunk_name(index := int(match.group(1))) == path.name:
+            done.add(index)
+    return done
 
 
 def check_folder(out: Path, sweep: Sweep) -> set[int]:

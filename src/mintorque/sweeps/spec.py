@@ -52,10 +52,9 @@ import hashlib
 import json
 import math
 import types
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
 
 import numpy as np
 from pydantic import BaseModel
@@ -69,7 +68,9 @@ from mintorque.experiment import (
     TaskConfig,
     parse_config,
     read_toml,
+    resolve,
 )
+from mintorque.input_limits import MAX_AXIS_VALUES, MAX_CHUNK, MAX_ROLLOUTS, MAX_SEED
 from mintorque.robots import SEED_Q0_DEG
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.tasks import SEED_DIRECTION
@@ -151,6 +152,17 @@ class Sweep:
     chunk: int
     #: the most joints any rollout's robot can have: the per-joint metric columns
     joints: int
+    #: the files the sweep was read from (its base experiment), not part of what it is
+    sources: tuple[str, ...] = ()
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files the rollouts read (URDFs), which a results folder must not hold."""
+        files = {self.base.get("robot", {}).get("urdf"), *self.sources}
+        for axis in self.axes:
+            if axis.key == "robot.urdf":
+                files.update(axis.values)
+        return tuple(Path(f) for f in sorted(f for f in files if isinstance(f, str)))
 
     @property
     def axes(self) -> tuple[Axis, ...]:
@@ -248,6 +260,8 @@ def _origins(annotation: Any) -> set[Any]:
     """The types a field's annotation admits (list for list[...], Literal for literals)."""
     if get_origin(annotation) in (Union, types.UnionType):
         return set().union(*(_origins(a) for a in get_args(annotation)))
+    if get_origin(annotation) is Annotated:
+        return _origins(get_args(annotation)[0])
     return {get_origin(annotation) or annotation}
 
 
@@ -342,7 +356,9 @@ class _Validator:
                 raise ConfigError(f"[{where}] {key}: {error.args[0]}") from None
         return tuple(out) if isinstance(out, list) else out
 
-    def values(self, key: str, raw: Iterable[Any], where: str) -> tuple[tuple[Any, ...], Kind]:
+    def values(self, key: str, raw: list[Any], where: str) -> tuple[tuple[Any, ...], Kind]:
+        if len(raw) > MAX_AXIS_VALUES:
+            raise ConfigError(f"[{where}] {key}: {len(raw):,} values; the limit is {MAX_AXIS_VALUES:,}")
         out = tuple(self.value(key, v, where) for v in raw)
         if not out:
             raise ConfigError(f"[{where}] {key}: empty list; give at least one value")
@@ -359,8 +375,10 @@ def _grid_axis(check: _Validator, key: str, raw: Any) -> Axis:
         return Axis(key, kind, values)
     if isinstance(raw, dict) and set(raw) == {"start", "stop", "num"}:
         num = raw["num"]
-        if type(num) is not int or num < 1:
-            raise ConfigError(f"[grid] {key}: num must be an integer ≥ 1, got {num!r}")
+        if type(num) is not int or not 1 <= num <= MAX_AXIS_VALUES:
+            raise ConfigError(
+                f"[grid] {key}: num must be an integer from 1 to {MAX_AXIS_VALUES:,}, got {num!r}"
+            )
         ends, kind = check.values(key, [raw["start"], raw["stop"]], "grid")
         if kind != "float":
             raise ConfigError(
@@ -411,13 +429,26 @@ def _base_vector(config: ExperimentConfig, section: str, field: str) -> list[Any
     return list(value) if isinstance(value, list) else None
 
 
-def _option(table: dict[str, Any], where: str, name: str, default: int | None, least: int) -> int:
+def _option(table: dict[str, Any], where: str, name: str, default: int | None, least: int, most: int) -> int:
     value = table.get(name, default)
     if value is None:
         raise ConfigError(f"[{where}] {name}: needed")
-    if type(value) is not int or value < least:
-        raise ConfigError(f"[{where}] {name}: must be an integer ≥ {least}, got {value!r}")
+    if type(value) is not int or not least <= value <= most:
+        raise ConfigError(f"[{where}] {name}: must be an integer from {least} to {most:,}, got {value!r}")
     return value
+
+
+def _resolve_urdf(doc: dict[str, Any], root: Path | None) -> None:
+    """Make a relative robot.urdf of a file's document absolute: relative to that file's folder."""
+    robot = doc.get("robot")
+    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and root is not None:
+        robot["urdf"] = str(resolve(robot["urdf"], root).absolute())
+
+
+def _resolved_files(key: str, raw: Any, root: Path) -> Any:
+    if key != "robot.urdf" or not isinstance(raw, list):
+        return raw
+    return [str(resolve(v, root).absolute()) if isinstance(v, str) else v for v in raw]
 
 
 def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = None) -> Sweep:
@@ -435,20 +466,24 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     extra = [k for k in options if k not in SWEEP_OPTIONS]
     if extra:
         raise ConfigError(f"[sweep] unknown key {extra[0]!r} (known: {', '.join(SWEEP_OPTIONS)})")
-    chunk = _option(options, "sweep", "chunk", DEFAULT_CHUNK, 1)
+    chunk = _option(options, "sweep", "chunk", DEFAULT_CHUNK, 1, MAX_CHUNK)
 
     base: dict[str, dict[str, Any]] = {}
+    sources: tuple[str, ...] = ()
     if "base" in options:
         if not isinstance(options["base"], str):
             raise ConfigError(
                 f"[sweep] base: must be the path of an experiment file, got {options['base']!r}"
             )
-        path = Path(options["base"])
-        path = path if path.is_absolute() or root is None else root / path
+        path = resolve(options["base"], root)
         base = {k: dict(v) if isinstance(v, dict) else v for k, v in read_toml(path).items()}
+        _resolve_urdf(base, path.parent)
+        sources = (str(path),)
     for section in SECTIONS:
         if section in data:
-            base[section] = {**base.get(section, {}), **data[section]}
+            own = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items() if k == section}
+            _resolve_urdf(own, root)
+            base[section] = {**base.get(section, {}), **own[section]}
     config = parse_config(base)
 
     grid_keys = _swept_keys(data.get("grid", {}), "grid")
@@ -458,8 +493,8 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     if not grid_keys and not random_keys:
         raise ConfigError("nothing to sweep: give keys to vary in [grid] or [random]")
     if random_keys:
-        samples = _option(random_options, "random", "samples", None, 1)
-        seed = _option(random_options, "random", "seed", 0, 0)
+        samples = _option(random_options, "random", "samples", None, 1, MAX_ROLLOUTS)
+        seed = _option(random_options, "random", "seed", 0, 0, MAX_SEED)
     elif random_options:
         raise ConfigError(f"[random] {next(iter(random_options))}: there are no keys to sample")
     else:
@@ -496,11 +531,17 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
                     f"[{table_of[key]}] {key}: only for task.path = 'line'; the base's path is {task_path!r}"
                 )
 
+    if root is not None:  # swept URDF files, like the base's, are relative to this file's folder
+        grid_keys = [(k, _resolved_files(k, raw, root)) for k, raw in grid_keys]
+        random_keys = [(k, _resolved_files(k, raw, root)) for k, raw in random_keys]
     check = _Validator(base)
     grid = tuple(_grid_axis(check, key, raw) for key, raw in grid_keys)
     random = tuple(_random_axis(check, key, raw) for key, raw in random_keys)
     parse_config(base)  # the base with the filled-in vectors
-    return Sweep(name, base, grid, random, samples, seed, chunk, _joints(config, grid + random))
+    sweep = Sweep(name, base, grid, random, samples, seed, chunk, _joints(config, grid + random), sources)
+    if sweep.size > MAX_ROLLOUTS:
+        raise ConfigError(f"the sweep has {sweep.size:,} rollouts; the limit is {MAX_ROLLOUTS:,}")
+    return sweep
 
 
 def _joints(config: ExperimentConfig, axes: tuple[Axis, ...]) -> int:

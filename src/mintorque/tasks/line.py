@@ -26,6 +26,21 @@ SEED_ACCEL = math.sqrt(2.0)
 SEED_LENGTHS = {"long": 0.83 * math.sqrt(2.0), "short": 0.2 * math.sqrt(2.0)}
 
 
+def unit_vector(u: Array, key: str) -> Array:
+    """u / ‖u‖, scaled by max |u_i| first so that neither 1e308 nor 1e-200 over- or underflows.
+
+    Refused when u is non-finite or zero (all components zero: a direction has no other scale).
+    """
+    u = np.asarray(u, dtype=float)
+    if not np.all(np.isfinite(u)):
+        raise ConfigError(f"{key}: must be finite, got {u.tolist()}")
+    scale = float(np.max(np.abs(u))) if u.size else 0.0
+    if scale == 0.0:
+        raise ConfigError(f"{key}: must be a non-zero vector, got {u.tolist()}")
+    v = u / scale
+    return v / float(np.linalg.norm(v))
+
+
 @dataclass(frozen=True)
 class BangBang:
     """Bang-bang profile s(t) of length L with peak acceleration A."""
@@ -67,10 +82,7 @@ class LineTask:
         u = np.asarray(self.direction, dtype=float)
         if u.shape != np.shape(self.x0):
             raise ConfigError(f"task.direction: needs {len(self.x0)} components for this robot, got {len(u)}")
-        norm = float(np.linalg.norm(u))
-        if not (np.all(np.isfinite(u)) and norm > 0):
-            raise ConfigError(f"task.direction: must be a finite non-zero vector, got {list(self.direction)}")
-        object.__setattr__(self, "direction", tuple(float(v) for v in u / norm))
+        object.__setattr__(self, "direction", tuple(float(v) for v in unit_vector(u, "task.direction")))
 
     @classmethod
     def from_start(

@@ -1,0 +1,283 @@
+"""The files a user gives and the ones mintorque writes.
+
+Inputs (experiment, sweep, URDF, policy files) are read only when they are regular files of
+at most `MAX_INPUT_BYTES`, so a FIFO, a device or a huge file is refused instead of blocking or
+filling the memory.
+
+Outputs never touch what a user owns. A *results folder* carries a manifest,
+`mintorque.json`, that mintorque writes last; `--out` may replace a folder only if it carries
+that mark, is empty, or does not exist. Everything else is refused before any work starts:
+a file, a symbolic link, a non-empty folder without the mark, "", the current folder or one of
+its parents, a folder that holds an input file. New results are written beside the target
+and swapped in at the end, so on any failure (or Ctrl-C) the previous results stay and no
+temporary folder is left. A single output file (a PNG, a policy) is refused likewise when it
+exists and is not one that mintorque wrote.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import stat
+import tempfile
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from mintorque.exceptions import ConfigError
+
+#: the largest input file read (experiment, sweep, URDF, policy, trajectory)
+MAX_INPUT_BYTES = 64 * 2**20
+#: the mark of a results folder
+MANIFEST = "mintorque.json"
+MANIFEST_KEY = "mintorque_results"
+#: what a PNG written by mintorque says in its "Software" text chunk
+PNG_SOFTWARE = "mintorque"
+
+
+class OutputError(ConfigError):
+    """An output path that mintorque may not write to."""
+
+
+def read_input(path: str | Path, what: str = "file", limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of a regular file of at most `limit` bytes; ConfigError (one line) otherwise."""
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not {what}") from None
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot be read: {error.strerror}") from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise ConfigError(f"{path}: is a directory, not {what}")
+        raise ConfigError(f"{path}: is not a regular file (a pipe, socket or device); give {what}")
+    with os.fdopen(fd, "rb") as handle:
+        if info.st_size > limit:
+            raise ConfigError(f"{path}: {info.st_size:,} bytes, more than the {limit:,} read for {what}")
+        try:
+            data = handle.read(limit + 1)
+        except OSError as error:
+            raise ConfigError(f"{path}: cannot be read: {error.strerror}") from None
+    if len(data) > limit:
+        raise ConfigError(f"{path}: more than the {limit:,} bytes read for {what}")
+    return data
+
+
+def read_text(path: str | Path, what: str = "file", limit: int = MAX_INPUT_BYTES) -> str:
+    """`read_input` decoded as UTF-8."""
+    try:
+        return read_input(path, what, limit).decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
+
+
+# ---------------------------------------------------------------------------- where outputs go
+
+
+def _absolute(path: Path) -> Path:
+    """The absolute path, `..` folded, symbolic links of the last part kept."""
+    return Path(os.path.abspath(path))
+
+
+def _within(inner: Path, outer: Path) -> bool:
+    return inner == outer or outer in inner.parents
+
+
+def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
+    """Refuse targets that are or hold something the user owns; return the absolute target."""
+    if str(target).strip() == "":
+        raise OutputError(f"{option}: an empty path; name a folder for the results")
+    absolute = _absolute(target)
+    real = Path(os.path.realpath(target))
+    cwd = Path.cwd()
+    for candidate in {absolute, real}:
+        if candidate == Path(candidate.anchor):
+            raise OutputError(f"{option} {target}: the root folder; name a folder for the results")
+        if _within(cwd, candidate):
+            raise OutputError(
+                f"{option} {target}: is the current folder or one of its parents; name a new folder"
+            )
+        for given in inputs:
+            for path in {_absolute(given), Path(os.path.realpath(given))}:
+                if _within(path, candidate):
+                    raise OutputError(f"{option} {target}: holds the input {given}; name another folder")
+    if target.is_symlink():
+        raise OutputError(f"{option} {target}: is a symbolic link; name a folder, not a link")
+    return absolute
+
+
+def _probe_parent(target: Path, option: str) -> None:
+    """Refuse a target whose folder cannot be made or written, before any work is done."""
+    ancestor = target.parent
+    while not ancestor.exists() and not ancestor.is_symlink():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(f"{option} {target}: {ancestor} is a file, not a folder")
+    try:
+        probe = tempfile.mkdtemp(prefix=".mintorque-probe-", dir=ancestor)
+    except OSError as error:
+        raise OutputError(f"{option} {target}: cannot write in {ancestor}: {error.strerror}") from None
+    os.rmdir(probe)
+
+
+def is_results_folder(path: Path) -> bool:
+    """Whether `path` is a folder mintorque wrote: it carries a readable manifest."""
+    try:
+        doc = json.loads((path / MANIFEST).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(doc, dict) and MANIFEST_KEY in doc
+
+
+def check_results_folder(target: Path, inputs: Sequence[Path] = (), option: str = "--out") -> Path:
+    """Raise OutputError (one line) unless `target` may be replaced by a results folder."""
+    absolute = _check_place(target, option, inputs)
+    if absolute.exists():
+        if not absolute.is_dir():
+            raise OutputError(f"{option} {target}: is a file; name a folder for the results")
+        if any(absolute.iterdir()) and not is_results_folder(absolute):
+            raise OutputError(
+                f"{option} {target}: a folder that mintorque did not write (no {MANIFEST}); "
+                "name a new or empty folder"
+            )
+    _probe_parent(absolute, option)
+    return absolute
+
+
+def check_new_folder(target: Path, inputs: Sequence[Path] = (), option: str = "--out") -> Path:
+    """Raise OutputError unless `target` is a place for a folder that is added to, never replaced
+    (a sweep's dataset): missing, or a folder; whether it is the right one is its owner's check."""
+    absolute = _check_place(target, option, inputs)
+    if absolute.exists() and not absolute.is_dir():
+        raise OutputError(f"{option} {target}: is a file; name a folder")
+    _probe_parent(absolute, option)
+    return absolute
+
+
+@contextlib.contextmanager
+def _no_interrupt() -> Iterator[None]:
+    """Hold Ctrl-C back for the few renames that swap folders, so that none is left half done."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _made_parents(folder: Path) -> list[Path]:
+    """Create the missing parents of `folder`; return them, deepest first."""
+    missing = []
+    parent = folder.parent
+    while not parent.exists():
+        missing.append(parent)
+        parent = parent.parent
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    return missing
+
+
+def _remove_empty(folders: Sequence[Path]) -> None:
+    for folder in folders:
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
+@contextlib.contextmanager
+def results_folder(
+    target: Path, manifest: dict[str, Any] | None = None, inputs: Sequence[Path] = ()
+) -> Iterator[Path]:
+    """Yield a new folder beside `target`; on success it gets the manifest and replaces `target`.
+
+    On any error (or Ctrl-C) the new folder is removed, so are the parents made for it, and
+    `target` is left as it was. `target` is checked first (`check_results_folder`).
+    """
+    absolute = check_results_folder(Path(target), inputs)
+    made = _made_parents(absolute)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{absolute.name}.tmp-", dir=absolute.parent))
+    except OSError as error:
+        _remove_empty(made)
+        raise OutputError(f"--out {target}: cannot write in {absolute.parent}: {error.strerror}") from None
+    try:
+        tmp.chmod(0o777 & ~_umask())
+        yield tmp
+        files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
+        doc = {MANIFEST_KEY: 1, **(manifest or {}), "files": files}
+        (tmp / MANIFEST).write_text(json.dumps(doc, indent=1) + "\n")
+        # the target is checked again: it may have changed while the results were computed
+        check_results_folder(Path(target), inputs)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(made)
+        raise
+    with _no_interrupt():
+        old = None
+        if absolute.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{absolute.name}.old-", dir=absolute.parent))
+            absolute.rename(old / absolute.name)
+        tmp.rename(absolute)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def is_own_png(path: Path) -> bool:
+    """Whether the file is a PNG that mintorque wrote (its Software text chunk says so)."""
+    try:
+        from PIL import Image
+
+        with Image.open(path) as image:
+            return image.format == "PNG" and image.info.get("Software") == PNG_SOFTWARE
+    except Exception:  # anything that is not a readable PNG is not ours
+        return False
+
+
+def check_output_file(
+    target: Path, ours: Callable[[Path], bool], inputs: Sequence[Path] = (), option: str = "--out"
+) -> Path:
+    """Raise OutputError unless `target` is missing or a file that `ours` recognises."""
+    absolute = _check_place(target, option, inputs)
+    if absolute.exists():
+        if absolute.is_dir():
+            raise OutputError(f"{option} {target}: is a folder; name a file")
+        if not ours(absolute):
+            raise OutputError(f"{option} {target}: a file that mintorque did not write; name a new file")
+    _probe_parent(absolute, option)
+    return absolute
+
+
+def write_file(
+    target: Path, write: Callable[[Path], None], ours: Callable[[Path], bool], inputs: Sequence[Path] = ()
+) -> None:
+    """Write a file through `write(tmp)` beside `target`, then rename it in one step."""
+    absolute = check_output_file(Path(target), ours, inputs)
+    made = _made_parents(absolute)
+    fd, name = tempfile.mkstemp(prefix=f".{absolute.name}.tmp-", dir=absolute.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        tmp.chmod(0o666 & ~_umask())
+        check_output_file(Path(target), ours, inputs)
+        with _no_interrupt():
+            os.replace(tmp, absolute)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        _remove_empty(made)
+        raise

@@ -1,0 +1,79 @@
+"""The largest inputs mintorque accepts, checked before anything is allocated.
+
+Each is far above every real use and far below what would exhaust a machine:
+
+    MAX_MAGNITUDE       1e150     any real number given (its square and products stay finite)
+    MAX_SAMPLES         2e6       samples of one run (T_f / T_s + hold / T_s + 1): 33 min at 1 kHz
+    MAX_SERIES_BYTES    1 GiB     the time series of one run (samples × (4 n + 2 m) × 8 bytes)
+    MAX_OPTIMUM_SAMPLES 2e4       samples of a whole-trajectory optimum (its NLP grows with them)
+    MAX_JOINTS          100       joints of an arm (planar links, URDF joints)
+    MAX_PREVIEW         1e6       the preview window p, in samples
+    MAX_SUBSTEPS        1000      physics-engine steps per control sample
+    MAX_PLANT_STEPS     1e8       physics-engine steps of one run (samples × substeps)
+    MAX_ROLLOUTS        1e9       rollouts of one sweep
+    MAX_AXIS_VALUES     1e5       values of one grid axis, and choices of one random key
+    MAX_CHUNK           1e5       rollouts per sweep chunk
+"""
+
+from __future__ import annotations
+
+import math
+
+from mintorque.exceptions import ConfigError
+
+MAX_MAGNITUDE = 1e150
+MAX_SAMPLES = 2_000_000
+MAX_SERIES_BYTES = 2**30
+MAX_OPTIMUM_SAMPLES = 20_000
+MAX_JOINTS = 100
+MAX_PREVIEW = 1_000_000
+MAX_SUBSTEPS = 1000
+MAX_PLANT_STEPS = 100_000_000
+MAX_ROLLOUTS = 1_000_000_000
+MAX_AXIS_VALUES = 100_000
+MAX_CHUNK = 100_000
+#: seeds of random streams: what NumPy's generators take
+MAX_SEED = 2**63 - 1
+
+
+def samples_of(duration: float, ts: float, hold: float = 0.0) -> int:
+    """Samples of a run, N + 1 with N = round(T_f / T_s) + round(hold / T_s), refused above MAX_SAMPLES.
+
+    The count is checked in floating point before it becomes an integer, so an absurd T_s or hold
+    is a one-line error, never an overflow or an allocation.
+    """
+    if not (math.isfinite(ts) and ts > 0):
+        raise ConfigError(f"control.ts: must be positive and finite, got {ts}")
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    path, rest = duration / ts, hold / ts
+    count = path + rest + 1
+    if not (math.isfinite(count) and count <= MAX_SAMPLES):
+        shown = f"{count:.3g}" if math.isfinite(count) else "too many"
+        culprit = "control.hold" if rest > path else "control.ts (or the task's duration)"
+        raise ConfigError(
+            f"{culprit}: the run would have {shown} samples (T_f = {duration:.6g} s, hold = {hold:.6g} s, "
+            f"T_s = {ts:.6g} s); the limit is {MAX_SAMPLES:,}"
+        )
+    return round(path) + round(rest) + 1
+
+
+def check_series(samples: int, joints: int, task_dim: int) -> None:
+    """Refuse a run whose time series would take more than MAX_SERIES_BYTES."""
+    size = samples * (4 * joints + 2 * task_dim) * 8
+    if size > MAX_SERIES_BYTES:
+        raise ConfigError(
+            f"control.ts: the time series of {samples:,} samples of {joints} joints would take "
+            f"{size / 2**30:.1f} GiB; the limit is {MAX_SERIES_BYTES / 2**30:.0f} GiB"
+        )
+
+
+def check_plant_steps(samples: int, substeps: int) -> None:
+    """Refuse a physics-engine run of more than MAX_PLANT_STEPS engine steps."""
+    if substeps > MAX_SUBSTEPS:
+        raise ConfigError(f"control.substeps: must be ≤ {MAX_SUBSTEPS}, got {substeps}")
+    if samples * substeps > MAX_PLANT_STEPS:
+        raise ConfigError(
+            f"control.substeps: {samples:,} samples × {substeps} substeps = {samples * substeps:,} "
+            f"engine steps; the limit is {MAX_PLANT_STEPS:,}"
+        )
