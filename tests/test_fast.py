@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from mintorque import LineTask, PlanarArm, Scheme, TaskReference
 from mintorque.fast import CompiledStep, run_batch, simulate_fast
-from mintorque.report.jobs import reference_simulator, seed_experiments
 from mintorque.report.outputs import run_row
+from mintorque.runner import reference_simulator, seed_experiments
 from mintorque.schemes import METHODS
 from mintorque.simulation import simulate
 from strategies import arm_states

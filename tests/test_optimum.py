@@ -15,13 +15,13 @@ from mintorque.optimum import (
     TrajectoryNLP,
     TrajectoryProblem,
     constraint_violation,
-    local_starts,
     multistart,
     residuals,
     run_cost,
     symbolic_arm,
 )
 from mintorque.report.outputs import run_row
+from mintorque.runner import local_starts
 from mintorque.schemes import Weighting
 from mintorque.simulation import Run
 from strategies import arm_states, speeds

@@ -8,8 +8,8 @@ import pytest
 from mintorque import LineTask, PlanarArm, Scheme
 from mintorque.cli import run
 from mintorque.fast import run_batch, simulate_fast
-from mintorque.preview import ADAPTIVE, WindowPolicy, learned
 from mintorque.robots import SEED_Q0_DEG
+from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
 from mintorque.simulation import simulate
 
 
@@ -83,7 +83,7 @@ def test_environment_passes_gymnasium_checker() -> None:
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from mintorque.preview.env import ENV_ID
+    from mintorque.learning.env import ENV_ID
 
     env = gym.make(ENV_ID)
     check_env(env.unwrapped, skip_render_check=True)
@@ -99,7 +99,7 @@ def test_environment_passes_gymnasium_checker() -> None:
 def test_training_writes_a_policy_that_loads(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "policy.json"
     assert run(["train-preview", "--steps", "200", "--tasks", "4", "--out", str(out)]) == 0
-    from mintorque.preview import load_policy
+    from mintorque.schemes.window import load_policy
 
     policy = load_policy(out)
     assert policy.p_min >= 1 and len(policy.theta) == 5
@@ -124,7 +124,7 @@ def test_policy_file_that_does_not_parse_is_one_line_and_status_2(tmp_path, caps
 
 
 def test_training_and_evaluation_tasks_differ() -> None:
-    from mintorque.preview.tasks import random_tasks
+    from mintorque.learning.tasks import random_tasks
 
     a, b = random_tasks(5, 0, "train"), random_tasks(5, 0, "evaluate")
     assert not np.allclose(a.q0, b.q0)

@@ -26,8 +26,8 @@ from mintorque.cli import run
 from mintorque.experiment import build, load, parse_config
 from mintorque.files import MANIFEST, read_input
 from mintorque.input_limits import MAX_SAMPLES
-from mintorque.report.jobs import compiled_simulator, reference_simulator
 from mintorque.robots.urdf import load_urdf
+from mintorque.runner import compiled_simulator, reference_simulator
 from mintorque.sweeps.run import chunk_name, done_chunks
 from mintorque.sweeps.spec import parse_sweep
 
@@ -465,12 +465,12 @@ def test_sweep_sizes_are_checked_before_anything_is_allocated(case: str, tmp_pat
 def test_internal_errors_are_one_line_and_debug_shows_the_traceback(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import mintorque.report.jobs as jobs
+    import mintorque.runner as runner
 
     def broken(*args: Any, **kwargs: Any) -> None:
         raise RuntimeError("a bug\nsecond line")
 
-    monkeypatch.setattr(jobs, "run_experiments", broken)
+    monkeypatch.setattr(runner, "run_experiments", broken)
     file = write(tmp_path, SHORT)
     status, said = cli(["simulate", str(file), "--out", str(tmp_path / "out")])
     assert status == 1 and said.strip() == (

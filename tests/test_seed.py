@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mintorque.report.jobs import reference_simulator, seed_experiments
 from mintorque.report.outputs import run_row
+from mintorque.runner import reference_simulator, seed_experiments
 
 #: metrics of the 24 runs from a separate implementation of the same conventions, which writes
 #: the preview schemes' Q and r with the seed's explicit block formulas (data/seed_reference.csv)

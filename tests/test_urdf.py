@@ -10,8 +10,8 @@ import pytest
 from mintorque import PlanarArm
 from mintorque.cli import run as cli
 from mintorque.experiment import build, parse_config
-from mintorque.report.jobs import compiled_simulator, reference_simulator, seed_experiments
 from mintorque.robots.urdf import load_urdf, panda
+from mintorque.runner import compiled_simulator, reference_simulator, seed_experiments
 from mintorque.schemes import SEED_ORDER
 from mintorque.simulation.plants import MujocoPlant
 

@@ -69,14 +69,13 @@ ENGINE = click.option(
 def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str) -> None:
     """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths), and the six
     schemes with the paper's torque limits enforced on the long path."""
-    from mintorque.report.jobs import (
+    from mintorque.report.pages import panda_intro, write_seed_report
+    from mintorque.runner import (
         SIMULATORS,
         bounded_experiments,
-        panda_intro,
         run_experiments,
         seed_experiments,
         seed_optima,
-        write_seed_report,
     )
 
     check_results_folder(out)
@@ -104,7 +103,8 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str) -> 
 def simulate(experiment: Path, out: Path | None, engine: str) -> None:
     """One experiment described by a TOML file."""
     from mintorque.experiment import load
-    from mintorque.report.jobs import SIMULATORS, run_experiments, write_run_report
+    from mintorque.report.pages import write_run_report
+    from mintorque.runner import SIMULATORS, run_experiments
 
     setup = load(experiment)
     out = out or Path("runs") / setup.name
@@ -146,8 +146,9 @@ def optimal(
     from mintorque.exceptions import ConfigError
     from mintorque.experiment import load
     from mintorque.optimum import TrajectoryProblem, multistart
-    from mintorque.report.jobs import write_run_report
+    from mintorque.report.pages import write_run_report
     from mintorque.robots.planar import PlanarArm
+    from mintorque.runner import local_starts
     from mintorque.schemes import Weighting
 
     setup = load(experiment)
@@ -169,7 +170,7 @@ def optimal(
         setup.hold,
     )  # fmt: skip
     with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
-        result = multistart(problem, max_iter=max_iter)
+        result = multistart(problem, local_starts(problem), max_iter=max_iter)
     run = result.to_run()
     run.extra["bounded"] = bounded
     write_run_report(out, run, name, inputs=inputs)
@@ -248,8 +249,8 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     from rich.progress import Progress
 
     from mintorque.files import write_file
-    from mintorque.preview.policy import is_policy_file
-    from mintorque.preview.train import train
+    from mintorque.learning.train import train
+    from mintorque.schemes.window import is_policy_file
 
     check_output_file(out, is_policy_file)
     with Progress(transient=True) as bar:
@@ -312,8 +313,8 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     from rich.progress import Progress
     from rich.table import Table
 
-    from mintorque.preview import load_policy
-    from mintorque.preview.evaluate import evaluate, wins, write
+    from mintorque.learning.evaluate import evaluate, wins, write
+    from mintorque.schemes.window import load_policy
 
     check_results_folder(out, [policy] if policy is not None else [])
     trained = load_policy(policy) if policy is not None else None

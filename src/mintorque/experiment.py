@@ -25,9 +25,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.files import read_text
 from mintorque.input_limits import MAX_JOINTS, MAX_MAGNITUDE, MAX_PREVIEW, MAX_SUBSTEPS, check_plant_steps
-from mintorque.preview import named_policy
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.schemes import Scheme
+from mintorque.schemes.window import named_policy
 from mintorque.simulation.loop import check_size, check_start
 from mintorque.tasks import SEED_ACCEL, SEED_DIRECTION, SEED_LENGTHS, LineTask
 

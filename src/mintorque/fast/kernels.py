@@ -379,7 +379,7 @@ def control_step(
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
 def window_policy(q, qd, t_left, accel, ts, theta, p_min, p_max, mass, length, com, inertia, grav, ws, ntok):
-    """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.preview.policy`.
+    """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.schemes.window`.
 
     φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(t_left, T̄)⁺ / T̄, A), T̄ = p_max T_s;
     uses the k and k+ parts of the workspace as scratch (the control step refills them).

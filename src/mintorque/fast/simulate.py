@@ -12,12 +12,12 @@ from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import kernels
 from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
 from mintorque.metrics import METRIC_NAMES
-from mintorque.preview.policy import WindowPolicy
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import Scheme, Step
+from mintorque.schemes.window import WindowPolicy
 from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask

@@ -42,14 +42,13 @@ import casadi as ca
 import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
-from mintorque.fast import simulate_fast
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
 from mintorque.metrics import compute_metrics
 from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
-from mintorque.schemes.registry import METHODS, SEED_ORDER
+from mintorque.schemes.registry import METHODS
 from mintorque.schemes.scheme import Scheme
 from mintorque.simulation.loop import check_start, sample_count
 from mintorque.simulation.run import Run
@@ -290,18 +289,6 @@ def constraint_violation(problem: TrajectoryProblem, q: Array, qd: Array, qdd: A
     return max(residuals(problem, q, qd, qdd).values())
 
 
-def local_starts(
-    problem: TrajectoryProblem, methods: Sequence[str] = SEED_ORDER, dampings: Sequence[float] = (0.0, 10.0)
-) -> list[Run]:
-    """The local runs on the problem's task (compiled path), one per scheme and damping d."""
-    q0 = np.asarray(problem.q0)
-    return [
-        simulate_fast(problem.robot, problem.task, problem.scheme(m, d), q0, problem.hold)
-        for d in dampings
-        for m in methods
-    ]
-
-
 # --------------------------------------------------------------------------- CasADi side
 def _stage_function(model: SymbolicArm, problem: TrajectoryProblem) -> ca.Function:
     """(q_k, q̇_k, q̈_k, x_d, ẋ_d, ẍ_d) ↦ (τ_k, J_k q̈_k − b_k, ‖τ_k‖²_W), one sample, SX."""
@@ -462,11 +449,11 @@ def solve(
 
 def multistart(
     problem: TrajectoryProblem,
-    starts: Sequence[InitialGuess | Run] | None = None,
+    starts: Sequence[InitialGuess | Run],
     max_iter: int = 500,
     options: dict[str, Any] | None = None,
 ) -> OptimumResult:
-    """The best converged solution over several starts (by default :func:`local_starts`).
+    """The best converged solution over several starts (local runs, e.g. `mintorque.runner.local_starts`).
 
     The problem is not convex, so each start may reach a different local optimum; the one of
     least cost among the converged solves is returned, with every attempt in `attempts`.
@@ -475,8 +462,6 @@ def multistart(
     `options` are IPOPT's, over `IPOPT_DEFAULTS`.
     Raises OptimumError if no start converged.
     """
-    if starts is None:
-        starts = local_starts(problem)
     if not starts:
         raise ConfigError("optimum: no start to solve from")
     nlp = TrajectoryNLP(problem, max_iter, options)

@@ -23,11 +23,7 @@ def run_row(run: Run) -> dict[str, Any]:
         "plant": run.extra.get("plant", "ideal"),
         "bounded": bool(run.extra.get("bounded", False)),
     }
-    row.update(run.metrics())
-    relaxed = run.extra.get("relaxed_steps", [])
-    if row["bounded"]:
-        row["relaxed_steps"] = len(relaxed)  # type: ignore[arg-type]
-    row.update({k: v for k, v in run.extra.items() if k not in ("plant", "bounded", "relaxed_steps")})
+    row.update(run.results())
     return row
 
 

@@ -30,11 +30,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintorque.exceptions import ConfigError
-from mintorque.preview.policy import WindowPolicy
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective
 from mintorque.schemes.registry import Method, method
+from mintorque.schemes.window import WindowPolicy
 from mintorque.tasks.reference import TaskReference
 
 
@@ -51,7 +51,7 @@ class Scheme:
     """One of the six schemes with its damping d, preview window p, weights (ω_k, ω_{k+1}),
     task gains K_P = kp I, K_D = kd I and sample time T_s = ts; with `gravity_compensation`
     the objective measures τ − g(q) instead of τ. With a `window` policy the preview window
-    changes from step to step (p_k, see :mod:`mintorque.preview`); `preview` is then its p_max."""
+    changes from step to step (p_k, see :mod:`mintorque.schemes.window`); `preview` is then its p_max."""
 
     method: str = "MBP"
     damping: float = 0.0

@@ -41,6 +41,15 @@ class Run:
         """The metrics of the run (see :mod:`mintorque.metrics`)."""
         return compute_metrics(self.tau, self.qd, self.x, self.x_d, self.scheme.ts, self.diverged)
 
+    def results(self) -> dict[str, object]:
+        """The metrics, then what else the run recorded (`extra`: window statistics, deviation
+        from the ideal run, …), with `relaxed_steps` counted for a bounded run."""
+        out: dict[str, object] = dict(self.metrics())
+        if self.extra.get("bounded"):
+            out["relaxed_steps"] = len(self.extra.get("relaxed_steps", []))  # type: ignore[arg-type]
+        out.update({k: v for k, v in self.extra.items() if k not in ("plant", "bounded", "relaxed_steps")})
+        return out
+
     def columns(self) -> dict[str, Array]:
         """The time series as named columns (t, q1 …, qd1 …, qdd1 …, tau1 …, x1 …, xd1 …)."""
         cols: dict[str, Array] = {"t": self.t}

@@ -23,7 +23,7 @@ cluster run give the same rows, bit for bit on machines with the same CPU and li
 the compiled batch takes (planar arms, ideal plant, unbounded) run through
 `mintorque.fast.run_batch` grouped by robot, one thread each (its rollouts are independent, so the
 thread count changes nothing but speed), the others one by one through
-`mintorque.report.jobs.compiled_simulator`.
+`mintorque.runner.compiled_simulator`.
 """
 
 from __future__ import annotations
@@ -183,11 +183,10 @@ def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
 
 
 def _run_one(e: Experiment) -> dict[str, Any]:
-    from mintorque.report.jobs import compiled_simulator
-    from mintorque.report.outputs import run_row
+    from mintorque.runner import compiled_simulator
 
     run = compiled_simulator(e)
-    row = run_row(run)
+    row = run.results()
     out = {name: row[name] for name in metric_columns(run.robot.n) if name in row}
     out["samples"] = run.samples
     return out

@@ -17,10 +17,10 @@ import numpy as np
 
 from mintorque.fast.simulate import run_batch, simulate_fast
 from mintorque.files import PNG_SOFTWARE, results_folder
+from mintorque.learning.tasks import TaskSet, random_tasks
 from mintorque.optimum import OptimumError, TrajectoryProblem, multistart
-from mintorque.preview.policy import ADAPTIVE, WindowPolicy, learned
-from mintorque.preview.tasks import TaskSet, random_tasks
 from mintorque.schemes.registry import method as lookup_method
+from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
 
 FIXED_WINDOWS = (1, 10, 50, 100, 200)
 

@@ -1,7 +1,7 @@
 """A Gymnasium environment whose action is the preview window: `mintorque/PreviewWindow-v0`.
 
 An episode is one closed-loop run of MBP (W = I) on a random line task of the seed's 3R arm
-(random well-conditioned start, direction, length and acceleration, `mintorque.preview.tasks`).
+(random well-conditioned start, direction, length and acceleration, `mintorque.learning.tasks`).
 Every environment step applies one window p ∈ `WINDOWS` (a discrete action) for `interval`
 samples of T_s; the observation is the window policies' feature vector φ_k without its bias,
 
@@ -20,10 +20,10 @@ import numpy as np
 from gymnasium import spaces
 
 from mintorque.fast.simulate import CompiledStep
-from mintorque.preview.policy import WindowPolicy
-from mintorque.preview.tasks import random_tasks
+from mintorque.learning.tasks import random_tasks
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.scheme import Scheme
+from mintorque.schemes.window import WindowPolicy
 from mintorque.simulation.loop import DIVERGENCE_SPEED, sample_count
 
 ENV_ID = "mintorque/PreviewWindow-v0"
@@ -99,7 +99,7 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
 def register() -> None:
     """Register `mintorque/PreviewWindow-v0` with Gymnasium (idempotent)."""
     if ENV_ID not in gym.registry:
-        gym.register(ENV_ID, entry_point="mintorque.preview.env:PreviewWindowEnv")
+        gym.register(ENV_ID, entry_point="mintorque.learning.env:PreviewWindowEnv")
 
 
 register()

@@ -10,7 +10,7 @@ A fixed window p is the policy θ = (p, 0, 0, 0, 0), p_min = p_max = p; the comp
 evaluate the same formula inside their loop (`mintorque.fast.kernels.window_policy`).
 
 The adaptive rule (`ADAPTIVE`) is one hand-set θ; the learned policy (`learned()`) is a θ trained
-by an evolution strategy (`mintorque.preview.train`) and shipped in `learned.json`.
+by an evolution strategy (`mintorque.learning.train`) and shipped in `learned.json`.
 """
 
 from __future__ import annotations
@@ -143,8 +143,8 @@ def is_policy_file(path: Path) -> bool:
 
 def learned() -> WindowPolicy:
     """The trained policy shipped with the package."""
-    text = resources.files("mintorque.preview").joinpath(LEARNED_FILE).read_text()
-    policy = WindowPolicy.from_json(text, f"mintorque/preview/{LEARNED_FILE}")
+    text = resources.files("mintorque.schemes").joinpath(LEARNED_FILE).read_text()
+    policy = WindowPolicy.from_json(text, f"mintorque/schemes/{LEARNED_FILE}")
     return WindowPolicy("learned", policy.theta, policy.p_min, policy.p_max)
 
 

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mintorque.fast.simulate import run_batch
-from mintorque.preview.policy import ADAPTIVE, WindowPolicy
-from mintorque.preview.tasks import TaskSet, random_tasks
+from mintorque.learning.tasks import TaskSet, random_tasks
+from mintorque.schemes.window import ADAPTIVE, WindowPolicy
 
 SCALE = np.array([100.0, 300.0, 300.0, 100.0, 50.0])
 P_MIN, P_MAX = 10, 200

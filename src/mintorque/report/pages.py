@@ -1,0 +1,155 @@
+"""The command line's reports: the seed's runs and one experiment, each written as a results
+folder (metrics.csv, time series, figures, index.html) and printed as a table."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+
+from mintorque import plots
+from mintorque.experiment import Experiment
+from mintorque.files import results_folder
+from mintorque.report.html import write_index
+from mintorque.report.outputs import run_filename, run_row, write_rows
+from mintorque.report.table import print_table
+from mintorque.simulation import Run
+
+
+def panda_intro(e: Experiment) -> str:
+    """The index page's introduction for the Panda comparison."""
+    return (
+        f"{e.robot.describe()}, gravity on, from q0 = {np.round(np.degrees(e.q0), 1).tolist()} deg; "
+        f"tool centre point along a {e.task.length:g} m line in direction {list(e.task.direction)} with a "
+        f"bang-bang profile (peak {e.task.profile.accel:g} m/s²). Six schemes, undamped and with D = 10 I; "
+        f"Ts = 1 ms, p = 100, K_P = 10 I, K_D = I; plant: {e.plant}; torque limits from the URDF."
+    )
+
+
+def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima: Sequence[Any]) -> None:
+    """cost_ratio of each local run: its Σ‖τ‖²_W Ts over the optimum's, W the scheme's own."""
+    from mintorque.optimum import run_cost
+
+    best = {(o.problem.task.name, o.problem.weighting): o.cost for o in optima}
+    for row, run in zip(rows, runs, strict=True):
+        weighting = run.scheme.info.weighting
+        key = (run.task.name, weighting)
+        if row["method"] == "OPT":
+            row["cost_ratio"] = 1.0
+        elif key in best:
+            row["cost_ratio"] = run_cost(run, weighting) / best[key]
+
+
+def _figure_set(
+    runs: Sequence[Run], folder: Path, title: str, suffix: str, optimal: Sequence[Run] = ()
+) -> list[tuple[str, str]]:
+    made = []
+    file = folder / f"norms{suffix}.png"
+    plots.save(plots.norms([*runs, *optimal], title), file)
+    caption = "joint-velocity norm and torque norm over time" + (
+        "; the whole-trajectory optimum (W = I) dotted" if optimal else ""
+    )
+    made.append((file, caption))
+    for name, draw, caption in (
+        ("joints", plots.joints, "joint positions, velocities and torques; the paper's torque limits dotted"),
+        (
+            "motion",
+            plots.motion,
+            "stroboscopic motion; start configuration black, end coloured, desired line dashed",
+        ),
+        ("work_impulse", plots.work_impulse, "absolute mechanical work and torque impulse"),
+    ):
+        file = folder / f"{name}{suffix}.png"
+        plots.save(draw(runs, title), file)
+        made.append((file, caption))
+    return [(f"{f.parent.name}/{f.name}", f"{title}{' damped' if suffix else ''}: {c}") for f, c in made]
+
+
+SEED_INTRO = (
+    "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
+    "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
+    "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
+    "K_P = 10 I, K_D = I. Then the six undamped schemes with the paper's torque limits (±54, ±24, ±6 N·m) "
+    "enforced on the long path (limits: yes), and the whole-trajectory optimum of each path for "
+    "W = I, M⁻¹ and M⁻² (OPT); cost / optimum is a run's Σ‖τ‖²_W Ts over the optimum's with the "
+    "scheme's own W. Time series in series/."
+)
+
+
+def write_seed_report(
+    out: Path,
+    runs: Sequence[Run],
+    console: Console | None = None,
+    title: str = "mintorque: the seed reproduced",
+    intro: str = SEED_INTRO,
+    optima: Sequence[Any] = (),
+) -> list[dict[str, Any]]:
+    """metrics.csv, the time series, every figure and index.html for the seed's runs (per path),
+    with the whole-trajectory optima (`optima`) as rows of their own and each run's cost_ratio."""
+    runs = [*runs, *(o.to_run() for o in optima)]
+    rows = [run_row(run) for run in runs]
+    if optima:
+        add_cost_ratios(rows, runs, optima)
+    optimal = [r for r in runs if r.extra.get("method") == "OPT"]
+    with results_folder(out, {"command": "reproduce", "title": title}) as tmp:
+        write_rows(tmp / "metrics.csv", rows)
+        (tmp / "series").mkdir()
+        for run in runs:
+            run.write_csv(str(tmp / "series" / f"{run_filename(run)}.csv"))
+        sections = []
+        for path in dict.fromkeys(r.task.name for r in runs):
+            folder = tmp / path
+            folder.mkdir()
+            local = [
+                r
+                for r in runs
+                if r.task.name == path and not r.extra.get("bounded") and r.extra.get("method") != "OPT"
+            ]
+            undamped = [r for r in local if r.scheme.damping == 0]
+            damped = [r for r in local if r.scheme.damping != 0]
+            bounded = [r for r in runs if r.task.name == path and r.extra.get("bounded")]
+            heading = f"{path.capitalize()} path"
+            opt = [r for r in optimal if r.task.name == path and r.extra.get("weighting") == "I"]
+            figures = _figure_set(undamped, folder, heading, "", opt)
+            figures += _figure_set(damped, folder, heading, "_damped", opt)
+            plots.save(plots.damping_comparison(undamped, damped, heading), folder / "damping.png")
+            figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
+            if bounded:
+                plots.save(plots.bounded_comparison(undamped, bounded, heading), folder / "bounded.png")
+                figures.append((f"{path}/bounded.png", f"{heading}: torque limits enforced against ignored"))
+            sections.append((heading, figures))
+        write_index(tmp / "index.html", title, intro, rows, sections)
+    print_table(rows, title, console)
+    return rows
+
+
+def write_run_report(
+    out: Path, run: Run, name: str, console: Console | None = None, inputs: Sequence[Path] = ()
+) -> dict[str, Any]:
+    """metrics.csv, series.csv, the figures and index.html for one run, as a results folder
+    (`mintorque.files.results_folder`: never over a folder or file mintorque did not write)."""
+    row = run_row(run)
+    with results_folder(out, {"command": "run", "name": name}, inputs) as tmp:
+        write_rows(tmp / "metrics.csv", [row])
+        run.write_csv(str(tmp / "series.csv"))
+        figures = []
+        for file, draw, caption in (
+            ("norms.png", plots.norms, "joint-velocity norm and torque norm over time"),
+            ("joints.png", plots.joints, "joint positions, velocities and torques"),
+            ("motion.png", plots.motion, "stroboscopic motion"),
+        ):
+            plots.save(draw([run], name), tmp / file)
+            figures.append((file, caption))
+        write_index(
+            tmp / "index.html",
+            f"mintorque: {name}",
+            f"{run.robot.describe()}; {run.scheme.label()} on a {run.task.length:.4f} m line "
+            f"({run.task.name}); time series in series.csv.",
+            [row],
+            [("Figures", figures)],
+        )
+    print_table([row], name, console)
+    return row
