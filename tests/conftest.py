@@ -10,6 +10,14 @@ settings.register_profile("ci", max_examples=40, deadline=None)
 settings.load_profile("ci")
 
 
+@pytest.fixture(scope="session")
+def seed_reference_runs() -> list:
+    """The seed's 24 runs through the NumPy reference, (experiment, run) each: computed once."""
+    from mintorque.runner import reference_simulator, seed_experiments
+
+    return [(e, reference_simulator(e)) for e in seed_experiments()]
+
+
 @pytest.fixture
 def arm() -> PlanarArm:
     return PlanarArm.seed()

@@ -74,7 +74,6 @@ def test_qp_step_is_the_constrained_optimum() -> None:
 def test_impossible_limits_relax_the_task_and_keep_the_limits() -> None:
     tight = (5.0, 3.0, 1.0)
     run = bounded_run("MBP", "long", tight)
-    assert np.abs(run.tau).max(axis=0).round(6).tolist() <= list(tight)
     assert np.all(np.abs(run.tau) <= np.asarray(tight) + 1e-6)
     assert len(run.extra["relaxed_steps"]) > 0
     assert run.metrics()["peak_tracking_error"] > 1e-3  # the line could not be kept

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from mintorque import LineTask, PlanarArm, Scheme, TaskReference
 from mintorque.fast import CompiledStep, run_batch, simulate_fast
 from mintorque.report.outputs import run_row
-from mintorque.runner import reference_simulator, seed_experiments
 from mintorque.schemes import METHODS
 from mintorque.simulation import simulate
 from strategies import arm_states
@@ -19,13 +18,11 @@ KEYS = ("path", "method", "damping", "preview", "plant", "bounded", "diverged")
 
 
 @pytest.fixture(scope="module")
-def seed_pairs() -> list[tuple]:
-    pairs = []
-    for e in seed_experiments():
-        pairs.append((simulate_fast(e.robot, e.task, e.scheme, e.q0), reference_simulator(e)))
-    return pairs
+def seed_pairs(seed_reference_runs: list) -> list[tuple]:
+    return [(simulate_fast(e.robot, e.task, e.scheme, e.q0), run) for e, run in seed_reference_runs]
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         a, b = run_row(fast), run_row(ref)
@@ -36,6 +33,7 @@ def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
                 assert abs(a[name] - value) <= 1e-9 * abs(value), (a["method"], name)
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_seed_time_series_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         assert fast.samples == ref.samples
@@ -58,8 +56,7 @@ def test_compiled_step_equals_reference_step(
 ) -> None:
     arm, q, qd = state
     sigma = np.linalg.svd(arm.J(q), compute_uv=False)
-    if sigma[-1] < 0.05 * sigma[0]:
-        return  # near a singularity both are right but round-off is amplified
+    assume(sigma[-1] >= 0.05 * sigma[0])  # near a singularity both are right but round-off is amplified
     rng = np.random.default_rng(seed)
     ref = TaskReference(arm.f(q) + 0.01 * rng.normal(size=2), *rng.normal(size=(3, 2)))
     scheme = Scheme(name, damping=d, preview=p, weights=w)
@@ -70,15 +67,21 @@ def test_compiled_step_equals_reference_step(
     np.testing.assert_allclose(got.tau, want.tau, rtol=1e-7, atol=1e-7 * (1.0 + np.abs(want.tau).max()))
 
 
-def test_five_link_arm_with_gravity_matches_reference() -> None:
+@pytest.mark.parametrize("compensate", [False, True], ids=["total torque", "gravity compensated"])
+def test_five_link_arm_with_gravity_matches_reference(compensate: bool) -> None:
     arm = PlanarArm.uniform(5, [5.0, 4.0, 3.0, 2.0, 1.0], 0.6, gravity_vector=(0.0, -9.81))
     q0 = np.radians([10.0, 30.0, 30.0, 30.0, 30.0])
     task = LineTask.from_start(arm.f(q0), [-1.0, 0.2], 0.4, 1.0)
-    for name in ("MTIWN", "MBSIWP"):
-        scheme = Scheme(name, damping=5.0, preview=50)
+    results = {}
+    for name in METHODS:
+        scheme = Scheme(name, damping=5.0, preview=50, gravity_compensation=compensate)
         a, b = simulate_fast(arm, task, scheme, q0, hold=0.2), simulate(arm, task, scheme, q0, hold=0.2)
+        # W = I under gravity (MTN, MBP) drives this arm fast enough to amplify round-off to 1e-8
+        tolerance = 1e-7 if Scheme(name).info.weighting.label == "I" else 1e-9
         for key, value in b.metrics().items():
-            assert abs(a.metrics()[key] - value) <= 1e-9 * abs(value), key
+            assert abs(a.metrics()[key] - value) <= tolerance * abs(value), (name, key)
+        results[name] = b.metrics()["torque_norm_sq_integral"]
+    assert len(set(results.values())) == len(METHODS)
 
 
 def test_divergence_is_flagged_and_keeps_what_it_computed() -> None:

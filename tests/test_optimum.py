@@ -105,6 +105,7 @@ def test_residuals_see_a_violation(runs: dict[str, list[Run]]) -> None:
 
 
 # ----------------------------------------------------------------------------------- the optimum
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 @pytest.mark.parametrize("weighting", list(Weighting), ids=lambda w: w.name)
 @pytest.mark.parametrize("case", list(CASES))
 def test_optimum_satisfies_kkt(solved: dict, case: str, weighting: Weighting) -> None:
@@ -118,6 +119,7 @@ def test_optimum_satisfies_kkt(solved: dict, case: str, weighting: Weighting) ->
     assert np.abs(stationarity).max() < 1e-7 * max(1.0, np.abs(nlp.objective_gradient(result.z)).max())
 
 
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 @pytest.mark.parametrize("weighting", list(Weighting), ids=lambda w: w.name)
 @pytest.mark.parametrize("case", list(CASES))
 def test_optimum_bounds_every_local_scheme(
@@ -129,6 +131,7 @@ def test_optimum_bounds_every_local_scheme(
         assert result.cost <= run_cost(run, weighting) * (1 + 1e-9), run.scheme.label()
 
 
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 def test_optimum_time_series_are_a_run(solved: dict, runs: dict[str, list[Run]]) -> None:
     _, result = solved["seed-3R", Weighting.I, False]
     local = runs["seed-3R"][0]
@@ -143,6 +146,7 @@ def test_optimum_time_series_are_a_run(solved: dict, runs: dict[str, list[Run]])
     assert row["torque_norm_sq_integral"] == pytest.approx(result.cost, rel=1e-12)
 
 
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 @pytest.mark.parametrize("case", list(CASES))
 def test_rest_stops_the_self_motion(solved: dict, case: str) -> None:
     _, free = solved[case, Weighting.I, False]
@@ -162,6 +166,7 @@ def test_rest_stops_the_self_motion(solved: dict, case: str) -> None:
     assert rest.cost >= free.cost * (1 - 1e-9)
 
 
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 def test_torque_bounds_are_respected(solved: dict, runs: dict[str, list[Run]]) -> None:
     _, free = solved["seed-3R", Weighting.I, False]
     peak = np.abs(free.tau).max(axis=0)

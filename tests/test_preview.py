@@ -9,7 +9,7 @@ from mintorque import LineTask, PlanarArm, Scheme
 from mintorque.cli import run
 from mintorque.fast import run_batch, simulate_fast
 from mintorque.robots import SEED_Q0_DEG
-from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
+from mintorque.schemes.window import WindowPolicy, learned, named_policy
 from mintorque.simulation import simulate
 
 
@@ -48,12 +48,15 @@ def test_constant_window_is_the_fixed_scheme(method: str, seed_short: tuple) -> 
     assert bb["preview_min"][0] == bb["preview_max"][0] == 37
 
 
-def test_adaptive_window_compiled_equals_reference(seed_short: tuple) -> None:
+@pytest.mark.parametrize("method", ["MBP", "MBIWP", "MBSIWP"])
+@pytest.mark.parametrize("policy", ["adaptive", "learned"])
+def test_changing_window_compiled_equals_reference(method: str, policy: str, seed_short: tuple) -> None:
     arm, task, q0 = seed_short
-    scheme = Scheme("MBP", window=ADAPTIVE)
+    scheme = Scheme(method, damping=10.0 if method == "MBIWP" else 0.0, window=named_policy(policy))
     a, b = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
     assert a.extra == b.extra
-    assert 20 <= a.extra["preview_min"] < a.extra["preview_max"] <= 200
+    window = named_policy(policy)
+    assert window.p_min <= a.extra["preview_min"] < a.extra["preview_max"] <= window.p_max
     np.testing.assert_allclose(a.tau, b.tau, rtol=1e-7, atol=1e-7 * np.abs(b.tau).max())
 
 
@@ -96,6 +99,7 @@ def test_environment_passes_gymnasium_checker() -> None:
     assert total < 0
 
 
+@pytest.mark.slow  # a CMA-ES training
 def test_training_writes_a_policy_that_loads(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "policy.json"
     assert run(["train-preview", "--steps", "200", "--tasks", "4", "--out", str(out)]) == 0

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mintorque.cli import run
@@ -124,6 +124,9 @@ def experiment_files(draw: st.DrawFn) -> str:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=experiment_files())
+@example(text=SHORT)  # files that run, so that the successful path is always taken too
+@example(text=SHORT + "[control]\nkp = 1e150\nweights = [1e-320, 1.0]\n")
+@example(text=SHORT + "[robot]\nmass = 1e-300\n")
 def test_random_experiment_files_never_crash(text: str, tmp_path_factory: pytest.TempPathFactory) -> None:
     folder = tmp_path_factory.mktemp("random")
     file, out = write(folder, text), folder / "out"

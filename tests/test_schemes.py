@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from mintorque import PlanarArm, Scheme, TaskReference
@@ -102,8 +102,8 @@ def test_preview_substitutions(name: str, q: Array, qd: Array, d: float, p: int,
 def test_preview_with_vanishing_next_weight_is_instantaneous(name: str, state: tuple, d: float) -> None:
     """ω_{k+1} → 0: the preview scheme's q̈_k tends to its instantaneous scheme's, as O(ω_{k+1})."""
     arm, q, qd = state
-    if np.linalg.svd(arm.J(q), compute_uv=False)[-1] < 1e-2:
-        return  # near a singularity the limit holds but the conditioning hides it
+    # near a singularity the limit holds but the conditioning hides it
+    assume(np.linalg.svd(arm.J(q), compute_uv=False)[-1] >= 1e-2)
     ref = reference(2, seed=1)
     instant = Scheme(PREVIEW[name], damping=d).step(arm, q, qd, ref).qdd
     gaps = []
@@ -137,15 +137,33 @@ def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Arr
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
 
 
+#: the seed's instantaneous objectives ½ q̈ᵀ Q q̈ + rᵀ q̈ from M and e = S q̇ + g + d M q̇
+INSTANT_OBJECTIVES = {
+    "MTN": lambda M, e: (M @ M, M @ e),
+    "MTIWN": lambda M, e: (M, e),
+    "MTSIWN": lambda M, e: (np.eye(len(e)), np.linalg.solve(M, e)),
+}
+
+
+@pytest.mark.parametrize("name", list(INSTANT_OBJECTIVES))
+@given(q=regular_angles(), qd=speeds(3), d=st.sampled_from([0.0, 2.5]))
+def test_instantaneous_objectives_are_the_seeds(name: str, q: Array, qd: Array, d: float) -> None:
+    """d = 0 is the seed's undamped objective, and d > 0 measures the torque from −d M q̇."""
+    arm = PlanarArm.seed()
+    M, e = arm.M(q), arm.S(q, qd) @ qd + arm.g(q) + d * arm.M(q) @ qd
+    Q, r = INSTANT_OBJECTIVES[name](M, e)
+    problem = Scheme(name, damping=d).problem(arm, q, qd, reference(2))
+    np.testing.assert_allclose(problem.Q, Q, rtol=1e-12, atol=1e-12 * np.abs(Q).max())
+    np.testing.assert_allclose(problem.r, r, rtol=1e-10, atol=1e-10 * (1 + np.abs(r).max()))
+
+
 @pytest.mark.parametrize("name", list(METHODS))
 @given(q=regular_angles(), qd=speeds(3))
-def test_zero_damping_is_no_damping(name: str, q: Array, qd: Array) -> None:
+def test_damping_is_continuous_at_zero(name: str, q: Array, qd: Array) -> None:
     arm = PlanarArm.seed()
     ref = reference(2)
     with_zero = Scheme(name, damping=0.0).step(arm, q, qd, ref)
-    default = Scheme(name).step(arm, q, qd, ref)
-    np.testing.assert_array_equal(with_zero.qdd, default.qdd)
-    # and a tiny damping moves the answer continuously away from it
+    # a tiny damping moves the answer continuously away from no damping
     tiny = Scheme(name, damping=1e-9).step(arm, q, qd, ref)
     np.testing.assert_allclose(tiny.qdd, with_zero.qdd, atol=1e-6 * (1 + np.abs(with_zero.qdd).max()))
 
@@ -154,8 +172,7 @@ def test_zero_damping_is_no_damping(name: str, q: Array, qd: Array) -> None:
 @given(q=regular_angles(), qd=speeds(3))
 def test_step_meets_the_task_and_returns_the_real_torque(name: str, q: Array, qd: Array) -> None:
     arm = PlanarArm.seed()
-    if np.linalg.svd(arm.J(q), compute_uv=False)[-1] < 1e-2:
-        return
+    assume(np.linalg.svd(arm.J(q), compute_uv=False)[-1] >= 1e-2)
     scheme = Scheme(name, damping=10.0)
     ref = reference(2)
     step = scheme.step(arm, q, qd, ref)

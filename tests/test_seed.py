@@ -17,20 +17,22 @@ REFERENCE = Path(__file__).parent / "data" / "seed_reference.csv"
 
 
 @pytest.fixture(scope="session")
-def seed_rows() -> list[dict]:
-    return [run_row(reference_simulator(e)) for e in seed_experiments()]
+def seed_rows(seed_reference_runs: list) -> list[dict]:
+    return [run_row(run) for _, run in seed_reference_runs]
 
 
 def by_key(rows: list[dict]) -> dict[tuple, dict]:
     return {(r["path"], r["method"], float(r["damping"])): r for r in rows}
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_24_runs(seed_rows: list[dict]) -> None:
     assert len(seed_rows) == 24
     assert len(by_key(seed_rows)) == 24
     assert not any(r["diverged"] for r in seed_rows)
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
     with REFERENCE.open() as handle:
         reference = by_key(list(csv.DictReader(handle)))
@@ -49,6 +51,7 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
     assert worst < 1e-8
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_mtn_whips_on_the_long_path(seed_rows: list[dict]) -> None:
     rows = by_key(seed_rows)
     mtn, mbp = rows[("long", "MTN", 0.0)], rows[("long", "MBP", 0.0)]
@@ -56,6 +59,7 @@ def test_mtn_whips_on_the_long_path(seed_rows: list[dict]) -> None:
     assert mtn["final_joint_speed"] > 1.5 * mbp["final_joint_speed"]
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_damping_stops_the_self_motion_on_the_long_path(seed_rows: list[dict]) -> None:
     rows = by_key(seed_rows)
     for method in ("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP"):
@@ -63,12 +67,14 @@ def test_damping_stops_the_self_motion_on_the_long_path(seed_rows: list[dict]) -
         assert damped["final_joint_speed"] < undamped["final_joint_speed"] / 10, method
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_short_path_tracks_within_a_millimetre(seed_rows: list[dict]) -> None:
     for row in seed_rows:
         if row["path"] == "short":
             assert row["peak_tracking_error"] < 1e-3, row["method"]
 
 
+@pytest.mark.slow  # the 24 NumPy reference runs
 def test_every_run_tracks_the_line(seed_rows: list[dict]) -> None:
     assert max(r["peak_tracking_error"] for r in seed_rows) < 1e-3
 

@@ -270,6 +270,7 @@ def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPat
 # ---------------------------------------------------------------------------- local, Dask, dead workers
 
 
+@pytest.mark.slow  # worker processes and clusters started and killed
 def test_dask_cluster_gives_the_same_rows_as_the_local_run(
     small: tuple[Sweep, Path, pa.Table], cluster: str, tmp_path: Path
 ) -> None:
@@ -279,6 +280,7 @@ def test_dask_cluster_gives_the_same_rows_as_the_local_run(
     assert runs_once(tmp_path / "dask", 300).equals(local)
 
 
+@pytest.mark.slow  # worker processes and clusters started and killed
 def test_dask_worker_killed_mid_sweep(
     small: tuple[Sweep, Path, pa.Table], cluster: str, tmp_path: Path
 ) -> None:
@@ -300,6 +302,7 @@ def test_dask_worker_killed_mid_sweep(
     assert runs_once(tmp_path / "dask", 300).equals(local)
 
 
+@pytest.mark.slow  # worker processes and clusters started and killed
 def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_path: Path) -> None:
     sweep, _, local = small
     killed: list[int] = []
@@ -319,6 +322,7 @@ def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_
 # ---------------------------------------------------------------------------- interrupted, resumed
 
 
+@pytest.mark.slow  # worker processes and clusters started and killed
 def test_interrupted_sweep_resumes_without_recomputing(
     small: tuple[Sweep, Path, pa.Table], tmp_path: Path
 ) -> None:

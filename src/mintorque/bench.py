@@ -20,7 +20,7 @@ import numpy as np
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
 from mintorque.schemes.registry import SEED_ORDER, method
-from mintorque.schemes.scheme import Scheme
+from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
@@ -36,7 +36,7 @@ def _median_time(fn: Callable[[], object], repeat: int) -> float:
 
 def pinocchio_mbp_step(
     model: Any, data: Any, frame: int, q: Array, qd: Array, ref: TaskReference, T: float,
-    kp: float = 10.0, kd: float = 1.0,
+    kp: float = SEED_KP, kd: float = SEED_KD,
 ) -> tuple[Array, Array]:  # fmt: skip
     """The MBP step (W = I, no damping, ω = 1) with Pinocchio's algorithms and NumPy for the rest.
 
@@ -101,7 +101,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     import numba
 
     from mintorque.fast import kernels
-    from mintorque.fast.simulate import WEIGHT_CODE, arm_arrays, run_batch
+    from mintorque.fast.simulate import arm_arrays, run_batch
     from mintorque.robots.pinocchio import planar_model
     from mintorque.simulation.loop import sample_count, simulate
 
@@ -121,7 +121,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
 
     def rollout(name: str) -> Callable[[], object]:
         info = method(name)
-        weight = WEIGHT_CODE[info.weighting]
+        weight = info.weighting.value
         args = (q0, x0, u, task.length, task.profile.accel, K, 1e-3, weight, info.preview,
                 100, np.zeros(5), 1, 1, False, 0.0, 1.0, 1.0, 10.0, 1.0, 1.0, *params, False, empty1, empty2,
                 empty2, empty2, empty2, empty_x, empty_x, metrics, token)  # fmt: skip

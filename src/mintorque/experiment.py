@@ -26,7 +26,7 @@ from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.files import read_text
 from mintorque.input_limits import MAX_JOINTS, MAX_MAGNITUDE, MAX_PREVIEW, MAX_SUBSTEPS, check_plant_steps
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
-from mintorque.schemes import Scheme
+from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.window import named_policy
 from mintorque.simulation.loop import check_size, check_start
 from mintorque.tasks import SEED_ACCEL, SEED_DIRECTION, SEED_LENGTHS, LineTask
@@ -71,12 +71,12 @@ class ControlConfig(BaseModel):
     model_config = _STRICT
     method: str = Field("MBP", max_length=64)
     #: the window p (samples), or a policy that changes it each step: "adaptive" or "learned"
-    preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned"] = 100
+    preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned"] = SEED_PREVIEW
     damping: Real = 0.0
     weights: Annotated[list[Real], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
-    kp: Real = 10.0
-    kd: Real = 1.0
-    ts: Real = 1e-3
+    kp: Real = SEED_KP
+    kd: Real = SEED_KD
+    ts: Real = SEED_TS
     hold: Real = 0.0
     plant: Literal["ideal", "mujoco"] = "ideal"
     substeps: int = Field(10, ge=1, le=MAX_SUBSTEPS)

@@ -21,11 +21,12 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from mintorque.simulation.loop import DIVERGENCE_SPEED
+
 #: metric columns written by `rollout`, before the n per-joint peaks
 (PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES,
  PREVIEW_SUM, PREVIEW_MIN, PREVIEW_MAX) = range(12)  # fmt: skip
 N_SCALAR_METRICS = 12
-DIVERGENCE_SPEED = 1e4
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")

@@ -14,16 +14,13 @@ from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
 from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
-from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
-from mintorque.schemes.scheme import Scheme, Step
+from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
 from mintorque.schemes.window import WindowPolicy
 from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
-
-WEIGHT_CODE = {Weighting.I: 0, Weighting.Minv: 1, Weighting.Minv2: 2}
 
 
 def supports(robot: Robot) -> bool:
@@ -51,7 +48,7 @@ def policy_args(window: WindowPolicy | None) -> tuple[Array, int, int, bool]:
 
 def _scheme_args(scheme: Scheme) -> tuple[Any, ...]:
     return (
-        WEIGHT_CODE[scheme.info.weighting],
+        scheme.info.weighting.value,
         scheme.info.preview,
         scheme.preview,
         *policy_args(scheme.window),
@@ -154,11 +151,11 @@ def run_batch(
     accel: Array | float,
     method: Sequence[str] | str = "MBP",
     damping: Array | float = 0.0,
-    preview: Array | int = 100,
+    preview: Array | int = SEED_PREVIEW,
     weights: tuple[float, float] | Array = (1.0, 1.0),
-    kp: Array | float = 10.0,
-    kd: Array | float = 1.0,
-    ts: Array | float = 1e-3,
+    kp: Array | float = SEED_KP,
+    kd: Array | float = SEED_KD,
+    ts: Array | float = SEED_TS,
     hold: Array | float = 0.0,
     gravity_compensation: Array | bool = False,
     threads: int | None = None,
@@ -195,7 +192,7 @@ def run_batch(
             infos.append(lookup_method(name))
         except KeyError as error:
             raise ConfigError(f"method: {error.args[0]}") from None
-    weight = np.array([WEIGHT_CODE[i.weighting] for i in infos], dtype=np.int64)
+    weight = np.array([i.weighting.value for i in infos], dtype=np.int64)
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
     p = _column("preview", preview, B, np.int64)

@@ -49,7 +49,7 @@ from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import METHODS
-from mintorque.schemes.scheme import Scheme
+from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 from mintorque.simulation.loop import check_start, sample_count
 from mintorque.simulation.run import Run
 from mintorque.tasks.line import LineTask
@@ -93,9 +93,9 @@ class TrajectoryProblem:
     weighting: Weighting = Weighting.I
     rest: bool = False
     torque_limits: tuple[float, ...] | None = None
-    kp: float = 10.0
-    kd: float = 1.0
-    ts: float = 1e-3
+    kp: float = SEED_KP
+    kd: float = SEED_KD
+    ts: float = SEED_TS
     hold: float = 0.0
 
     def __post_init__(self) -> None:

@@ -37,6 +37,13 @@ from mintorque.schemes.registry import Method, method
 from mintorque.schemes.window import WindowPolicy
 from mintorque.tasks.reference import TaskReference
 
+#: the seed's task gains K_P = 10 I, K_D = I, sample time T_s = 1 ms and window p = 100: the
+#: defaults of every scheme, experiment, batch and optimum
+SEED_KP = 10.0
+SEED_KD = 1.0
+SEED_TS = 1e-3
+SEED_PREVIEW = 100
+
 
 @dataclass(frozen=True)
 class Step:
@@ -55,11 +62,11 @@ class Scheme:
 
     method: str = "MBP"
     damping: float = 0.0
-    preview: int = 100
+    preview: int = SEED_PREVIEW
     weights: tuple[float, float] = (1.0, 1.0)
-    kp: float = 10.0
-    kd: float = 1.0
-    ts: float = 1e-3
+    kp: float = SEED_KP
+    kd: float = SEED_KD
+    ts: float = SEED_TS
     gravity_compensation: bool = False
     window: WindowPolicy | None = None
     info: Method = field(init=False, repr=False, compare=False)
