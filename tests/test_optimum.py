@@ -93,7 +93,7 @@ def test_local_runs_are_feasible(runs: dict[str, list[Run]]) -> None:
         p = problem(case)
         for run in case_runs:
             assert not run.diverged
-            assert constraint_violation(p, run.q, run.qd, run.qdd) < 1e-11, (case, run.scheme.label())
+            assert constraint_violation(p, run.q, run.qd, run.qdd) < 1e-11, (case, run.origin.label)
 
 
 def test_residuals_see_a_violation(runs: dict[str, list[Run]]) -> None:
@@ -128,20 +128,23 @@ def test_optimum_bounds_every_local_scheme(
     """Σ‖τ‖²_W T_s of the optimum is at most that of each of the twelve local runs, same W."""
     _, result = solved[case, weighting, False]
     for run in runs[case]:
-        assert result.cost <= run_cost(run, weighting) * (1 + 1e-9), run.scheme.label()
+        assert result.cost <= run_cost(run, weighting) * (1 + 1e-9), run.origin.label
 
 
 @pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 def test_optimum_time_series_are_a_run(solved: dict, runs: dict[str, list[Run]]) -> None:
     _, result = solved["seed-3R", Weighting.I, False]
     local = runs["seed-3R"][0]
+    opt = result.run
     for name in ("t", "q", "qd", "qdd", "tau", "x", "x_d"):
-        assert getattr(result, name).shape == getattr(local, name).shape, name
-    np.testing.assert_allclose(result.x_d, local.x_d, atol=1e-15)
+        assert getattr(opt, name).shape == getattr(local, name).shape, name
+    np.testing.assert_allclose(opt.x_d, local.x_d, atol=1e-15)
     arm = result.problem.robot
-    np.testing.assert_allclose(result.tau[7], arm.tau(result.q[7], result.qd[7], result.qdd[7]))
-    row = run_row(result.to_run())
+    np.testing.assert_allclose(opt.tau[7], arm.tau(opt.q[7], opt.qd[7], opt.qdd[7]))
+    assert opt.origin.optimal and opt.scheme is None and opt.ts == local.ts
+    row = run_row(opt)
     assert row["method"] == "OPT" and row["path"] == "seed-3R" and row["objective"] == result.cost
+    assert row["weighting"] == "I" and row["rest"] is False and row["bounded"] is False
     assert result.metrics()["torque_norm_sq_integral"] == pytest.approx(result.cost, rel=1e-12)
     assert row["torque_norm_sq_integral"] == pytest.approx(result.cost, rel=1e-12)
 
@@ -157,8 +160,8 @@ def test_rest_stops_the_self_motion(solved: dict, case: str) -> None:
     )
 
     def null_part(result: OptimumResult) -> float:
-        J = result.problem.robot.J(result.q[-1])
-        qd = result.qd[-1]
+        J = result.problem.robot.J(result.run.q[-1])
+        qd = result.run.qd[-1]
         return float(np.abs(qd - np.linalg.pinv(J) @ J @ qd).max())
 
     assert null_part(rest) < 1e-8
@@ -174,8 +177,10 @@ def test_torque_bounds_are_respected(solved: dict, runs: dict[str, list[Run]]) -
     p = problem("seed-3R", torque_limits=limits)
     result = multistart(p, runs["seed-3R"][:2])
     assert result.success and result.violation < 1e-8
-    assert np.all(np.abs(result.tau) <= np.asarray(limits) + 1e-6)
-    assert np.abs(result.tau[:, 0]).max() >= limits[0] * (1 - 1e-4)  # the bound is active (interior point)
+    assert np.all(np.abs(result.run.tau) <= np.asarray(limits) + 1e-6)
+    assert np.abs(result.run.tau[:, 0]).max() >= limits[0] * (
+        1 - 1e-4
+    )  # the bound is active (interior point)
     assert result.cost >= free.cost
 
 
@@ -201,8 +206,8 @@ def test_infeasible_torque_bound_is_a_failure(runs: dict[str, list[Run]]) -> Non
 def test_diverged_start_is_skipped(runs: dict[str, list[Run]]) -> None:
     p = problem("seed-3R")
     good = runs["seed-3R"][0]
-    bad = Run(good.robot, good.task, good.scheme, *(getattr(good, n)[:10] for n in
-              ("t", "q", "qd", "qdd", "tau", "x", "x_d")), diverged=True)  # fmt: skip
+    series = (getattr(good, n)[:10] for n in ("t", "q", "qd", "qdd", "tau", "x", "x_d"))
+    bad = Run(good.robot, good.task, good.origin, good.ts, *series, diverged=True)
     result = multistart(p, [bad, good])
-    assert result.success and result.start == good.scheme.label()
+    assert result.success and result.start == good.origin.label
     assert [a.success for a in result.attempts] == [False, True]

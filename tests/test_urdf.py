@@ -94,7 +94,7 @@ def test_seed_long_path_under_mujoco_stays_within_a_millimetre_of_the_ideal_run(
     for experiment in experiments:
         run = compiled_simulator(experiment)
         assert not run.diverged
-        assert run.extra["plant"] == "mujoco"
+        assert run.origin.plant == "mujoco"
         assert run.extra["peak_deviation_from_ideal"] < 1e-3, experiment.name
 
 

@@ -171,9 +171,7 @@ def optimal(
     )  # fmt: skip
     with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
-    run = result.to_run()
-    run.extra["bounded"] = bounded
-    write_run_report(out, run, name, inputs=inputs)
+    write_run_report(out, result.run, name, inputs=inputs)
     converged = sum(a.success for a in result.attempts)
     starts = f"{converged} of {len(result.attempts)} starts converged"
     click.echo(

@@ -41,7 +41,7 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
         plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
         run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant,
                        stepper=lambda q, qd, ref: bounded.step(e.robot, q, qd, ref))  # fmt: skip
-        run.extra["bounded"] = True
+        run.origin = replace(run.origin, bounded=True)
         if e.plant != "ideal":
             _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
         return run
@@ -135,9 +135,10 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any
     paths = list(dict.fromkeys(r.task.name for r in runs))
     with (console or Console(stderr=True)).status("") as status:
         for path in paths:
-            local = [r for r in runs if r.task.name == path and not r.extra.get("bounded")]
-            starts = [r for r in local if r.scheme.damping == 0] or local
+            local = [r for r in runs if r.task.name == path and not r.origin.bounded]
+            starts = [r for r in local if r.origin.damping == 0] or local
             first = starts[0]
+            assert first.scheme is not None  # a scheme's run
             for weighting in Weighting:
                 status.update(
                     f"whole-trajectory optimum: {path} path, W = {weighting.label} ({len(starts)} starts)"

@@ -18,7 +18,7 @@ from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
 from mintorque.schemes.window import WindowPolicy
 from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
-from mintorque.simulation.run import Run
+from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
@@ -85,11 +85,10 @@ def simulate_fast(
     )  # fmt: skip
     if progress is not None:
         progress(kept)
-    stats = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
-    return Run(
-        robot, task, scheme, t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept], x_d[:kept],
-        bool(metrics[kernels.DIVERGED]), extra={"plant": "ideal", **stats},
-    )  # fmt: skip
+    stats: dict[str, object] = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
+    origin, diverged = Origin.of(scheme), bool(metrics[kernels.DIVERGED])
+    series = (t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept], x_d[:kept])
+    return Run(robot, task, origin, scheme.ts, *series, diverged, dict(stats), scheme)
 
 
 def _window_stats(out: Array) -> dict[str, Array]:

@@ -43,15 +43,13 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
-from mintorque.metrics import compute_metrics
 from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
-from mintorque.schemes.registry import METHODS
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 from mintorque.simulation.loop import check_start, sample_count
-from mintorque.simulation.run import Run
+from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.line import LineTask
 
 #: the IPOPT statuses that count as converged
@@ -71,7 +69,6 @@ IPOPT_DEFAULTS: dict[str, Any] = {
 #: threads the per-sample functions are evaluated on
 THREADS = min(os.cpu_count() or 1, 8)
 #: the instantaneous scheme of each weighting, which an optimum's run is filed under
-_INSTANTANEOUS = {m.weighting: m.name for m in METHODS.values() if not m.preview}
 
 
 class OptimumError(MintorqueError):
@@ -152,7 +149,7 @@ class InitialGuess:
     @classmethod
     def from_run(cls, run: Run) -> InitialGuess:
         """The time series of a local run, named after its scheme (e.g. 'MBP D=10I')."""
-        return cls(run.q, run.qd, run.qdd, run.scheme.label())
+        return cls(run.q, run.qd, run.qdd, run.origin.label)
 
 
 @dataclass(frozen=True)
@@ -185,13 +182,8 @@ class OptimumResult:
     iterations: int
     cost: float
     violation: float
-    t: Array
-    q: Array
-    qd: Array
-    qdd: Array
-    tau: Array
-    x: Array
-    x_d: Array
+    #: the solution's time series as a run (origin "OPT"; its extra holds the solver's report)
+    run: Run
     start: str
     solve_time: float
     attempts: tuple[Attempt, ...] = ()
@@ -203,33 +195,9 @@ class OptimumResult:
             self.start, self.status, self.success, self.iterations, self.cost, self.violation, self.solve_time
         )
 
-    def to_run(self) -> Run:
-        """The solution as a :class:`~mintorque.simulation.Run` (method "OPT" in its metrics row).
-
-        A Run needs a Scheme: it gets the instantaneous scheme of the same W with the problem's
-        gains, and `extra` overrides the row's method (OPT) and adds the optimum's own columns.
-        """
-        p = self.problem
-        extra: dict[str, object] = {
-            "method": "OPT",
-            "plant": "ideal",
-            "weighting": p.weighting.name,
-            "rest": p.rest,
-            "objective": self.cost,
-            "constraint_violation": self.violation,
-            "ipopt_status": self.status,
-            "iterations": self.iterations,
-            "start": self.start,
-        }
-        scheme = p.scheme(_INSTANTANEOUS[p.weighting])
-        return Run(
-            p.robot, p.task, scheme, self.t, self.q, self.qd, self.qdd, self.tau, self.x, self.x_d,
-            False, extra,
-        )  # fmt: skip
-
     def metrics(self) -> dict[str, float | bool]:
         """The run metrics of :mod:`mintorque.metrics` for the optimal time series."""
-        return compute_metrics(self.tau, self.qd, self.x, self.x_d, self.problem.ts, False)
+        return self.run.metrics()
 
 
 # --------------------------------------------------------------------------- NumPy side
@@ -245,7 +213,7 @@ def weighted_cost(robot: Robot, q: Array, tau: Array, ts: float, weighting: Weig
 
 def run_cost(run: Run, weighting: Weighting) -> float:
     """The weighted cost of a local run, to compare with the optimum of the same W."""
-    return weighted_cost(run.robot, run.q, run.tau, run.scheme.ts, weighting)
+    return weighted_cost(run.robot, run.q, run.tau, run.ts, weighting)
 
 
 def residuals(problem: TrajectoryProblem, q: Array, qd: Array, qdd: Array) -> dict[str, float]:
@@ -416,6 +384,15 @@ class TrajectoryNLP:
         violation = constraint_violation(p, q, qd, qdd) if finite else math.inf
         cost = weighted_cost(robot, q, tau, p.ts, p.weighting) if finite else math.inf
         x = np.array([robot.f(q_k) for q_k in q])
+        report: dict[str, object] = {
+            "objective": cost,
+            "constraint_violation": violation,
+            "ipopt_status": status,
+            "iterations": int(stats.get("iter_count", 0)),
+            "start": guess.label,
+        }
+        origin = Origin.optimum(p.weighting, p.rest, p.torque_limits is not None)
+        run = Run(robot, p.task, origin, p.ts, p.t, q, qd, qdd, tau, x, p.reference()[0], False, report)
         return OptimumResult(
             problem=p,
             success=status in CONVERGED and violation <= FEASIBILITY_TOL,
@@ -423,13 +400,7 @@ class TrajectoryNLP:
             iterations=int(stats.get("iter_count", 0)),
             cost=cost,
             violation=violation,
-            t=p.t,
-            q=q,
-            qd=qd,
-            qdd=qdd,
-            tau=tau,
-            x=x,
-            x_d=p.reference()[0],
+            run=run,
             start=guess.label,
             solve_time=solve_time,
             z=z,
@@ -469,7 +440,7 @@ def multistart(
     attempts: list[Attempt] = []
     for start in starts:
         if isinstance(start, Run) and start.diverged:
-            label = start.scheme.label()
+            label = start.origin.label
             attempts.append(Attempt(label, "not solved: the run diverged", False, 0, math.inf, math.inf, 0.0))
             continue
         result = nlp.solve(start)

@@ -17,18 +17,15 @@ from mintorque.simulation.run import Run
 
 def _method(run: Run) -> str:
     """The scheme's name, or OPT for a whole-trajectory optimum."""
-    return str(run.extra.get("method", run.scheme.method))
+    return run.origin.method
 
 
 def _title(run: Run) -> str:
-    if _method(run) == "OPT":
-        weighting = {"I": "I", "Minv": "M⁻¹", "Minv2": "M⁻²"}.get(str(run.extra.get("weighting")), "")
-        return f"OPT (W = {weighting}{', rest' if run.extra.get('rest') else ''})"
-    return run.scheme.label()
+    return run.origin.label
 
 
 def _suffix(runs: Sequence[Run]) -> str:
-    d = {r.scheme.damping for r in runs}
+    d = {r.origin.damping for r in runs}
     return f", D = {d.pop():g} I" if len(d) == 1 and 0 not in d else ""
 
 
@@ -106,7 +103,7 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
     dims = 3 if spatial else 2
     for ax, run, letter in zip(axes, runs, "abcdefghijkl", strict=False):
-        c = color(run.scheme.method)
+        c = color(run.origin.method)
         if not run.samples:
             ax.set_title(f"({letter}) {_title(run)} (diverged)")
             ax.text(0.5, 0.5, "diverged at its first sample:\nnothing to draw", ha="center", va="center",
@@ -169,7 +166,7 @@ def _bars(ax: plt.Axes, names: Sequence[str], groups: Sequence[tuple[str, Sequen
 def work_impulse(runs: Sequence[Run], title: str) -> Figure:
     """Absolute mechanical work Σ|τ·q̇|T_s and torque impulse Σ‖τ‖T_s, one bar per scheme."""
     fig, (ax_w, ax_i) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    names = [r.scheme.method for r in runs]
+    names = [r.origin.method for r in runs]
     metrics = [r.metrics() for r in runs]
     _bars(ax_w, names, [("", [float(m["work"]) for m in metrics], 1.0)])
     _bars(ax_i, names, [("", [float(m["impulse"]) for m in metrics], 1.0)])
@@ -187,12 +184,12 @@ def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: st
     grid = fig.add_gridspec(2, 1, height_ratios=[1.6, 1])
     top, bottom = fig.add_subfigure(grid[0]), fig.add_subfigure(grid[1])
     axes = top.subplots(2, 3, sharex=True)
-    d = damped[0].scheme.damping
+    d = damped[0].origin.damping
     for ax, u, r in zip(axes.T.flat, undamped, damped, strict=False):
-        c = color(u.scheme.method)
+        c = color(u.origin.method)
         ax.plot(u.t, np.linalg.norm(u.qd, axis=1), color=c, ls="--", lw=1.2, label="D = 0")
         ax.plot(r.t, np.linalg.norm(r.qd, axis=1), color=c, lw=1.8, label=f"D = {d:g} I")
-        ax.set_title(u.scheme.method)
+        ax.set_title(u.origin.method)
         ax.set_ylabel("‖q̇‖ [rad/s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -200,7 +197,7 @@ def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: st
         ax.set_xlabel("time t [s]")
     top.suptitle(f"{title}: joint velocity norm, undamped (dashed) and damped (solid)")
     bars = bottom.subplots(1, 4)
-    names = [r.scheme.method for r in undamped]
+    names = [r.origin.method for r in undamped]
     mu, md = [r.metrics() for r in undamped], [r.metrics() for r in damped]
     for ax, key, label in zip(
         bars,
@@ -228,10 +225,10 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
     limits = bounded[0].robot.torque_limits
     fig, axes = plt.subplots(n + 1, 1, figsize=(9, 2.3 * (n + 1)), sharex=True, constrained_layout=True)
     for u, b in zip(unbounded, bounded, strict=True):
-        c = color(u.scheme.method)
+        c = color(u.origin.method)
         for i in range(n):
             axes[i].plot(u.t, u.tau[:, i], color=c, ls="--", lw=0.9, alpha=0.5)
-            axes[i].plot(b.t, b.tau[:, i], color=c, lw=1.5, label=b.scheme.method if i == 0 else None)
+            axes[i].plot(b.t, b.tau[:, i], color=c, lw=1.5, label=b.origin.method if i == 0 else None)
         axes[n].plot(b.t, 1e3 * np.linalg.norm(b.x_d - b.x, axis=1), color=c, lw=1.3)
     for i in range(n):
         if limits is not None:

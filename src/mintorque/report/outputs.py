@@ -17,11 +17,11 @@ def run_row(run: Run) -> dict[str, Any]:
     """One row of metrics.csv: path, method, damping, preview, then the metrics."""
     row: dict[str, Any] = {
         "path": run.task.name,
-        "method": run.scheme.method,
-        "damping": run.scheme.damping,
-        "preview": run.scheme.preview_name,
-        "plant": run.extra.get("plant", "ideal"),
-        "bounded": bool(run.extra.get("bounded", False)),
+        "method": run.origin.method,
+        "damping": run.origin.damping,
+        "preview": run.origin.preview,
+        "plant": run.origin.plant,
+        "bounded": run.origin.bounded,
     }
     row.update(run.results())
     return row
@@ -29,13 +29,14 @@ def run_row(run: Run) -> dict[str, Any]:
 
 def run_filename(run: Run) -> str:
     """A file stem naming the run: path_method_dD, with _bounded or _mujoco when so."""
-    if run.extra.get("method") == "OPT":
-        return f"{run.task.name}_OPT_{run.extra['weighting']}{'_rest' if run.extra.get('rest') else ''}"
-    stem = f"{run.task.name}_{run.scheme.method}_d{run.scheme.damping:g}"
-    if run.extra.get("bounded"):
+    o = run.origin
+    if o.optimal:
+        return f"{run.task.name}_{o.method}_{o.weighting.name}{'_rest' if o.rest else ''}"
+    stem = f"{run.task.name}_{o.method}_d{o.damping:g}"
+    if o.bounded:
         stem += "_bounded"
-    if run.extra.get("plant", "ideal") != "ideal":
-        stem += f"_{run.extra['plant']}"
+    if o.plant != "ideal":
+        stem += f"_{o.plant}"
     return stem
 
 

@@ -16,6 +16,7 @@ from mintorque.files import results_folder
 from mintorque.report.html import write_index
 from mintorque.report.outputs import run_filename, run_row, write_rows
 from mintorque.report.table import print_table
+from mintorque.schemes import Weighting
 from mintorque.simulation import Run
 
 
@@ -35,9 +36,9 @@ def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima:
 
     best = {(o.problem.task.name, o.problem.weighting): o.cost for o in optima}
     for row, run in zip(rows, runs, strict=True):
-        weighting = run.scheme.info.weighting
+        weighting = run.origin.weighting
         key = (run.task.name, weighting)
-        if row["method"] == "OPT":
+        if run.origin.optimal:
             row["cost_ratio"] = 1.0
         elif key in best:
             row["cost_ratio"] = run_cost(run, weighting) / best[key]
@@ -89,11 +90,11 @@ def write_seed_report(
 ) -> list[dict[str, Any]]:
     """metrics.csv, the time series, every figure and index.html for the seed's runs (per path),
     with the whole-trajectory optima (`optima`) as rows of their own and each run's cost_ratio."""
-    runs = [*runs, *(o.to_run() for o in optima)]
+    runs = [*runs, *(o.run for o in optima)]
     rows = [run_row(run) for run in runs]
     if optima:
         add_cost_ratios(rows, runs, optima)
-    optimal = [r for r in runs if r.extra.get("method") == "OPT"]
+    optimal = [r for r in runs if r.origin.optimal]
     with results_folder(out, {"command": "reproduce", "title": title}) as tmp:
         write_rows(tmp / "metrics.csv", rows)
         (tmp / "series").mkdir()
@@ -103,16 +104,13 @@ def write_seed_report(
         for path in dict.fromkeys(r.task.name for r in runs):
             folder = tmp / path
             folder.mkdir()
-            local = [
-                r
-                for r in runs
-                if r.task.name == path and not r.extra.get("bounded") and r.extra.get("method") != "OPT"
-            ]
-            undamped = [r for r in local if r.scheme.damping == 0]
-            damped = [r for r in local if r.scheme.damping != 0]
-            bounded = [r for r in runs if r.task.name == path and r.extra.get("bounded")]
+            here = [r for r in runs if r.task.name == path]
+            local = [r for r in here if not r.origin.bounded and not r.origin.optimal]
+            undamped = [r for r in local if r.origin.damping == 0]
+            damped = [r for r in local if r.origin.damping != 0]
+            bounded = [r for r in here if r.origin.bounded and not r.origin.optimal]
             heading = f"{path.capitalize()} path"
-            opt = [r for r in optimal if r.task.name == path and r.extra.get("weighting") == "I"]
+            opt = [r for r in optimal if r.task.name == path and r.origin.weighting is Weighting.I]
             figures = _figure_set(undamped, folder, heading, "", opt)
             figures += _figure_set(damped, folder, heading, "_damped", opt)
             plots.save(plots.damping_comparison(undamped, damped, heading), folder / "damping.png")
@@ -146,7 +144,7 @@ def write_run_report(
         write_index(
             tmp / "index.html",
             f"mintorque: {name}",
-            f"{run.robot.describe()}; {run.scheme.label()} on a {run.task.length:.4f} m line "
+            f"{run.robot.describe()}; {run.origin.label} on a {run.task.length:.4f} m line "
             f"({run.task.name}); time series in series.csv.",
             [row],
             [("Figures", figures)],

@@ -19,7 +19,7 @@ from mintorque.input_limits import check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.simulation.plants import IdealPlant, Plant
-from mintorque.simulation.run import Run
+from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
@@ -138,11 +138,9 @@ def simulate(
                 progress(1)
         else:
             k = K
-    extra = {"plant": plant.name, **window_stats(windows), **({"relaxed_steps": relaxed} if relaxed else {})}
-    return Run(
-        robot, task, scheme, t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k],
-        diverged, extra=extra,
-    )  # fmt: skip
+    extra = {**window_stats(windows), **({"relaxed_steps": relaxed} if relaxed else {})}
+    series = (t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k])
+    return Run(robot, task, Origin.of(scheme, plant.name), ts, *series, diverged, extra, scheme)
 
 
 def window_stats(windows: list[int]) -> dict[str, float]:

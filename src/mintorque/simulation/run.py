@@ -8,13 +8,56 @@ import numpy as np
 
 from mintorque.metrics import compute_metrics
 from mintorque.robots.base import Array, Robot
+from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.scheme import Scheme
 from mintorque.tasks.line import LineTask
+
+#: the method of a run that is the whole-trajectory optimum
+OPTIMUM = "OPT"
+
+
+@dataclass(frozen=True)
+class Origin:
+    """What produced a run: a scheme (its method, W, damping d and window p) or the
+    whole-trajectory optimum (`method = "OPT"`, rest-to-rest or not), the plant that integrated
+    it, and whether the torque limits were enforced. `label` names it in figures."""
+
+    method: str
+    weighting: Weighting
+    damping: float = 0.0
+    #: p (0 for an instantaneous scheme), or the window policy's name when p changes
+    preview: int | str = 0
+    plant: str = "ideal"
+    bounded: bool = False
+    rest: bool = False
+    label: str = ""
+
+    @classmethod
+    def of(cls, scheme: Scheme, plant: str = "ideal", bounded: bool = False) -> Origin:
+        """The origin of a run of `scheme`."""
+        w = scheme.info.weighting
+        return cls(
+            scheme.method, w, scheme.damping, scheme.preview_name, plant, bounded, False, scheme.label()
+        )
+
+    @classmethod
+    def optimum(cls, weighting: Weighting, rest: bool = False, bounded: bool = False) -> Origin:
+        """The origin of a whole-trajectory optimum."""
+        label = f"{OPTIMUM} (W = {weighting.label}{', rest' if rest else ''})"
+        return cls(OPTIMUM, weighting, 0.0, 0, "ideal", bounded, rest, label)
+
+    @property
+    def optimal(self) -> bool:
+        return self.method == OPTIMUM
 
 
 @dataclass(eq=False)  # runs are records, compared by identity, not by their arrays
 class Run:
-    """Samples k = 0 … K−1 of a run: t_k, q_k, q̇_k, q̈_k, τ_k, x_k = f(q_k), x_d(t_k).
+    """Samples k = 0 … K−1 of a run: t_k, q_k, q̇_k, q̈_k, τ_k, x_k = f(q_k), x_d(t_k), sampled
+    every T_s = `ts`, and what produced them (`origin`; `scheme` for a scheme's run, None for
+    the optimum). `extra` holds what the run measured besides the metrics (window statistics,
+    deviation from the ideal run, the steps where a bounded scheme relaxed the task, the
+    optimum's solver status, …).
 
     A run that diverged stops at the first sample whose state was non-finite or faster than
     the divergence speed; the samples before it are kept.
@@ -22,7 +65,8 @@ class Run:
 
     robot: Robot
     task: LineTask
-    scheme: Scheme
+    origin: Origin
+    ts: float
     t: Array
     q: Array
     qd: Array
@@ -32,6 +76,7 @@ class Run:
     x_d: Array
     diverged: bool
     extra: dict[str, object] = field(default_factory=dict)
+    scheme: Scheme | None = None
 
     @property
     def samples(self) -> int:
@@ -39,15 +84,17 @@ class Run:
 
     def metrics(self) -> dict[str, float | bool]:
         """The metrics of the run (see :mod:`mintorque.metrics`)."""
-        return compute_metrics(self.tau, self.qd, self.x, self.x_d, self.scheme.ts, self.diverged)
+        return compute_metrics(self.tau, self.qd, self.x, self.x_d, self.ts, self.diverged)
 
     def results(self) -> dict[str, object]:
         """The metrics, then what else the run recorded (`extra`: window statistics, deviation
         from the ideal run, …), with `relaxed_steps` counted for a bounded run."""
         out: dict[str, object] = dict(self.metrics())
-        if self.extra.get("bounded"):
+        if self.origin.bounded:
             out["relaxed_steps"] = len(self.extra.get("relaxed_steps", []))  # type: ignore[arg-type]
-        out.update({k: v for k, v in self.extra.items() if k not in ("plant", "bounded", "relaxed_steps")})
+        if self.origin.optimal:
+            out.update(weighting=self.origin.weighting.name, rest=self.origin.rest)
+        out.update({k: v for k, v in self.extra.items() if k != "relaxed_steps"})
         return out
 
     def columns(self) -> dict[str, Array]:
