@@ -172,7 +172,7 @@ def test_rest_stops_the_self_motion(solved: dict, case: str) -> None:
 @pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
 def test_torque_bounds_are_respected(solved: dict, runs: dict[str, list[Run]]) -> None:
     _, free = solved["seed-3R", Weighting.I, False]
-    peak = np.abs(free.tau).max(axis=0)
+    peak = np.abs(free.run.tau).max(axis=0)
     limits = (0.8 * peak[0], 2.0 * peak[1], 2.0 * peak[2])  # lowering joint 1's peak is feasible
     p = problem("seed-3R", torque_limits=limits)
     result = multistart(p, runs["seed-3R"][:2])
