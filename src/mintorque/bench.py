@@ -19,7 +19,7 @@ import numpy as np
 
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
-from mintorque.schemes.registry import SEED_ORDER, method
+from mintorque.schemes.registry import SEED_ORDER
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -101,7 +101,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     import numba
 
     from mintorque.fast import kernels
-    from mintorque.fast.simulate import arm_arrays, run_batch
+    from mintorque.fast.simulate import arm_record, gains_record, run_batch, window_record
     from mintorque.robots.pinocchio import planar_model
     from mintorque.simulation.loop import sample_count, simulate
 
@@ -109,23 +109,18 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     q0 = np.radians(SEED_Q0_DEG)
     task = LineTask.seed("long", arm.f(q0))
     K = sample_count(task, 1e-3)
-    params = arm_arrays(arm)
-    x0, u = np.asarray(task.x0), np.asarray(task.direction)
-    empty1, empty2, empty_x, metrics = (
-        np.empty(0),
-        np.empty((0, 3)),
-        np.empty((0, 2)),
-        np.zeros(kernels.N_SCALAR_METRICS + arm.n),
-    )
+    record = arm_record(arm)
+    line = kernels.Line(np.asarray(task.x0), np.asarray(task.direction), task.length, task.profile.accel)
+    e1, e2, ex = np.empty(0), np.empty((0, arm.n)), np.empty((0, 2))
+    logs, metrics = kernels.Logs(e1, e2, e2, e2, e2, ex, ex), np.zeros(kernels.N_SCALAR_METRICS + arm.n)
     token = (0.0,) * arm.n
 
     def rollout(name: str) -> Callable[[], object]:
-        info = method(name)
-        weight = info.weighting.value
-        args = (q0, x0, u, task.length, task.profile.accel, K, 1e-3, weight, info.preview,
-                100, np.zeros(5), 1, 1, False, 0.0, 1.0, 1.0, 10.0, 1.0, 1.0, *params, False, empty1, empty2,
-                empty2, empty2, empty2, empty_x, empty_x, metrics, token)  # fmt: skip
-        return lambda: kernels.rollout(*args)
+        scheme = Scheme(name)
+        gains, window = gains_record(scheme), window_record(None, scheme.preview)
+        return lambda: kernels.rollout(
+            q0, line, K, scheme.ts, gains, window, record, False, logs, metrics, token
+        )
 
     start = time.perf_counter()
     rollout("MBP")()
@@ -182,7 +177,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     cores = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
 
     def batch(threads: int) -> Callable[[], object]:
-        return lambda: run_batch(arm, Q0, u, task.length, task.profile.accel, "MBP", threads=threads)
+        return lambda: run_batch(arm, Q0, line.u, task.length, task.profile.accel, "MBP", threads=threads)
 
     start = time.perf_counter()
     batch(cores)()  # compile or load

@@ -17,11 +17,31 @@ Compiled functions are cached on disk (`cache=True`): a second process loads the
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, prange
 
 from mintorque.simulation.loop import DIVERGENCE_SPEED
+
+#: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
+Arm = namedtuple("Arm", ["mass", "length", "com", "inertia", "grav"])
+#: a scheme: W = M⁻ʷ (weight 0, 1, 2), a previewed step or not, damping d, weights ω_k and ω_k+1,
+#: task gains K_P, K_D, and γ, the share of gravity in the objective's torque (0 when compensated)
+Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj"])
+#: the preview window: p, or the policy (θ, p_min, p_max) when `variable`
+Window = namedtuple("Window", ["p", "theta", "p_min", "p_max", "variable"])
+#: the task: x_d = x0 + s(t) u, s the bang-bang profile of length L and peak acceleration A
+Line = namedtuple("Line", ["x0", "u", "L", "A"])
+#: what a rollout records at each sample (empty arrays when it records nothing)
+Logs = namedtuple("Logs", ["t", "q", "qd", "qdd", "tau", "x", "xd"])
+#: the arrays of one control step, allocated once: the terms at k and at k+ (the previewed
+#: state), the planar scratch, the LQ problem (Q, r, A, b) and the solver's factors
+Workspace = namedtuple(
+    "Workspace",
+    ["M", "S", "g", "J", "h", "x", "Mp", "Sp", "gp", "Jp", "hp", "xp", "scratch", "Q", "r", "A", "b",
+     "Phi", "e", "H", "LM", "LQ", "Y", "G", "LG", "z", "q_plus"],
+)  # fmt: skip
 
 #: metric columns written by `rollout`, before the n per-joint peaks
 (PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES,
@@ -30,13 +50,14 @@ N_SCALAR_METRICS = 12
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok):
+def planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
     """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a planar arm in place.
 
     scratch is 7 × n: J_ci columns (x, y), J̇_ci columns (x, y), cos θ, sin θ, θ̇; ntok is a
     tuple of n values whose length, a compile-time constant, fixes the loops' trip counts.
     """
     n = len(ntok)
+    mass, length, com, inertia, grav = arm.mass, arm.length, arm.com, arm.inertia, arm.grav
     jx, jy, dx, dy = scratch[0], scratch[1], scratch[2], scratch[3]
     ct, st, td = scratch[4], scratch[5], scratch[6]
     theta = 0.0
@@ -220,103 +241,35 @@ def bang_bang(t, L, A):
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
 def make_workspace(n):
+    """The `Workspace` of an n-joint arm (sized for a preview step: z = (q̈_k, q̈_k+1), 4 constraints)."""
     nz, mz = 2 * n, 4
-    return (
-        np.empty((n, n)),
-        np.empty((n, n)),
+    return Workspace(
+        np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((2, n)), np.empty(2), np.empty(2),
+        np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((2, n)), np.empty(2), np.empty(2),
+        np.empty((7, n)),
+        np.zeros((nz, nz)), np.zeros(nz), np.zeros((mz, nz)), np.zeros(mz),
+        np.zeros((n, nz)), np.zeros(n), np.zeros((n, nz + 1)), np.zeros((n, n)),
+        np.zeros((nz, nz)), np.zeros((nz, mz + 1)), np.zeros((mz, mz + 1)), np.zeros((mz, mz)), np.zeros(nz),
         np.empty(n),
-        np.empty((2, n)),
-        np.empty(2),
-        np.empty(2),  # k
-        np.empty((n, n)),
-        np.empty((n, n)),
-        np.empty(n),
-        np.empty((2, n)),
-        np.empty(2),
-        np.empty(2),  # k+
-        np.empty((7, n)),  # planar scratch
-        np.zeros((nz, nz)),
-        np.zeros(nz),
-        np.zeros((mz, nz)),
-        np.zeros(mz),  # Q r A b
-        np.zeros((n, nz)),
-        np.zeros(n),
-        np.zeros((n, nz + 1)),
-        np.zeros((n, n)),  # Phi e H LM
-        np.zeros((nz, nz)),
-        np.zeros((nz, mz + 1)),
-        np.zeros((mz, mz + 1)),
-        np.zeros((mz, mz)),
-        np.zeros(nz),
-        np.empty(n),  # q_plus
-    )
+    )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def control_step(
-    q,
-    qd,
-    xr,
-    xdr,
-    xddr,
-    xdd_prev,
-    weight,
-    preview,
-    T,
-    d,
-    wk,
-    wk1,
-    kp,
-    kd,
-    gobj,
-    mass,
-    length,
-    com,
-    inertia,
-    grav,
-    ws,
-    qdd,
-    tau,
-    ntok,
-):
-    """One step of a scheme: fill q̈_k and the real τ_k; returns False if the solve failed.
+def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok):
+    """One step of a scheme (`Gains`) on an `Arm`: fill q̈_k and the real τ_k; False if the solve failed.
 
-    weight: W = M⁻ʷ (0 MTN/MBP, 1 MTIWN/MBIWP, 2 MTSIWN/MBSIWP); preview: one previewed step of T;
-    gobj: γ, the share of gravity in the objective's torque (1, or 0 when gravity is compensated).
+    (xr, xdr, xddr) = (x_d, ẋ_d, ẍ_d) at t_k and xdd_prev = ẍ_d(t_k + T), T the preview time.
     ntok is a tuple of n values: its length is a compile-time constant, so every loop over the
     joints has a known trip count and is unrolled.
     """
-    (
-        M,
-        S,
-        g,
-        J,
-        h,
-        x,
-        Mp,
-        Sp,
-        gp,
-        Jp,
-        hp,
-        xp,
-        scratch,
-        Q,
-        r,
-        A,
-        b,
-        Phi,
-        e,
-        H,
-        LM,
-        LQ,
-        Y,
-        G,
-        LG,
-        z,
-        q_plus,
-    ) = ws
+    M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
+    Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
+    scratch, Q, r, A, b, Phi, e, H, LM = ws.scratch, ws.Q, ws.r, ws.A, ws.b, ws.Phi, ws.e, ws.H, ws.LM
+    LQ, Y, G, LG, z, q_plus = ws.LQ, ws.Y, ws.G, ws.LG, ws.z, ws.q_plus
+    weight, preview, d, wk, wk1 = gains.weight, gains.preview, gains.d, gains.wk, gains.wk1
+    kp, kd, gobj = gains.kp, gains.kd, gains.gobj
     n = len(ntok)
-    planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok)
+    planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
     nz = 2 * n if preview else n
     mz = 4 if preview else 2
     for a in range(nz):
@@ -343,7 +296,7 @@ def control_step(
     if preview:
         for i in range(n):
             q_plus[i] = q[i] + qd[i] * T
-        planar_terms(q_plus, qd, mass, length, com, inertia, grav, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+        planar_terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
         # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + γ g₊
         for i in range(n):
             s = gobj * gp[i]
@@ -379,23 +332,24 @@ def control_step(
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def window_policy(q, qd, t_left, accel, ts, theta, p_min, p_max, mass, length, com, inertia, grav, ws, ntok):
+def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
     """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.schemes.window`.
 
     φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(t_left, T̄)⁺ / T̄, A), T̄ = p_max T_s;
     uses the k and k+ parts of the workspace as scratch (the control step refills them).
     """
-    M, S, g, J, h, x = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
-    Mp, Sp, gp, Jp, hp, xp = ws[6], ws[7], ws[8], ws[9], ws[10], ws[11]
-    scratch, q_plus = ws[12], ws[26]
+    M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
+    Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
+    scratch, q_plus = ws.scratch, ws.q_plus
+    theta, p_min, p_max = window.theta, window.p_min, window.p_max
     n = len(ntok)
     T = p_max * ts
     speed2 = 0.0
     for i in range(n):
         q_plus[i] = q[i] + qd[i] * T
         speed2 += qd[i] * qd[i]
-    planar_terms(q, qd, mass, length, com, inertia, grav, M, S, g, J, h, x, scratch, ntok)
-    planar_terms(q_plus, qd, mass, length, com, inertia, grav, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+    planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
+    planar_terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
     num, den = 0.0, 0.0
     for a in range(n):
         for c in range(n):
@@ -411,49 +365,16 @@ def window_policy(q, qd, t_left, accel, ts, theta, p_min, p_max, mass, length, c
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def rollout(
-    q0,
-    x0,
-    u,
-    L,
-    Aacc,
-    samples,
-    ts,
-    weight,
-    preview,
-    p,
-    theta,
-    p_min,
-    p_max,
-    variable,
-    d,
-    wk,
-    wk1,
-    kp,
-    kd,
-    gobj,
-    mass,
-    length,
-    com,
-    inertia,
-    grav,
-    record,
-    t_log,
-    q_log,
-    qd_log,
-    qdd_log,
-    tau_log,
-    x_log,
-    xd_log,
-    metrics,
-    ntok,
-):
-    """The closed loop from rest at q0 along x_d = x0 + s(t) u, for `samples` samples.
+def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, ntok):
+    """The closed loop of a scheme (`Gains`, `Window`) on an `Arm` from rest at q0 along a `Line`,
+    for `samples` samples of T_s = ts.
 
-    Fills `metrics` (see the column constants) and, when `record`, the logs. Returns the number
-    of samples kept (fewer than `samples` when the run diverged). With `variable` (and a preview
-    scheme) the window p_k comes from the policy (θ, p_min, p_max) at each step, else p_k = p.
+    Fills `metrics` (see the column constants) and, when `record`, the `Logs`. Returns the number
+    of samples kept (fewer than `samples` when the run diverged). With `window.variable` (and a
+    preview scheme) the window p_k comes from the policy at each step, else p_k = window.p.
     """
+    x0, u, L, Aacc = line.x0, line.u, line.L, line.A
+    preview, p, variable = gains.preview, window.p, window.variable
     n = q0.shape[0]
     ws = make_workspace(n)
     q = q0.copy()
@@ -481,9 +402,7 @@ def rollout(
         t = k * ts
         pk = p
         if variable and preview:
-            pk = window_policy(
-                q, qd, Tf - t, Aacc, ts, theta, p_min, p_max, mass, length, com, inertia, grav, ws, ntok
-            )
+            pk = window_policy(q, qd, Tf - t, Aacc, ts, window, arm, ws, ntok)
         T = pk * ts if preview else 0.0
         s, sd, sdd = bang_bang(t, L, Aacc)
         sdd_prev = bang_bang(t + T, L, Aacc)[2]
@@ -492,32 +411,7 @@ def rollout(
             xdr[i] = sd * u[i]
             xddr[i] = sdd * u[i]
             xdd_prev[i] = sdd_prev * u[i]
-        ok = control_step(
-            q,
-            qd,
-            xr,
-            xdr,
-            xddr,
-            xdd_prev,
-            weight,
-            preview,
-            T,
-            d,
-            wk,
-            wk1,
-            kp,
-            kd,
-            gobj,
-            mass,
-            length,
-            com,
-            inertia,
-            grav,
-            ws,
-            qdd,
-            tau,
-            ntok,
-        )
+        ok = control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok)
         good = ok
         for i in range(n):
             if not (math.isfinite(qdd[i]) and math.isfinite(tau[i])):
@@ -525,7 +419,7 @@ def rollout(
         if not good:
             diverged = True
             break
-        x = ws[5]
+        x = ws.x
         tau2 = 0.0
         work = 0.0
         for i in range(n):
@@ -547,15 +441,15 @@ def rollout(
         metrics[PREVIEW_MIN] = min(metrics[PREVIEW_MIN], pw)
         metrics[PREVIEW_MAX] = max(metrics[PREVIEW_MAX], pw)
         if record:
-            t_log[k] = t
+            logs.t[k] = t
             for i in range(n):
-                q_log[k, i] = q[i]
-                qd_log[k, i] = qd[i]
-                qdd_log[k, i] = qdd[i]
-                tau_log[k, i] = tau[i]
+                logs.q[k, i] = q[i]
+                logs.qd[k, i] = qd[i]
+                logs.qdd[k, i] = qdd[i]
+                logs.tau[k, i] = tau[i]
             for i in range(2):
-                x_log[k, i] = x[i]
-                xd_log[k, i] = xr[i]
+                logs.x[k, i] = x[i]
+                logs.xd[k, i] = xr[i]
         for i in range(n):
             q[i] += qd[i] * ts + 0.5 * qdd[i] * ts * ts
             qd[i] += qdd[i] * ts
@@ -566,78 +460,18 @@ def rollout(
 
 
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def batch(
-    Q0,
-    X0,
-    U,
-    L,
-    Aacc,
-    samples,
-    ts,
-    weight,
-    preview,
-    p,
-    theta,
-    p_min,
-    p_max,
-    variable,
-    d,
-    wk,
-    wk1,
-    kp,
-    kd,
-    gobj,
-    mass,
-    length,
-    com,
-    inertia,
-    grav,
-    out,
-    ntok,
-):
+def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
     """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept.
 
-    One window policy (θ, p_min, p_max, variable) for all rollouts; with a fixed one p[b] is each one's p.
+    `lines` and `gains` hold one value per rollout in each field (arrays of B), as do `samples`
+    and `ts`; one window policy for all rollouts, whose `p` is each one's fixed window (B).
     """
     B, n = Q0.shape
-    empty1 = np.empty(0)
-    empty2 = np.empty((0, n))
-    empty_x = np.empty((0, 2))
+    empty = Logs(np.empty(0), np.empty((0, n)), np.empty((0, n)), np.empty((0, n)), np.empty((0, n)),
+                 np.empty((0, 2)), np.empty((0, 2)))  # fmt: skip
     for bi in prange(B):
-        rollout(
-            Q0[bi],
-            X0[bi],
-            U[bi],
-            L[bi],
-            Aacc[bi],
-            samples[bi],
-            ts[bi],
-            weight[bi],
-            preview[bi],
-            p[bi],
-            theta,
-            p_min,
-            p_max,
-            variable,
-            d[bi],
-            wk[bi],
-            wk1[bi],
-            kp[bi],
-            kd[bi],
-            gobj[bi],
-            mass,
-            length,
-            com,
-            inertia,
-            grav,
-            False,
-            empty1,
-            empty2,
-            empty2,
-            empty2,
-            empty2,
-            empty_x,
-            empty_x,
-            out[bi],
-            ntok,
-        )
+        line = Line(lines.x0[bi], lines.u[bi], lines.L[bi], lines.A[bi])
+        g = Gains(gains.weight[bi], gains.preview[bi], gains.d[bi], gains.wk[bi], gains.wk1[bi], gains.kp[bi],
+                  gains.kd[bi], gains.gobj[bi])  # fmt: skip
+        w = Window(window.p[bi], window.theta, window.p_min, window.p_max, window.variable)
+        rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, False, empty, out[bi], ntok)

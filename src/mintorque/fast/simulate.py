@@ -28,9 +28,9 @@ def supports(robot: Robot) -> bool:
     return isinstance(robot, PlanarArm)
 
 
-def arm_arrays(robot: PlanarArm) -> tuple[Array, Array, Array, Array, Array]:
-    """(masses, lengths, com, inertias, gravity) as float arrays for the kernels."""
-    return (
+def arm_record(robot: PlanarArm) -> kernels.Arm:
+    """The kernels' `Arm`: masses, lengths, com, inertias and gravity as float arrays."""
+    return kernels.Arm(
         np.asarray(robot.masses, dtype=float),
         np.asarray(robot.lengths, dtype=float),
         np.asarray(robot.com, dtype=float),
@@ -39,19 +39,19 @@ def arm_arrays(robot: PlanarArm) -> tuple[Array, Array, Array, Array, Array]:
     )
 
 
-def policy_args(window: WindowPolicy | None) -> tuple[Array, int, int, bool]:
-    """(θ, p_min, p_max, variable) of a window policy for the kernels (a fixed window: variable False)."""
+def window_record(window: WindowPolicy | None, p: Any) -> kernels.Window:
+    """The kernels' `Window`: the fixed p (one value, or one per rollout), and the policy's
+    (θ, p_min, p_max) when it changes the window (variable)."""
     if window is None or window.constant:
-        return np.zeros(5), 1, 1, False
-    return np.asarray(window.theta, dtype=float), window.p_min, window.p_max, True
+        return kernels.Window(p, np.zeros(5), 1, 1, False)
+    return kernels.Window(p, np.asarray(window.theta, dtype=float), window.p_min, window.p_max, True)
 
 
-def _scheme_args(scheme: Scheme) -> tuple[Any, ...]:
-    return (
+def gains_record(scheme: Scheme) -> kernels.Gains:
+    """The kernels' `Gains` of a scheme."""
+    return kernels.Gains(
         scheme.info.weighting.value,
         scheme.info.preview,
-        scheme.preview,
-        *policy_args(scheme.window),
         scheme.damping,
         scheme.weights[0],
         scheme.weights[1],
@@ -78,11 +78,23 @@ def simulate_fast(
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
     x, x_d = np.empty((K, 2)), np.empty((K, 2))
     metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
-    kept = kernels.rollout(  # type: ignore[call-arg]
-        q0, np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float), task.length,
-        task.profile.accel, K, scheme.ts, *_scheme_args(scheme), *arm_arrays(robot),
-        True, t, q, qd, qdd, tau, x, x_d, metrics, (0.0,) * n,
-    )  # fmt: skip
+    line = kernels.Line(np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float),
+                        task.length, task.profile.accel)  # fmt: skip
+    logs = kernels.Logs(t, q, qd, qdd, tau, x, x_d)
+    window = window_record(scheme.window, scheme.preview)
+    kept = kernels.rollout(
+        q0,
+        line,
+        K,
+        scheme.ts,
+        gains_record(scheme),
+        window,
+        arm_record(robot),
+        True,
+        logs,
+        metrics,
+        (0.0,) * n,
+    )
     if progress is not None:
         progress(kept)
     stats: dict[str, object] = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
@@ -233,28 +245,11 @@ def run_batch(
         available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
         numba.set_num_threads(max(1, min(threads, available)))
     try:
-        kernels.batch(
-            q0,
-            x0,
-            u,
-            L,
-            A,
-            samples,
-            ts_,
-            weight,
-            is_preview,
-            p,
-            *policy_args(window),
-            d,
-            np.ascontiguousarray(w[:, 0]),
-            np.ascontiguousarray(w[:, 1]),
-            kp_,
-            kd_,
-            np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0),
-            *arm_arrays(robot),
-            out,
-            (0.0,) * n,
-        )
+        gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
+        wk, wk1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj)
+        lines, arm = kernels.Line(x0, u, L, A), arm_record(robot)
+        kernels.batch(q0, lines, samples, ts_, gains, window_record(window, p), arm, out, (0.0,) * n)
     finally:
         numba.set_num_threads(previous)
     columns: dict[str, np.ndarray] = {
@@ -279,22 +274,20 @@ class CompiledStep:
         if not isinstance(robot, PlanarArm):
             raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
         self.robot, self.scheme = robot, scheme
-        self._args = _scheme_args(scheme)
-        self._arm = arm_arrays(robot)
+        self._gains = gains_record(scheme)
+        self._arm = arm_record(robot)
         self._ws = kernels.make_workspace(robot.n)
         self._token = (0.0,) * robot.n
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
-        weight, preview, _, _, _, _, _, d, wk, wk1, kp, kd, gobj = self._args
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
         ok = kernels.control_step(
             np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
             np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
             np.asarray(ref.xdd, dtype=float), np.asarray(ref.xdd_preview, dtype=float),
-            weight, preview, T, d, wk, wk1, kp, kd, gobj,
-            *self._arm, self._ws, qdd, tau, self._token,
+            T, self._gains, self._arm, self._ws, qdd, tau, self._token,
         )  # fmt: skip
         if not ok:
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")

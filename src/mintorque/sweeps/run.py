@@ -146,9 +146,9 @@ def _in_batch_reach(e: Experiment) -> bool:
 
 
 def _robot_key(e: Experiment) -> tuple[tuple[float, ...], ...]:
-    from mintorque.fast.simulate import arm_arrays
+    from mintorque.fast.simulate import arm_record
 
-    return tuple(tuple(a.tolist()) for a in arm_arrays(e.robot))  # type: ignore[arg-type]
+    return tuple(tuple(a.tolist()) for a in arm_record(e.robot))  # type: ignore[arg-type]
 
 
 def _failure(error: BaseException) -> str:
