@@ -28,6 +28,30 @@ METRIC_NAMES = (
 )
 
 
+#: what each column is called in tables and on axes, and its unit
+LABELS: dict[str, tuple[str, str]] = {
+    "peak_torque_norm": ("peak ‖τ‖", "N·m"),
+    "torque_norm_sq_integral": ("Σ‖τ‖² Ts", "N²m²s"),
+    "impulse": ("impulse", "N·m·s"),
+    "work": ("work", "J"),
+    "peak_joint_speed": ("peak ‖q̇‖", "rad/s"),
+    "final_joint_speed": ("final ‖q̇‖", "rad/s"),
+    "peak_tracking_error": ("track err", "m"),
+    "samples": ("samples run", ""),
+    "peak_deviation_from_ideal": ("peak deviation from the ideal plant", "m"),
+    "relaxed_steps": ("steps with the task relaxed", ""),
+}
+
+
+def metric_label(name: str, unit: str | None = None) -> str:
+    """'label [unit]' of a column (its own unit, or `unit` if given); the name itself if unknown."""
+    if name not in LABELS:
+        return name
+    label, own = LABELS[name]
+    shown = own if unit is None else unit
+    return f"{label} [{shown}]" if shown else label
+
+
 def compute_metrics(
     tau: Array, qd: Array, x: Array, x_d: Array, ts: float, diverged: bool
 ) -> dict[str, float | bool]:

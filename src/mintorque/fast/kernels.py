@@ -22,7 +22,10 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
+from mintorque.metrics import METRIC_NAMES
+from mintorque.schemes.window import window_size
 from mintorque.simulation.loop import DIVERGENCE_SPEED
+from mintorque.tasks.line import bang_bang
 
 #: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
 Arm = namedtuple("Arm", ["mass", "length", "com", "inertia", "grav"])
@@ -40,13 +43,25 @@ Logs = namedtuple("Logs", ["t", "q", "qd", "qdd", "tau", "x", "xd"])
 Workspace = namedtuple(
     "Workspace",
     ["M", "S", "g", "J", "h", "x", "Mp", "Sp", "gp", "Jp", "hp", "xp", "scratch", "Q", "r", "A", "b",
-     "Phi", "e", "H", "LM", "LQ", "Y", "G", "LG", "z", "q_plus"],
+     "Phi", "e", "H", "LM", "LQ", "Y", "G", "LG", "z", "q_plus", "phi"],
 )  # fmt: skip
 
-#: metric columns written by `rollout`, before the n per-joint peaks
-(PEAK_TAU, SUM_TAU2, SUM_TAU, WORK, PEAK_SPEED, FINAL_SPEED, PEAK_ERR, DIVERGED, SAMPLES,
- PREVIEW_SUM, PREVIEW_MIN, PREVIEW_MAX) = range(12)  # fmt: skip
-N_SCALAR_METRICS = 12
+#: the columns of a rollout's metrics row, before the n per-joint peaks: the metrics of
+#: `mintorque.metrics`, in its order, then what the loop counts
+COLUMNS = (*METRIC_NAMES, "diverged", "samples", "preview_sum", "preview_min", "preview_max")
+PEAK_TAU = COLUMNS.index("peak_torque_norm")
+SUM_TAU2 = COLUMNS.index("torque_norm_sq_integral")
+SUM_TAU = COLUMNS.index("impulse")
+WORK = COLUMNS.index("work")
+PEAK_SPEED = COLUMNS.index("peak_joint_speed")
+FINAL_SPEED = COLUMNS.index("final_joint_speed")
+PEAK_ERR = COLUMNS.index("peak_tracking_error")
+DIVERGED = COLUMNS.index("diverged")
+SAMPLES = COLUMNS.index("samples")
+PREVIEW_SUM = COLUMNS.index("preview_sum")
+PREVIEW_MIN = COLUMNS.index("preview_min")
+PREVIEW_MAX = COLUMNS.index("preview_max")
+N_SCALAR_METRICS = len(COLUMNS)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
@@ -228,18 +243,6 @@ def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def bang_bang(t, L, A):
-    """(s, ṡ, s̈) of the rest-to-rest bang-bang profile of length L and peak acceleration A."""
-    Tf = 2.0 * math.sqrt(L / A)
-    if t <= 0.5 * Tf:
-        return 0.5 * A * t * t, A * t, A
-    if t <= Tf:
-        tau = Tf - t
-        return L - 0.5 * A * tau * tau, A * tau, -A
-    return L, 0.0, 0.0
-
-
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
 def make_workspace(n):
     """The `Workspace` of an n-joint arm (sized for a preview step: z = (q̈_k, q̈_k+1), 4 constraints)."""
     nz, mz = 2 * n, 4
@@ -250,7 +253,7 @@ def make_workspace(n):
         np.zeros((nz, nz)), np.zeros(nz), np.zeros((mz, nz)), np.zeros(mz),
         np.zeros((n, nz)), np.zeros(n), np.zeros((n, nz + 1)), np.zeros((n, n)),
         np.zeros((nz, nz)), np.zeros((nz, mz + 1)), np.zeros((mz, mz + 1)), np.zeros((mz, mz)), np.zeros(nz),
-        np.empty(n),
+        np.empty(n), np.empty(5),
     )  # fmt: skip
 
 
@@ -356,12 +359,10 @@ def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
             dm = Mp[a, c] - M[a, c]
             num += dm * dm
             den += M[a, c] * M[a, c]
-    left = min(max(t_left, 0.0), T) / T
-    v = theta[0] + theta[1] * (math.sqrt(speed2) * T) + theta[2] * math.sqrt(num / den)
-    v += theta[3] * left + theta[4] * accel
-    if not math.isfinite(v):
-        return p_max
-    return min(max(math.floor(v + 0.5), p_min), p_max)
+    phi = ws.phi
+    phi[0], phi[1], phi[2] = 1.0, math.sqrt(speed2) * T, math.sqrt(num / den)
+    phi[3], phi[4] = min(max(t_left, 0.0), T) / T, accel
+    return window_size(theta, phi, p_min, p_max)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from mintorque.report.table import COLUMNS, WEIGHT_LABELS
+from mintorque.report.table import COLUMNS, cells
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1300px; color: #222; }
@@ -25,18 +25,9 @@ def _table(rows: Sequence[dict[str, Any]]) -> str:
     head = "".join(f"<th>{html.escape(header)}</th>" for _, header, _ in COLUMNS)
     body = []
     for row in rows:
-        cells = []
-        for key, _, fmt in COLUMNS:
-            value = row.get(key, "")
-            if key == "peak_tracking_error" and value != "":
-                value = 1e3 * value
-            elif key in ("diverged", "bounded"):
-                value = "yes" if value else "no"
-            elif key == "method" and value == "OPT":
-                value = f"OPT {WEIGHT_LABELS.get(row.get('weighting', ''), '')}".strip()
-            cells.append(f"<td>{html.escape(fmt.format(value) if value != '' else '')}</td>")
+        tds = "".join(f"<td>{html.escape(cell)}</td>" for cell in cells(row))
         css = ' class="diverged"' if row.get("diverged") else ""
-        body.append(f"<tr{css}>{''.join(cells)}</tr>")
+        body.append(f"<tr{css}>{tds}</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
 

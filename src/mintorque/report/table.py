@@ -9,8 +9,14 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-#: how a whole-trajectory optimum's weighting is shown beside its name
-WEIGHT_LABELS = {"I": "I", "Minv": "M⁻¹", "Minv2": "M⁻²"}
+from mintorque.metrics import metric_label
+from mintorque.schemes.objectives import Weighting
+from mintorque.simulation.run import OPTIMUM
+
+
+def _header(name: str, unit: str | None = None) -> str:
+    return metric_label(name, unit).replace(" [", "\n[")
+
 
 COLUMNS = (
     ("path", "path", "{}"),
@@ -18,16 +24,31 @@ COLUMNS = (
     ("damping", "d", "{:g}"),
     ("preview", "p", "{}"),
     ("bounded", "limits", "{}"),
-    ("peak_torque_norm", "peak ‖τ‖\n[N·m]", "{:.2f}"),
-    ("torque_norm_sq_integral", "∫‖τ‖²\n[N²m²s]", "{:.1f}"),
-    ("impulse", "impulse\n[N·m·s]", "{:.2f}"),
-    ("work", "work\n[J]", "{:.2f}"),
-    ("peak_joint_speed", "peak ‖q̇‖\n[rad/s]", "{:.3f}"),
-    ("final_joint_speed", "final ‖q̇‖\n[rad/s]", "{:.4f}"),
-    ("peak_tracking_error", "track err\n[mm]", "{:.3f}"),
+    ("peak_torque_norm", _header("peak_torque_norm"), "{:.2f}"),
+    ("torque_norm_sq_integral", _header("torque_norm_sq_integral"), "{:.1f}"),
+    ("impulse", _header("impulse"), "{:.2f}"),
+    ("work", _header("work"), "{:.2f}"),
+    ("peak_joint_speed", _header("peak_joint_speed"), "{:.3f}"),
+    ("final_joint_speed", _header("final_joint_speed"), "{:.4f}"),
+    ("peak_tracking_error", _header("peak_tracking_error", "mm"), "{:.3f}"),
     ("cost_ratio", "cost /\noptimum", "{:.3f}"),
     ("diverged", "diverged", "{}"),
 )
+
+
+def cells(row: dict[str, Any]) -> list[str]:
+    """The row's cells under `COLUMNS`, formatted: the one formatting of the terminal and the page."""
+    out = []
+    for key, _, fmt in COLUMNS:
+        value = row.get(key, "")
+        if key == "peak_tracking_error" and value != "":
+            value = 1e3 * value
+        elif key in ("diverged", "bounded"):
+            value = "yes" if value else "no"
+        elif key == "method" and value == OPTIMUM and row.get("weighting") in Weighting.__members__:
+            value = f"{OPTIMUM} {Weighting[row['weighting']].label}"
+        out.append(fmt.format(value) if value != "" else "")
+    return out
 
 
 def metrics_table(rows: Sequence[dict[str, Any]], title: str = "metrics") -> Table:
@@ -35,17 +56,7 @@ def metrics_table(rows: Sequence[dict[str, Any]], title: str = "metrics") -> Tab
     for _, header, _ in COLUMNS:
         table.add_column(header, justify="right")
     for row in rows:
-        cells = []
-        for key, _, fmt in COLUMNS:
-            value = row.get(key, "")
-            if key == "peak_tracking_error":
-                value = 1e3 * value
-            elif key in ("diverged", "bounded"):
-                value = "yes" if value else "no"
-            elif key == "method" and value == "OPT":
-                value = f"OPT {WEIGHT_LABELS.get(row.get('weighting', ''), '')}".strip()
-            cells.append(fmt.format(value) if value != "" else "")
-        table.add_row(*cells)
+        table.add_row(*cells(row))
     return table
 
 

@@ -22,6 +22,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from mintorque.exceptions import ConfigError
 from mintorque.files import read_text
@@ -29,6 +30,21 @@ from mintorque.input_limits import MAX_MAGNITUDE, MAX_PREVIEW
 from mintorque.robots.base import Array, Robot
 
 FEATURES = ("bias", "joint_travel", "inertia_change", "time_left", "task_accel")
+
+
+@njit(cache=True)
+def window_size(theta: Array, phi: Array, p_min: int, p_max: int) -> int:
+    """p = clip(round(θ · φ), p_min, p_max), rounding half up; a non-finite θ · φ gives p_max.
+
+    Compiled, and the one copy: `WindowPolicy.window` calls it from Python, the compiled
+    rollouts from their loop (see `mintorque.tasks.line.bang_bang` on the kernels' cache).
+    """
+    v = 0.0
+    for i in range(theta.shape[0]):
+        v += theta[i] * phi[i]
+    if not math.isfinite(v):
+        return p_max
+    return min(max(math.floor(v + 0.5), p_min), p_max)
 
 
 @dataclass(frozen=True)
@@ -76,12 +92,8 @@ class WindowPolicy:
 
     def window(self, phi: Array) -> int:
         """p = clip(round(θ · φ), p_min, p_max) (a non-finite θ · φ gives p_max)."""
-        v = 0.0
-        for a, b in zip(self.theta, phi, strict=True):
-            v += a * float(b)
-        if not math.isfinite(v):
-            return self.p_max
-        return int(min(max(math.floor(v + 0.5), self.p_min), self.p_max))
+        theta = np.asarray(self.theta, dtype=float)
+        return int(window_size(theta, np.asarray(phi, dtype=float), self.p_min, self.p_max))
 
     def choose(self, robot: Robot, q: Array, qd: Array, t_left: float, accel: float, ts: float) -> int:
         """p_k for the state and the task."""

@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from mintorque.metrics import metric_label
 from mintorque.plots.style import color
 from mintorque.sweeps.run import SweepError, metric_columns, read_document, read_results
 
@@ -30,18 +31,6 @@ FAILED_COLOR, DIVERGED_COLOR = "#c8c8c8", "#000000"
 CLIP = (0.5, 99.5)
 BASE_MARK: dict[str, Any] = {"marker": "*", "ms": 13, "mfc": "white", "mec": "black", "mew": 0.8}
 
-METRIC_LABELS = {
-    "peak_torque_norm": "peak ‖τ‖ [N·m]",
-    "torque_norm_sq_integral": "Σ‖τ‖² Ts [N²m²s]",
-    "impulse": "impulse Σ‖τ‖ Ts [N·m·s]",
-    "work": "absolute work [J]",
-    "peak_joint_speed": "peak ‖q̇‖ [rad/s]",
-    "final_joint_speed": "final ‖q̇‖ [rad/s]",
-    "peak_tracking_error": "peak tracking error [m]",
-    "samples": "samples run",
-    "peak_deviation_from_ideal": "peak deviation from the ideal plant [m]",
-    "relaxed_steps": "steps with the task relaxed",
-}
 KEY_LABELS = {
     "robot.q0_deg": "q{i}(0) [deg]",
     "robot.mass": "m{i} [kg]",
@@ -57,12 +46,6 @@ KEY_LABELS = {
     "control.ts": "Ts [s]",
     "control.hold": "hold [s]",
 }
-
-
-def metric_label(name: str) -> str:
-    if name.startswith("peak_torque_j"):
-        return f"peak |τ{name.removeprefix('peak_torque_j')}| [N·m]"
-    return METRIC_LABELS.get(name, name)
 
 
 def key_label(key: str) -> str:

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.robots.base import Array, Robot
@@ -24,6 +25,23 @@ from mintorque.tasks.reference import TaskReference
 SEED_DIRECTION = (1.0, 1.0)
 SEED_ACCEL = math.sqrt(2.0)
 SEED_LENGTHS = {"long": 0.83 * math.sqrt(2.0), "short": 0.2 * math.sqrt(2.0)}
+
+
+@njit(cache=True)
+def bang_bang(t: float, L: float, A: float) -> tuple[float, float, float]:
+    """(s, ṡ, s̈) at time t of the profile of length L and peak acceleration A (the table above).
+
+    Compiled, and the one copy: `BangBang` calls it from Python, the compiled rollouts from
+    their loop (after changing it, clear the kernels' cache, `src/mintorque/fast/__pycache__`:
+    Numba's cache of a kernel does not see a change in a function it calls from another module).
+    """
+    Tf = 2.0 * math.sqrt(L / A)
+    if t <= 0.5 * Tf:
+        return 0.5 * A * t * t, A * t, A
+    if t <= Tf:
+        tau = Tf - t
+        return L - 0.5 * A * tau * tau, A * tau, -A
+    return L, 0.0, 0.0
 
 
 def unit_vector(u: Array, key: str) -> Array:
@@ -60,13 +78,8 @@ class BangBang:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """(s, ṡ, s̈) at time t."""
-        L, A, Tf = self.length, self.accel, self.duration
-        if t <= 0.5 * Tf:
-            return 0.5 * A * t * t, A * t, A
-        if t <= Tf:
-            tau = Tf - t
-            return L - 0.5 * A * tau * tau, A * tau, -A
-        return L, 0.0, 0.0
+        s, sd, sdd = bang_bang(float(t), self.length, self.accel)
+        return float(s), float(sd), float(sdd)
 
 
 @dataclass(frozen=True)
