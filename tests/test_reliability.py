@@ -28,8 +28,8 @@ from mintorque.files import MANIFEST, read_input
 from mintorque.input_limits import MAX_SAMPLES
 from mintorque.robots.urdf import load_urdf
 from mintorque.runner import compiled_simulator, reference_simulator
-from mintorque.sweeps.run import chunk_name, done_chunks
 from mintorque.sweeps.spec import parse_sweep
+from mintorque.sweeps.store import chunk_name, done_chunks
 
 SHORT = '[task]\npath = "short"\n'
 

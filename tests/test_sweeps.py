@@ -26,8 +26,9 @@ from mintorque.sweeps import (
     read_results,
     run_sweep,
 )
-from mintorque.sweeps import run as sweep_run
-from mintorque.sweeps.run import init_folder, write_chunk
+from mintorque.sweeps import chunks as sweep_chunks
+from mintorque.sweeps import executors as sweep_executors
+from mintorque.sweeps.store import init_folder, write_chunk
 
 EXAMPLES = Path(__file__).parent.parent / "examples" / "sweeps"
 
@@ -189,7 +190,7 @@ def test_bad_sweep_file_is_one_line_and_nothing_written(
 def test_unreachable_scheduler_is_one_line_and_nothing_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(sweep_run, "CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(sweep_executors, "CONNECT_TIMEOUT", 1.0)
     file, out = write(tmp_path, SMALL), tmp_path / "out"
     for address in ("tcp://127.0.0.1:1", "localhost:port"):
         assert run(["sweep", str(file), "--out", str(out), "--cluster", address]) == 2
@@ -261,7 +262,7 @@ def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPat
     def broken(e: object) -> None:
         raise RuntimeError("solver exploded")
 
-    monkeypatch.setattr(sweep_run, "_run_one", broken)
+    monkeypatch.setattr(sweep_chunks, "_run_one", broken)
     unbounded, bounded = evaluate_chunk(sweep, 0).table.to_pylist()
     assert unbounded["status"] == "ok"
     assert (bounded["status"], bounded["error"]) == ("failed", "RuntimeError: solver exploded")

@@ -1,12 +1,15 @@
 """Sweeps: many rollouts over a grid or random samples of experiment keys, into a Parquet dataset.
 
-`spec` reads sweep files and expands them into rollouts, `run` computes them in chunks on local
-processes or a Dask cluster, `plot` draws a metric over the swept keys, `commands` is the
-command line (`mintorque sweep`, `mintorque plot-sweep`).
+`spec` reads sweep files and expands them into rollouts; `chunks` runs a chunk of them,
+`store` keeps the results folder, `executors` runs chunks on local processes or a Dask
+cluster, and `run` puts these together with a progress bar; `plot` draws a metric over the
+swept keys, `commands` is the command line (`mintorque sweep`, `mintorque plot-sweep`).
 """
 
-from mintorque.sweeps.run import ChunkDone, SweepError, SweepSummary, evaluate_chunk, read_results, run_sweep
+from mintorque.sweeps.chunks import evaluate_chunk
+from mintorque.sweeps.run import ChunkDone, SweepSummary, run_sweep
 from mintorque.sweeps.spec import Axis, Sweep, load_sweep, parse_sweep
+from mintorque.sweeps.store import SweepError, read_results
 
 __all__ = [
     "Axis",

@@ -36,7 +36,9 @@ def sweep(
 ) -> None:
     """Many rollouts: a base experiment with keys on a grid and/or sampled at random (see
     examples/sweeps/), one Parquet row per rollout, resumable."""
-    from mintorque.sweeps.run import LARGE_SWEEP, default_workers, estimate, run_sweep
+    from mintorque.sweeps.chunks import LARGE_SWEEP, estimate
+    from mintorque.sweeps.executors import default_workers
+    from mintorque.sweeps.run import run_sweep
     from mintorque.sweeps.spec import load_sweep
 
     if cluster is not None and workers is not None:

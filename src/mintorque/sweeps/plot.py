@@ -22,7 +22,8 @@ from matplotlib.patches import Patch
 
 from mintorque.metrics import metric_label
 from mintorque.plots.style import color
-from mintorque.sweeps.run import SweepError, metric_columns, read_document, read_results
+from mintorque.sweeps.chunks import metric_columns
+from mintorque.sweeps.store import SweepError, read_document, read_results
 
 #: most panels in one figure; fix other keys with --where to see more
 MAX_PANELS = 12

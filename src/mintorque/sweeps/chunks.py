@@ -1,0 +1,195 @@
+"""A chunk of a sweep: its rollouts run (compiled batches where they can, one by one where
+not), each a row, failed or not; a pure function of the sweep and the chunk's index."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from mintorque.exceptions import MintorqueError, WorkspaceError
+from mintorque.experiment import Experiment, build, parse_config
+from mintorque.metrics import METRIC_NAMES
+from mintorque.simulation.loop import sample_count
+from mintorque.sweeps.spec import Kind, Sweep
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+
+STATUSES = ("ok", "diverged", "failed")
+
+
+def metric_columns(joints: int) -> list[str]:
+    """The metric columns of a row: metrics.csv's, then `samples` and the optional ones."""
+    per_joint = [f"peak_torque_j{i + 1}" for i in range(joints)]
+    return [*METRIC_NAMES, *per_joint, "diverged", "samples", "peak_deviation_from_ideal", "relaxed_steps"]
+
+
+def schema(sweep: Sweep) -> pa.Schema:
+    """The columns of every chunk file: run, the swept keys, status, error, the metrics."""
+    import pyarrow as pa
+
+    types: dict[Kind, pa.DataType] = {
+        "float": pa.float64(), "int": pa.int64(), "str": pa.string(), "bool": pa.bool_(),
+        "floats": pa.list_(pa.float64()), "strs": pa.list_(pa.string()),
+    }  # fmt: skip
+    special = {"diverged": pa.bool_(), "samples": pa.int64(), "relaxed_steps": pa.int64()}
+    fields = [pa.field("run", pa.int64(), nullable=False)]
+    fields += [pa.field(axis.key, types[axis.kind]) for axis in sweep.axes]
+    fields += [pa.field("status", pa.string(), nullable=False), pa.field("error", pa.string())]
+    fields += [pa.field(name, special.get(name, pa.float64())) for name in metric_columns(sweep.joints)]
+    return pa.schema(fields)
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    """The rows of one chunk, the process that computed them and its compute time [s]."""
+
+    index: int
+    table: pa.Table
+    pid: int
+    seconds: float
+
+
+def _batchable(e: Experiment) -> bool:
+    from mintorque.fast import supports
+
+    return supports(e.robot) and e.plant == "ideal" and not e.bounded
+
+
+def _in_batch_reach(e: Experiment) -> bool:
+    """Whether run_batch's exact line check accepts this rollout (it rejects a whole batch)."""
+    from mintorque.fast.simulate import check_lines
+
+    try:
+        check_lines(
+            e.robot,  # type: ignore[arg-type]
+            np.asarray([e.task.x0]),
+            np.asarray([e.task.direction]),
+            np.asarray([e.task.length]),
+        )
+    except WorkspaceError:
+        return False
+    return True
+
+
+def _robot_key(e: Experiment) -> tuple[tuple[float, ...], ...]:
+    from mintorque.fast.simulate import arm_record
+
+    return tuple(tuple(a.tolist()) for a in arm_record(e.robot))  # type: ignore[arg-type]
+
+
+def _failure(error: BaseException) -> str:
+    text = str(error).splitlines()[0] if str(error) else ""
+    return text if isinstance(error, MintorqueError) else f"{type(error).__name__}: {text}"
+
+
+def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
+    """Metrics of rollouts of one planar arm, run together by the compiled batch on one thread."""
+    from mintorque.fast import run_batch
+
+    s = [e.scheme for e in group]
+    cols = run_batch(
+        group[0].robot,  # type: ignore[arg-type]
+        np.stack([e.q0 for e in group]),
+        np.asarray([e.task.direction for e in group]),
+        np.asarray([e.task.length for e in group]),
+        np.asarray([e.task.profile.accel for e in group]),
+        method=[x.method for x in s],
+        damping=np.asarray([x.damping for x in s]),
+        preview=np.asarray([x.preview for x in s]),
+        weights=np.asarray([x.weights for x in s]),
+        kp=np.asarray([x.kp for x in s]),
+        kd=np.asarray([x.kd for x in s]),
+        ts=np.asarray([x.ts for x in s]),
+        hold=np.asarray([e.hold for e in group]),
+        gravity_compensation=np.asarray([x.gravity_compensation for x in s]),
+        threads=1,
+    )
+    names = [name for name in metric_columns(joints) if name in cols]
+    return [{name: cols[name][i].item() for name in names} for i in range(len(group))]
+
+
+def _run_one(e: Experiment) -> dict[str, Any]:
+    from mintorque.runner import compiled_simulator
+
+    run = compiled_simulator(e)
+    row = run.results()
+    out = {name: row[name] for name in metric_columns(run.robot.n) if name in row}
+    out["samples"] = run.samples
+    return out
+
+
+#: a sweep of at least this many rollouts is announced with an estimate of its time
+LARGE_SWEEP = 100_000
+#: rough cost of one control step [s]: compiled batches of planar arms, and every other rollout
+#: (URDF arms, MuJoCo, torque bounds), from `mintorque bench` on a 2-core machine
+STEP_SECONDS = {"compiled": 1.5e-6, "other": 4e-4}
+
+
+def estimate(sweep: Sweep, workers: int | None) -> str:
+    """One line: the sweep's rollouts and chunks, and a rough time from its first rollout
+    (on `workers` processes; None: a cluster, whose size is not known here)."""
+    line = f"{sweep.size:,} rollouts in {sweep.chunks:,} chunks"
+    if workers is None:
+        return line
+    try:
+        e = build(parse_config(sweep.config(sweep.rows(0, 1)[0])))
+    except MintorqueError:
+        return line
+    steps = sample_count(e.task, e.scheme.ts, e.hold)
+    cost = STEP_SECONDS["compiled" if _batchable(e) else "other"]
+    seconds = sweep.size * steps * cost / max(workers, 1)
+    return f"{line}, about {_duration(seconds)} on {workers} workers ({steps:,} steps each)"
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("hours", 3600.0), ("minutes", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:,.0f} {unit}"
+    return f"{seconds:.0f} s"
+
+
+def evaluate_chunk(sweep: Sweep, index: int) -> ChunkResult:
+    """Run the rollouts of chunk `index`; every rollout gives a row, failed or not."""
+    import pyarrow as pa
+
+    started = time.perf_counter()
+    runs = sweep.chunk_runs(index)
+    rows: list[dict[str, Any]] = []
+    built: dict[int, Experiment] = {}
+    for run, values in zip(runs, sweep.rows(runs.start, runs.stop), strict=True):
+        rows.append({"run": run, **values, "status": "failed", "error": None})
+        try:
+            built[len(rows) - 1] = build(parse_config(sweep.config(values)), name=f"run{run}")
+        except Exception as error:  # a rollout that cannot be built is a row saying why
+            rows[-1]["error"] = _failure(error)
+    groups: dict[tuple[tuple[float, ...], ...], list[int]] = {}
+    singles = []
+    for i, e in built.items():
+        if _batchable(e) and _in_batch_reach(e):
+            groups.setdefault(_robot_key(e), []).append(i)
+        else:
+            singles.append(i)
+    for members in groups.values():
+        try:
+            metrics = _run_batch([built[i] for i in members], sweep.joints)
+        except MintorqueError:  # one rollout the batch refuses: run them one by one instead
+            singles.extend(members)
+            continue
+        for i, m in zip(members, metrics, strict=True):
+            rows[i].update(m)
+    for i in sorted(singles):
+        try:
+            rows[i].update(_run_one(built[i]))
+        except Exception as error:  # a rollout that raises is a row saying so
+            rows[i]["error"] = _failure(error)
+    for row in rows:
+        if row["error"] is None:
+            row["status"] = "diverged" if row["diverged"] else "ok"
+    table = pa.Table.from_pylist(rows, schema=schema(sweep))
+    return ChunkResult(index, table, os.getpid(), time.perf_counter() - started)
