@@ -19,6 +19,7 @@ from mintorque.fast.simulate import run_batch, simulate_fast
 from mintorque.files import PNG_SOFTWARE, results_folder
 from mintorque.learning.tasks import TaskSet, random_tasks
 from mintorque.optimum import OptimumError, TrajectoryProblem, multistart
+from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
 
@@ -72,32 +73,32 @@ def optimum_costs(tasks: TaskSet, method: str, progress: Callable[[int], None] |
 def window_rows(
     tasks: TaskSet, optimum: np.ndarray, method: str, policies: Sequence[WindowPolicy]
 ) -> list[Row]:
-    """Each window's run on every task, scored against the optimum."""
+    """Each window's run on every task, scored against the optimum: one compiled batch per window
+    when W = I (its cost is a metric of the batch), else one compiled run per task (whose weighted
+    cost needs the time series)."""
+    from mintorque.optimum import run_cost
+    from mintorque.schemes.scheme import Scheme
+
     weighting = lookup_method(method).weighting
     rows = []
     for policy in policies:
         window = None if policy.constant else policy
         p = int(policy.theta[0]) if policy.constant else 100
-        r = run_batch(tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, method, preview=p,
-                      window=window)  # fmt: skip
-        if weighting.name != "I":
-            cost = np.array([_weighted(tasks, i, method, policy) for i in range(len(tasks))])
+        if weighting is Weighting.I:
+            lines = (tasks.direction, tasks.length, tasks.accel)
+            r = run_batch(tasks.robot, tasks.q0, *lines, method, preview=p, window=window)
+            cost, diverged = r["torque_norm_sq_integral"], r["diverged"]
+            final, windows = r["final_joint_speed"], r["preview_mean"]
         else:
-            cost = r["torque_norm_sq_integral"]
-        ratio = np.where(r["diverged"], np.inf, cost / optimum)
-        rows.append(
-            Row(method, policy.name, ratio, r["final_joint_speed"], float(np.mean(r["preview_mean"])))
-        )
+            scheme = Scheme(method, preview=p, window=window)
+            runs = [simulate_fast(tasks.robot, tasks.task(i), scheme, tasks.q0[i]) for i in range(len(tasks))]
+            cost = np.array([run_cost(run, weighting) for run in runs])
+            diverged = np.array([run.diverged for run in runs])
+            final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
+            windows = np.array([run.extra["preview_mean"] for run in runs], dtype=float)
+        ratio = np.where(diverged, np.inf, cost / optimum)
+        rows.append(Row(method, policy.name, ratio, final, float(np.mean(windows))))
     return rows
-
-
-def _weighted(tasks: TaskSet, i: int, method: str, policy: WindowPolicy) -> float:
-    from mintorque.optimum import run_cost
-    from mintorque.schemes.scheme import Scheme
-
-    info = lookup_method(method)
-    scheme = Scheme(method, window=policy)
-    return run_cost(simulate_fast(tasks.robot, tasks.task(i), scheme, tasks.q0[i]), info.weighting)
 
 
 def evaluate(
