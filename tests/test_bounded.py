@@ -88,8 +88,10 @@ def test_cli_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     assert values["bounded"] == "True" and values["relaxed_steps"] == "0"
     assert float(values["peak_torque_j2"]) <= 24.0 + 1e-6
     bad = tmp_path / "bad.toml"
-    bad.write_text('[robot]\nlinks = 4\nq0_deg = [10, 20, 30, 40]\n[task]\npath = "line"\nlength = 0.2\n'
-                   "[control]\nbounded = true\n")  # fmt: skip
+    bad.write_text(
+        '[robot]\nlinks = 4\nq0_deg = [10, 20, 30, 40]\n[task]\npath = "line"\nlength = 0.2\n'
+        "[control]\nbounded = true\n"
+    )
     assert cli(["simulate", str(bad), "--out", str(tmp_path / "bad")]) == 2
     assert "control.bounded: needs robot.torque_limits" in capsys.readouterr().err
 

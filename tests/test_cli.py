@@ -180,8 +180,14 @@ def test_reproduce(tmp_path: Path) -> None:
     )
     # every local run is feasible for the optimum of its own weighting: none does better
     assert min(float(r["cost_ratio"]) for r in rows) >= 1 - 1e-9
-    assert float(next(r for r in rows if (r["path"], r["method"], r["damping"]) == ("long", "MTN", "0.0"))[
-        "cost_ratio"]) > 3  # fmt: skip
+    assert (
+        float(
+            next(r for r in rows if (r["path"], r["method"], r["damping"]) == ("long", "MTN", "0.0"))[
+                "cost_ratio"
+            ]
+        )
+        > 3
+    )
     rows = [r for r in rows if r["method"] != "OPT"]
     bounded = [r for r in rows if r["bounded"] == "True"]
     assert len(bounded) == 6 and all(float(r["peak_torque_j2"]) <= 24 + 1e-6 for r in bounded)

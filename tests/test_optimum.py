@@ -31,9 +31,13 @@ CASES = {
     # name: (arm, q0 in degrees, direction, length)
     "seed-3R": (PlanarArm.seed(), (-45.0, 135.0, -135.0), (1.0, 1.0), 0.04),
     "3R-other": (PlanarArm.seed(), (30.0, -70.0, 100.0), (-0.3, 1.0), 0.03),
-    "5R-gravity": (PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81)),
-                   (60.0, -30.0, -30.0, -30.0, -30.0), (0.2, -1.0), 0.04),
-}  # fmt: skip
+    "5R-gravity": (
+        PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81)),
+        (60.0, -30.0, -30.0, -30.0, -30.0),
+        (0.2, -1.0),
+        0.04,
+    ),
+}
 
 
 def problem(case: str, weighting: Weighting = Weighting.I, **kwargs: object) -> TrajectoryProblem:

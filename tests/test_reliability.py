@@ -76,12 +76,40 @@ def toml_value(value: Any) -> str:
 
 
 KEYS = {
-    "robot": ["model", "links", "mass", "length", "com", "inertia", "gravity", "q0_deg", "torque_limits",
-              "urdf", "frame", "lock", "space", "float", "int"],
+    "robot": [
+        "model",
+        "links",
+        "mass",
+        "length",
+        "com",
+        "inertia",
+        "gravity",
+        "q0_deg",
+        "torque_limits",
+        "urdf",
+        "frame",
+        "lock",
+        "space",
+        "float",
+        "int",
+    ],
     "task": ["path", "direction", "length", "accel", "list"],
-    "control": ["method", "preview", "damping", "weights", "kp", "kd", "ts", "hold", "plant", "substeps",
-                "gravity_compensation", "bounded", "str"],
-}  # fmt: skip
+    "control": [
+        "method",
+        "preview",
+        "damping",
+        "weights",
+        "kp",
+        "kd",
+        "ts",
+        "hold",
+        "plant",
+        "substeps",
+        "gravity_compensation",
+        "bounded",
+        "str",
+    ],
+}
 ODD_NUMBERS = [
     math.nan,
     math.inf,
@@ -385,7 +413,7 @@ def continuous_urdf(kind: str = "continuous") -> str:
         f'<child link="l{i}"/><origin xyz="{0 if i == 1 else 1} 0 0"/><axis xyz="0 0 1"/>'
         '<limit effort="50" velocity="2" lower="-3" upper="3"/></joint>'
         for i in range(1, 4)
-    )  # fmt: skip
+    )
     return f'<robot name="r"><link name="base"/>{links}{joints}</robot>'
 
 

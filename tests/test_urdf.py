@@ -133,10 +133,13 @@ def test_panda_under_mujoco_tracks_the_line(tmp_path: Path) -> None:
 BAD = {
     "not xml": ("<robot", "robot.urdf: "),
     "not a urdf": ("<mujoco/>", "is not a URDF"),
-    "broken model": ('<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
-                     '<child link="missing"/><axis xyz="0 0 1"/><limit effort="1" velocity="1" lower="-1" '
-                     'upper="1"/></joint></robot>', "robot.urdf: Pinocchio cannot build"),
-}  # fmt: skip
+    "broken model": (
+        '<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
+        '<child link="missing"/><axis xyz="0 0 1"/><limit effort="1" velocity="1" lower="-1" '
+        'upper="1"/></joint></robot>',
+        "robot.urdf: Pinocchio cannot build",
+    ),
+}
 
 
 @pytest.mark.parametrize("case", list(BAD))
@@ -164,8 +167,9 @@ def test_bad_urdf(case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str])
         ('model = "urdf"\nurdf = "URDF"\nframe = "tip"', "", "robot.q0_deg: needed"),
     ],
 )
-def test_bad_robot_or_task(robot: str, task: str, expected: str, tmp_path: Path,
-                           capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+def test_bad_robot_or_task(
+    robot: str, task: str, expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(planar_urdf(PlanarArm.uniform(4, 1.0, 0.5)))
     exp = tmp_path / "exp.toml"

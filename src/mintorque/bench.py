@@ -35,9 +35,16 @@ def _median_time(fn: Callable[[], object], repeat: int) -> float:
 
 
 def pinocchio_mbp_step(
-    model: Any, data: Any, frame: int, q: Array, qd: Array, ref: TaskReference, T: float,
-    kp: float = SEED_KP, kd: float = SEED_KD,
-) -> tuple[Array, Array]:  # fmt: skip
+    model: Any,
+    data: Any,
+    frame: int,
+    q: Array,
+    qd: Array,
+    ref: TaskReference,
+    T: float,
+    kp: float = SEED_KP,
+    kd: float = SEED_KD,
+) -> tuple[Array, Array]:
     """The MBP step (W = I, no damping, ω = 1) with Pinocchio's algorithms and NumPy for the rest.
 
     Returns (q̈_k, τ_k); equal to `Scheme("MBP").step` on the same arm (tested).
@@ -67,10 +74,12 @@ def pinocchio_mbp_step(
     Q = Phi0.T @ Phi0 + Phi1.T @ Phi1
     r = Phi0.T @ e0 + Phi1.T @ e1
     A = np.block([[J, np.zeros_like(J)], [Jp - J, Jp]])
-    b = np.concatenate((
-        ref.xdd + kd * (ref.xd - J @ qd) + kp * (ref.x - x) - h,
-        ref.xdd_preview - (Jp - J) @ qd / T,
-    ))  # fmt: skip
+    b = np.concatenate(
+        (
+            ref.xdd + kd * (ref.xd - J @ qd) + kp * (ref.x - x) - h,
+            ref.xdd_preview - (Jp - J) @ qd / T,
+        )
+    )
     Qinv_At = np.linalg.solve(Q, A.T)
     Qinv_r = np.linalg.solve(Q, r)
     z = Qinv_At @ np.linalg.solve(A @ Qinv_At, b + A @ Qinv_r) - Qinv_r

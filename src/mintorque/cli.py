@@ -166,9 +166,17 @@ def optimal(
     check_results_folder(out, inputs)
     s = setup.scheme
     problem = TrajectoryProblem(
-        setup.robot, setup.task, tuple(float(v) for v in setup.q0), weighting, rest, limits, s.kp, s.kd, s.ts,
+        setup.robot,
+        setup.task,
+        tuple(float(v) for v in setup.q0),
+        weighting,
+        rest,
+        limits,
+        s.kp,
+        s.kd,
+        s.ts,
         setup.hold,
-    )  # fmt: skip
+    )
     with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
     write_run_report(out, result.run, name, inputs=inputs)
@@ -327,16 +335,25 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
         table.add_column(header, justify="right")
     for r in rows:
         s = r.summary()
-        cells = (s["method"], s["window"], f"{s['mean_cost_ratio']:.4f}", f"{s['median_cost_ratio']:.4f}",
-                 f"{s['worst_cost_ratio']:.4f}",
-                 s["diverged"], f"{s['mean_final_joint_speed']:.3f}", f"{s['mean_window']:.1f}")  # fmt: skip
+        cells = (
+            s["method"],
+            s["window"],
+            f"{s['mean_cost_ratio']:.4f}",
+            f"{s['median_cost_ratio']:.4f}",
+            f"{s['worst_cost_ratio']:.4f}",
+            s["diverged"],
+            f"{s['mean_final_joint_speed']:.3f}",
+            f"{s['mean_window']:.1f}",
+        )
         table.add_row(*(str(c) for c in cells))
     Console().print(table)
     for name in ("adaptive", "learned"):
         best, won, total, gain = wins(rows, name)
         side = "lower" if gain > 0 else "higher"
-        click.echo(f"{name}: beats the best fixed window (p = {best}) on {won} of {total} tasks; "
-                   f"its mean cost ratio is {100 * abs(gain):.2f} % {side}")  # fmt: skip
+        click.echo(
+            f"{name}: beats the best fixed window (p = {best}) on {won} of {total} tasks; "
+            f"its mean cost ratio is {100 * abs(gain):.2f} % {side}"
+        )
     click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv, {out}/cost_ratio.png", err=True)
 
 

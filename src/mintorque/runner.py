@@ -14,6 +14,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from mintorque.experiment import Experiment, build, parse_config
+from mintorque.robots.planar import PlanarArm
 from mintorque.schemes import SEED_ORDER
 from mintorque.simulation import Run, sample_count, simulate
 
@@ -39,8 +40,16 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
         assert e.robot.torque_limits is not None
         bounded = BoundedScheme(e.scheme, e.robot.torque_limits)
         plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
-        run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant,
-                       stepper=lambda q, qd, ref: bounded.step(e.robot, q, qd, ref))  # fmt: skip
+        run = simulate(
+            e.robot,
+            e.task,
+            e.scheme,
+            e.q0,
+            e.hold,
+            progress,
+            plant=plant,
+            stepper=lambda q, qd, ref: bounded.step(e.robot, q, qd, ref),
+        )
         run.origin = replace(run.origin, bounded=True)
         if e.plant != "ideal":
             _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
@@ -143,10 +152,12 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any
                 status.update(
                     f"whole-trajectory optimum: {path} path, W = {weighting.label} ({len(starts)} starts)"
                 )
+                s = first.scheme
+                arm = first.robot
+                assert isinstance(arm, PlanarArm)  # the optimum is for planar arms
                 problem = TrajectoryProblem(
-                    first.robot, first.task, tuple(first.q[0]), weighting,  # type: ignore[arg-type]
-                    kp=first.scheme.kp, kd=first.scheme.kd, ts=first.scheme.ts,
-                )  # fmt: skip
+                    arm, first.task, tuple(first.q[0]), weighting, kp=s.kp, kd=s.kd, ts=s.ts
+                )
                 optima.append(multistart(problem, starts))
     return optima
 

@@ -42,9 +42,37 @@ Logs = namedtuple("Logs", ["t", "q", "qd", "qdd", "tau", "x", "xd"])
 #: state), the planar scratch, the LQ problem (Q, r, A, b) and the solver's factors
 Workspace = namedtuple(
     "Workspace",
-    ["M", "S", "g", "J", "h", "x", "Mp", "Sp", "gp", "Jp", "hp", "xp", "scratch", "Q", "r", "A", "b",
-     "Phi", "e", "H", "LM", "LQ", "Y", "G", "LG", "z", "q_plus", "phi"],
-)  # fmt: skip
+    [
+        "M",
+        "S",
+        "g",
+        "J",
+        "h",
+        "x",
+        "Mp",
+        "Sp",
+        "gp",
+        "Jp",
+        "hp",
+        "xp",
+        "scratch",
+        "Q",
+        "r",
+        "A",
+        "b",
+        "Phi",
+        "e",
+        "H",
+        "LM",
+        "LQ",
+        "Y",
+        "G",
+        "LG",
+        "z",
+        "q_plus",
+        "phi",
+    ],
+)
 
 #: the columns of a rollout's metrics row, before the n per-joint peaks: the metrics of
 #: `mintorque.metrics`, in its order, then what the loop counts
@@ -247,14 +275,35 @@ def make_workspace(n):
     """The `Workspace` of an n-joint arm (sized for a preview step: z = (q̈_k, q̈_k+1), 4 constraints)."""
     nz, mz = 2 * n, 4
     return Workspace(
-        np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((2, n)), np.empty(2), np.empty(2),
-        np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty((2, n)), np.empty(2), np.empty(2),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((2, n)),
+        np.empty(2),
+        np.empty(2),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((2, n)),
+        np.empty(2),
+        np.empty(2),
         np.empty((7, n)),
-        np.zeros((nz, nz)), np.zeros(nz), np.zeros((mz, nz)), np.zeros(mz),
-        np.zeros((n, nz)), np.zeros(n), np.zeros((n, nz + 1)), np.zeros((n, n)),
-        np.zeros((nz, nz)), np.zeros((nz, mz + 1)), np.zeros((mz, mz + 1)), np.zeros((mz, mz)), np.zeros(nz),
-        np.empty(n), np.empty(5),
-    )  # fmt: skip
+        np.zeros((nz, nz)),
+        np.zeros(nz),
+        np.zeros((mz, nz)),
+        np.zeros(mz),
+        np.zeros((n, nz)),
+        np.zeros(n),
+        np.zeros((n, nz + 1)),
+        np.zeros((n, n)),
+        np.zeros((nz, nz)),
+        np.zeros((nz, mz + 1)),
+        np.zeros((mz, mz + 1)),
+        np.zeros((mz, mz)),
+        np.zeros(nz),
+        np.empty(n),
+        np.empty(5),
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
@@ -468,11 +517,26 @@ def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
     and `ts`; one window policy for all rollouts, whose `p` is each one's fixed window (B).
     """
     B, n = Q0.shape
-    empty = Logs(np.empty(0), np.empty((0, n)), np.empty((0, n)), np.empty((0, n)), np.empty((0, n)),
-                 np.empty((0, 2)), np.empty((0, 2)))  # fmt: skip
+    empty = Logs(
+        np.empty(0),
+        np.empty((0, n)),
+        np.empty((0, n)),
+        np.empty((0, n)),
+        np.empty((0, n)),
+        np.empty((0, 2)),
+        np.empty((0, 2)),
+    )
     for bi in prange(B):
         line = Line(lines.x0[bi], lines.u[bi], lines.L[bi], lines.A[bi])
-        g = Gains(gains.weight[bi], gains.preview[bi], gains.d[bi], gains.wk[bi], gains.wk1[bi], gains.kp[bi],
-                  gains.kd[bi], gains.gobj[bi])  # fmt: skip
+        g = Gains(
+            gains.weight[bi],
+            gains.preview[bi],
+            gains.d[bi],
+            gains.wk[bi],
+            gains.wk1[bi],
+            gains.kp[bi],
+            gains.kd[bi],
+            gains.gobj[bi],
+        )
         w = Window(window.p[bi], window.theta, window.p_min, window.p_max, window.variable)
         rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, False, empty, out[bi], ntok)

@@ -78,8 +78,12 @@ def simulate_fast(
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
     x, x_d = np.empty((K, 2)), np.empty((K, 2))
     metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
-    line = kernels.Line(np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float),
-                        task.length, task.profile.accel)  # fmt: skip
+    line = kernels.Line(
+        np.asarray(task.x0, dtype=float),
+        np.asarray(task.direction, dtype=float),
+        task.length,
+        task.profile.accel,
+    )
     logs = kernels.Logs(t, q, qd, qdd, tau, x, x_d)
     window = window_record(scheme.window, scheme.preview)
     kept = kernels.rollout(
@@ -213,9 +217,16 @@ def run_batch(
         _column(k, v, B, float) for k, v in (("kp", kp), ("kd", kd), ("ts", ts), ("hold", hold))
     )
     checks = {
-        "length": L > 0, "accel": A > 0, "damping": d >= 0, "preview": p >= 1, "kp": kp_ >= 0, "kd": kd_ >= 0,
-        "ts": ts_ > 0, "hold": hold_ >= 0, "weights": (w > 0).all(axis=1),
-    }  # fmt: skip
+        "length": L > 0,
+        "accel": A > 0,
+        "damping": d >= 0,
+        "preview": p >= 1,
+        "kp": kp_ >= 0,
+        "kd": kd_ >= 0,
+        "ts": ts_ > 0,
+        "hold": hold_ >= 0,
+        "weights": (w > 0).all(axis=1),
+    }
     numeric = np.concatenate([q0.ravel(), L, A, d, kp_, kd_, ts_, hold_, w.ravel()])
     if not np.all(np.isfinite(numeric)):
         raise ConfigError("batch: every number must be finite")
@@ -284,11 +295,20 @@ class CompiledStep:
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
         ok = kernels.control_step(
-            np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float),
-            np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
-            np.asarray(ref.xdd, dtype=float), np.asarray(ref.xdd_preview, dtype=float),
-            T, self._gains, self._arm, self._ws, qdd, tau, self._token,
-        )  # fmt: skip
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(qd, dtype=float),
+            np.asarray(ref.x, dtype=float),
+            np.asarray(ref.xd, dtype=float),
+            np.asarray(ref.xdd, dtype=float),
+            np.asarray(ref.xdd_preview, dtype=float),
+            T,
+            self._gains,
+            self._arm,
+            self._ws,
+            qdd,
+            tau,
+            self._token,
+        )
         if not ok:
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
         return Step(qdd, tau)

@@ -61,8 +61,10 @@ def optimum_costs(tasks: TaskSet, method: str, progress: Callable[[int], None] |
     for i in range(len(tasks)):
         task, q0 = tasks.task(i), tasks.q0[i]
         problem = TrajectoryProblem(tasks.robot, task, tuple(q0), weighting)
-        starts = [simulate_fast(tasks.robot, task, problem.scheme(m, d), q0) for m, d in
-                  ((method, 0.0), (method, 10.0), ("MTN", 0.0))]  # fmt: skip
+        starts = [
+            simulate_fast(tasks.robot, task, problem.scheme(m, d), q0)
+            for m, d in ((method, 0.0), (method, 10.0), ("MTN", 0.0))
+        ]
         with contextlib.suppress(OptimumError):  # left nan: that task has no optimum to compare with
             costs[i] = multistart(problem, starts=starts).cost
         if progress is not None:

@@ -106,8 +106,14 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
         c = color(run.origin.method)
         if not run.samples:
             ax.set_title(f"({letter}) {_title(run)} (diverged)")
-            ax.text(0.5, 0.5, "diverged at its first sample:\nnothing to draw", ha="center", va="center",
-                    transform=ax.transAxes)  # fmt: skip
+            ax.text(
+                0.5,
+                0.5,
+                "diverged at its first sample:\nnothing to draw",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+            )
             ax.set_axis_off()
             continue
 

@@ -147,5 +147,8 @@ def window_stats(windows: list[int]) -> dict[str, float]:
     """preview_mean, preview_min and preview_max of the windows p_k of a run's samples."""
     if not windows:
         return {"preview_mean": float("nan"), "preview_min": float("nan"), "preview_max": float("nan")}
-    return {"preview_mean": float(np.mean(windows)), "preview_min": float(min(windows)),
-            "preview_max": float(max(windows))}  # fmt: skip
+    return {
+        "preview_mean": float(np.mean(windows)),
+        "preview_min": float(min(windows)),
+        "preview_max": float(max(windows)),
+    }

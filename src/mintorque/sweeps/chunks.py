@@ -34,9 +34,13 @@ def schema(sweep: Sweep) -> pa.Schema:
     import pyarrow as pa
 
     types: dict[Kind, pa.DataType] = {
-        "float": pa.float64(), "int": pa.int64(), "str": pa.string(), "bool": pa.bool_(),
-        "floats": pa.list_(pa.float64()), "strs": pa.list_(pa.string()),
-    }  # fmt: skip
+        "float": pa.float64(),
+        "int": pa.int64(),
+        "str": pa.string(),
+        "bool": pa.bool_(),
+        "floats": pa.list_(pa.float64()),
+        "strs": pa.list_(pa.string()),
+    }
     special = {"diverged": pa.bool_(), "samples": pa.int64(), "relaxed_steps": pa.int64()}
     fields = [pa.field("run", pa.int64(), nullable=False)]
     fields += [pa.field(axis.key, types[axis.kind]) for axis in sweep.axes]

@@ -246,8 +246,9 @@ def _cells(xs: np.ndarray, ys: np.ndarray, v: np.ndarray, status: np.ndarray) ->
 def _heat(ax: Any, xs: np.ndarray, ys: np.ndarray, v: np.ndarray, status: np.ndarray, norm: Normalize) -> Any:
     cx, cy, median, failed, diverged = _cells(xs, ys, v, status)
     ex, ey = _edges(cx), _edges(cy)
-    mappable = ax.pcolormesh(ex, ey, np.ma.masked_invalid(np.where(diverged, np.nan, median)), norm=norm,
-                             cmap="viridis")  # fmt: skip
+    mappable = ax.pcolormesh(
+        ex, ey, np.ma.masked_invalid(np.where(diverged, np.nan, median)), norm=norm, cmap="viridis"
+    )
     marks = np.ma.masked_equal(np.where(failed, 1, np.where(diverged, 2, 0)), 0)
     ax.pcolormesh(ex, ey, marks, cmap=ListedColormap([FAILED_COLOR, DIVERGED_COLOR]), vmin=1, vmax=2)
     ax.set_xlim(ex[0], ex[-1])
@@ -266,8 +267,15 @@ def _scatter(
     return mappable
 
 
-def _line(ax: Any, xs: np.ndarray, v: np.ndarray, status: np.ndarray, on_grid: bool, panel: tuple[Any, ...],
-          panel_keys: list[str]) -> None:  # fmt: skip
+def _line(
+    ax: Any,
+    xs: np.ndarray,
+    v: np.ndarray,
+    status: np.ndarray,
+    on_grid: bool,
+    panel: tuple[Any, ...],
+    panel_keys: list[str],
+) -> None:
     method = dict(zip(panel_keys, panel, strict=True)).get("control.method")
     colour = color(method) if isinstance(method, str) else "#1f77b4"
     ran = status != "failed"

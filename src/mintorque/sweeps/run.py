@@ -131,9 +131,17 @@ def _summary(
     status = Counter(table.column("status").to_pylist())
     errors = [e for e in table.column("error").to_pylist() if e is not None]
     return SweepSummary(
-        out, table.num_rows, computed, skipped, status["ok"], status["diverged"], status["failed"],
-        wall, compute, Counter(errors).most_common(1)[0][0] if errors else None,
-    )  # fmt: skip
+        out,
+        table.num_rows,
+        computed,
+        skipped,
+        status["ok"],
+        status["diverged"],
+        status["failed"],
+        wall,
+        compute,
+        Counter(errors).most_common(1)[0][0] if errors else None,
+    )
 
 
 def run_sweep(
