@@ -553,3 +553,121 @@ def test_ctrl_c_at_any_moment_keeps_the_previous_results(delay: float, tmp_path:
     else:
         assert (out / MANIFEST).exists() and (out / "metrics.csv").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp.toml", "out"]
+
+
+# ---------------------------------------------------------------------------- found by trying
+
+
+def spatial_urdf(mass: str | None = "1.0") -> str:
+    """A 4-joint arm in space (z, then y axes), each link's inertial given or left out."""
+
+    def inertial() -> str:
+        if mass is None:
+            return ""
+        return (
+            f'<inertial><origin xyz="0 0 0.25"/><mass value="{mass}"/>'
+            '<inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial>'
+        )
+
+    links = "".join(f'<link name="l{i}">{inertial()}</link>' for i in range(1, 5))
+    axes = ["0 0 1", "0 1 0", "0 1 0", "0 1 0"]
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="{"base" if i == 1 else f"l{i - 1}"}"/>'
+        f'<child link="l{i}"/><origin xyz="0 0 {0 if i == 1 else 0.5}"/><axis xyz="{axes[i - 1]}"/>'
+        '<limit effort="50" velocity="2" lower="-3" upper="3"/></joint>'
+        for i in range(1, 5)
+    )
+    tip = '<link name="tip"/><joint name="t" type="fixed"><parent link="l4"/><child link="tip"/>'
+    tip += '<origin xyz="0 0 0.5"/></joint>'
+    return f'<robot name="r"><link name="base"/>{links}{joints}{tip}</robot>'
+
+
+SPATIAL = (
+    '[robot]\nmodel = "urdf"\nurdf = "arm.urdf"\nframe = "tip"\nq0_deg = [10.0, 30.0, 40.0, 30.0]\n'
+    '[task]\npath = "line"\ndirection = [0.0, 1.0, 0.0]\nlength = 0.05\n'
+)
+
+
+def test_an_arm_in_space_that_diverges_at_once_is_a_row_and_figures(tmp_path: Path) -> None:
+    (tmp_path / "arm.urdf").write_text(spatial_urdf(None))  # no inertia: M is singular
+    file, out = write(tmp_path, SPATIAL), tmp_path / "out"
+    status, said = cli(["simulate", str(file), "--out", str(out)])
+    assert status == 0, said
+    header, row = ((out / "metrics.csv").read_text().splitlines()[i].split(",") for i in (0, 1))
+    assert row[header.index("diverged")] == "True" and (out / "motion.png").exists()
+
+
+@pytest.mark.parametrize("mass", ["nan", "inf", "abc", "-1", "1e308"])
+def test_a_urdf_number_that_is_not_one_is_refused(mass: str, tmp_path: Path) -> None:
+    (tmp_path / "arm.urdf").write_text(spatial_urdf(mass))
+    file = write(tmp_path, SPATIAL)
+    status, said = cli(["simulate", str(file), "--out", str(tmp_path / "out")])
+    assert status == 2 and len(said.strip().splitlines()) == 1 and "<mass value=" in said, said
+
+
+def test_mujoco_says_nothing_of_an_unstable_run_and_its_load_errors_are_one_line(tmp_path: Path) -> None:
+    file = write(tmp_path, SHORT + '[control]\nplant = "mujoco"\nkp = 1e150\nkd = 1e150\n')
+    status, said = cli(["simulate", str(file), "--out", str(tmp_path / "out")])
+    assert (
+        status == 0 and "WARNING" not in said and "diverged" in (tmp_path / "out" / "metrics.csv").read_text()
+    )
+    assert not list(tmp_path.glob("MUJOCO_LOG*")) and not list(Path.cwd().glob("MUJOCO_LOG*"))
+    file = write(tmp_path, SHORT + '[robot]\nmass = 1e-16\n[control]\nplant = "mujoco"\n', "light.toml")
+    status, said = cli(["simulate", str(file), "--out", str(tmp_path / "light")])
+    assert status == 2 and len(said.strip().splitlines()) == 1 and "MuJoCo cannot load" in said, said
+
+
+def test_stderr_of_a_run_is_its_one_line(tmp_path: Path) -> None:
+    file, out = write(tmp_path, SHORT), tmp_path / "out"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        assert run(["simulate", str(file), "--out", str(out)]) == 0
+    assert err.getvalue() == f"wrote {out}/index.html\n"
+
+
+def test_odd_out_names_are_refused_up_front_in_one_line(tmp_path: Path) -> None:
+    file = write(tmp_path, SHORT)
+    for name in ("L" * 250, "L" * 300):
+        started = time.perf_counter()
+        status, said = cli(["simulate", str(file), "--out", str(tmp_path / name)])
+        assert status in (0, 2), said
+        if status == 2:
+            assert "longer than" in said and time.perf_counter() - started < 5
+    (tmp_path / "bad\nname").mkdir()
+    (tmp_path / "bad\nname" / "x").write_text("mine")
+    status, said = cli(["simulate", str(file), "--out", str(tmp_path / "bad\nname")])
+    assert status == 2 and len(said.strip().splitlines()) == 1 and "bad\\nname" in said, said
+
+
+def test_a_damaged_dataset_is_one_line_and_status_2(tmp_path: Path) -> None:
+    sweep = write(tmp_path, SHORT + '[grid]\ncontrol.method = ["MTN", "MBP"]\n', "sweep.toml")
+    out = tmp_path / "swept"
+    assert cli(["sweep", str(sweep), "--out", str(out), "--workers", "1"])[0] == 0
+    (out / ".stale.tmp-1").mkdir()  # a folder where a temporary file would be: left alone
+    assert cli(["sweep", str(sweep), "--out", str(out), "--workers", "1"])[0] == 0
+    keys = ["--x", "control.method", "--metric", "work", "--out", str(tmp_path / "p.png")]
+    (out / "chunk-000000.parquet").write_bytes(b"not parquet")
+    status, said = cli(["plot-sweep", str(out), *keys])
+    assert status == 2 and "cannot be read" in said, said
+    (out / "_sweep.json").write_text('{"mintorque_sweep": 1}')
+    status, said = cli(["plot-sweep", str(out), *keys])
+    assert status == 2 and "_sweep.json" in said, said
+
+
+@pytest.mark.slow
+def test_sigterm_cleans_up_like_ctrl_c(tmp_path: Path) -> None:
+    file, out = write(tmp_path, LONG_RUN), tmp_path / "out"
+    script = Path(sys.executable).parent / "mintorque"
+    process = subprocess.Popen(
+        [str(script), "simulate", str(file), "--out", str(out), "--engine", "reference"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(2.0)
+    process.terminate()
+    _, err = process.communicate(timeout=60)
+    assert process.returncode in (0, 143), err
+    if process.returncode == 143:
+        assert err.strip().splitlines() == ["mintorque: terminated; earlier results are left as they were"]
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["exp.toml"]

@@ -17,6 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from mintorque.cli import run
+from mintorque.exceptions import ConfigError
 from mintorque.sweeps import (
     ChunkDone,
     Sweep,
@@ -228,7 +229,7 @@ def test_rollouts_that_fail_or_diverge_are_rows_saying_so() -> None:
                         [-45.0, -175.0, 165.0],  # MTN whips past 10⁴ rad/s
                     ]
                 },
-                "control.weights": [[1.0, 1.0], [1.0, -1.0]],  # ω_k+1 < 0: only the scheme rejects it
+                "robot.links": [3, 4],  # four links, three start angles: only the built arm can tell
             },
         }
     )
@@ -244,10 +245,18 @@ def test_rollouts_that_fail_or_diverge_are_rows_saying_so() -> None:
         "failed",
     ]
     assert "loses rank" in rows[2]["error"] and "leaves the reachable workspace" in rows[4]["error"]
-    assert "weights" in rows[1]["error"]
+    assert "needs 4 angles" in rows[1]["error"]
     assert rows[0]["error"] is None and rows[0]["final_joint_speed"] == pytest.approx(4.6362, abs=1e-4)
     assert rows[6]["diverged"] and rows[6]["samples"] < 1823
     assert rows[2]["final_joint_speed"] is None
+
+
+def test_values_the_schema_refuses_are_refused_before_the_sweep() -> None:
+    for grid in ({"control.weights": [[1.0, 1.0], [1.0, -1.0]]}, {"control.damping": [0.0, -1.0]}):
+        with pytest.raises(ConfigError, match=r"must be positive|must be non-negative"):
+            parse_sweep({"grid": grid})
+    with pytest.raises(ConfigError, match=r"control\.damping: must be non-negative"):
+        parse_sweep({"random": {"samples": 3, "control.damping": {"low": -2.0, "high": 1.0}}})
 
 
 def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPatch) -> None:

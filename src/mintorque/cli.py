@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from mintorque.entry import INTERRUPTED
+from mintorque.entry import INTERRUPTED, TERMINATED, Terminated
 from mintorque.exceptions import MintorqueError
 from mintorque.files import check_output_file, check_results_folder
 
@@ -259,7 +259,7 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     from mintorque.schemes.window import is_policy_file
 
     check_output_file(out, is_policy_file)
-    with Progress(transient=True) as bar:
+    with Progress(transient=True, console=_stderr(), disable=not _stderr().is_terminal) as bar:
         job = bar.add_task("CMA-ES over the window policy", total=steps)
         result = train(steps, seed, tasks, progress=lambda k: bar.advance(job, k))
     text = result.policy.to_json()
@@ -326,7 +326,7 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     trained = load_policy(policy) if policy is not None else None
     if trained is not None:
         trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
-    with Progress(transient=True) as bar:
+    with Progress(transient=True, console=_stderr(), disable=not _stderr().is_terminal) as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(methods))
         _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
     write(out, rows, inputs=[policy] if policy is not None else [])
@@ -357,10 +357,18 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv, {out}/cost_ratio.png", err=True)
 
 
-def _status(message: str):  # type: ignore[no-untyped-def]
+def _stderr():  # type: ignore[no-untyped-def]
     from rich.console import Console
 
-    return Console(stderr=True).status(message)
+    return Console(stderr=True)
+
+
+def _status(message: str):  # type: ignore[no-untyped-def]
+    """A spinner with a message on a terminal; nothing on a log or a pipe."""
+    import contextlib
+
+    console = _stderr()
+    return console.status(message) if console.is_terminal else contextlib.nullcontext()
 
 
 @main.command()
@@ -378,6 +386,11 @@ def _inputs(experiment: Path, setup: object) -> list[Path]:
     return [experiment, *([Path(urdf)] if urdf else [])]
 
 
+def _one_line(text: str) -> str:
+    """A message as one line: a newline inside it (a path may hold one) is shown as \\n."""
+    return text.replace("\r", "\\r").replace("\n", "\\n")
+
+
 def run(argv: list[str] | None = None) -> int:
     """Entry point: run the command line and map errors to exit statuses (0, 1, 2, 130)."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -393,15 +406,18 @@ def run(argv: list[str] | None = None) -> int:
         return int(stop.exit_code)
     except click.UsageError as error:
         message = error.format_message().replace("\n", " ")
-        click.echo(f"mintorque: error: {message}", err=True)
+        click.echo(f"mintorque: error: {_one_line(message)}", err=True)
         return 2
     except (click.Abort, KeyboardInterrupt):
         click.echo(INTERRUPTED, err=True, nl=False)
         return 130
+    except Terminated:
+        click.echo(TERMINATED, err=True, nl=False)
+        return 143
     except MintorqueError as error:
         from mintorque.optimum import OptimumError
 
-        click.echo(f"mintorque: error: {error}", err=True)
+        click.echo(f"mintorque: error: {_one_line(str(error))}", err=True)
         return 1 if isinstance(error, OptimumError) else 2
     except Exception as error:  # a bug: one line, the traceback on request
         if debug:
@@ -410,7 +426,7 @@ def run(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         message = str(error).strip().splitlines()[0] if str(error).strip() else ""
         hint = "" if debug else "; rerun with --debug for the traceback"
-        click.echo(f"mintorque: internal error: {type(error).__name__}: {message}{hint}", err=True)
+        click.echo(f"mintorque: internal error: {type(error).__name__}: {_one_line(message)}{hint}", err=True)
         return 1
     return code if isinstance(code, int) else 0
 

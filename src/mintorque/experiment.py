@@ -35,8 +35,11 @@ _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 #: a real number of an experiment: finite, and small enough that its square is too
 Real = Annotated[float, Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
+Positive = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE)]
+NonNegative = Annotated[float, Field(ge=0, le=MAX_MAGNITUDE)]
 #: one value per joint (or per link, per component)
 Reals = Annotated[list[Real], Field(max_length=MAX_JOINTS)]
+Positives = Annotated[list[Positive], Field(max_length=MAX_JOINTS)]
 
 
 class RobotConfig(BaseModel):
@@ -44,10 +47,10 @@ class RobotConfig(BaseModel):
     model: Literal["planar", "panda", "urdf"] = "planar"
     # planar arms
     links: int = Field(3, ge=2, le=MAX_JOINTS)
-    mass: Real | Reals = 10.0
-    length: Real | Reals = 1.0
+    mass: Positive | Positives = 10.0
+    length: Positive | Positives = 1.0
     com: Reals | None = None
-    inertia: Reals | None = None
+    inertia: Annotated[list[NonNegative], Field(max_length=MAX_JOINTS)] | None = None
     # URDF arms
     urdf: str | None = None
     frame: str | None = None
@@ -56,15 +59,15 @@ class RobotConfig(BaseModel):
     # all
     gravity: Annotated[list[Real], Field(max_length=3)] | None = None
     q0_deg: Reals | None = None
-    torque_limits: Literal["paper", "urdf", "none"] | Reals | None = None
+    torque_limits: Literal["paper", "urdf", "none"] | Positives | None = None
 
 
 class TaskConfig(BaseModel):
     model_config = _STRICT
     path: Literal["long", "short", "line"] | None = None
     direction: Annotated[list[Real], Field(max_length=3)] | None = None
-    length: Real | None = None
-    accel: Real | None = None
+    length: Positive | None = None
+    accel: Positive | None = None
 
 
 class ControlConfig(BaseModel):
@@ -72,12 +75,12 @@ class ControlConfig(BaseModel):
     method: str = Field("MBP", max_length=64)
     #: the window p (samples), or a policy that changes it each step: "adaptive" or "learned"
     preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned"] = SEED_PREVIEW
-    damping: Real = 0.0
-    weights: Annotated[list[Real], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
-    kp: Real = SEED_KP
-    kd: Real = SEED_KD
-    ts: Real = SEED_TS
-    hold: Real = 0.0
+    damping: NonNegative = 0.0
+    weights: Annotated[list[Positive], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
+    kp: NonNegative = SEED_KP
+    kd: NonNegative = SEED_KD
+    ts: Positive = SEED_TS
+    hold: NonNegative = 0.0
     plant: Literal["ideal", "mujoco"] = "ideal"
     substeps: int = Field(10, ge=1, le=MAX_SUBSTEPS)
     #: minimise τ − g(q) instead of τ; default: false for planar arms, true for URDF arms
@@ -139,6 +142,10 @@ def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> 
         # a string given to a union (an integer or a name): the names it accepts say more
         named = [e for e in errors if e["type"] == "literal_error" and e.get("input") == first.get("input")]
         first = named[0] if named else first
+    elif first["type"].endswith("_type"):
+        # a union's member of the right type says what is wrong with the value ("must be positive")
+        valued = [e for e in errors if not e["type"].endswith("_type") and e["type"] != "literal_error"]
+        first = valued[0] if valued else first
     keys, holder = _location(tuple(first["loc"]), model)
     where = ".".join(keys) or "the file"
     if first["type"] == "extra_forbidden":
@@ -151,6 +158,10 @@ def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> 
         "greater_than_equal": ("ge", "≥"),
         "too_long": ("max_length", ""),
     }
+    zero = first.get("ctx", {}).get("gt" if first["type"] == "greater_than" else "ge")
+    if first["type"] in ("greater_than", "greater_than_equal") and zero == 0:
+        sign = "positive" if first["type"] == "greater_than" else "non-negative"
+        return f"{where}: must be {sign}{shown}"
     if first["type"] in bounds:
         name, sign = bounds[first["type"]]
         limit = first.get("ctx", {}).get(name)

@@ -35,6 +35,9 @@ MAX_INPUT_BYTES = 64 * 2**20
 #: the mark of a results folder
 MANIFEST = "mintorque.json"
 MANIFEST_KEY = "mintorque_results"
+#: the hidden names of what is written beside a target before it is swapped in
+TMP_PREFIX = ".mintorque-tmp-"
+OLD_PREFIX = ".mintorque-old-"
 #: what a PNG written by mintorque says in its "Software" text chunk
 PNG_SOFTWARE = "mintorque"
 
@@ -97,6 +100,12 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
     if str(target).strip() == "":
         raise OutputError(f"{option}: an empty path; name a folder for the results")
     absolute = _absolute(target)
+    longest = _name_max(absolute.parent)
+    for part in absolute.parts:
+        if len(os.fsencode(part)) > longest:
+            raise OutputError(
+                f"{option} {target}: a name longer than the {longest} bytes the file system allows"
+            )
     real = Path(os.path.realpath(target))
     cwd = Path.cwd()
     for candidate in {absolute, real}:
@@ -112,7 +121,22 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
                     raise OutputError(f"{option} {target}: holds the input {given}; name another folder")
     if target.is_symlink():
         raise OutputError(f"{option} {target}: is a symbolic link; name a folder, not a link")
+    longest = _name_max(absolute.parent)
+    if len(os.fsencode(absolute.name)) > longest:
+        raise OutputError(
+            f"{option} {target}: a name longer than the {longest} bytes this file system allows"
+        )
     return absolute
+
+
+def _name_max(folder: Path) -> int:
+    """The longest file name (bytes) of the file system that holds `folder` (or its nearest parent)."""
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return 255
 
 
 def _probe_parent(target: Path, option: str) -> None:
@@ -211,7 +235,7 @@ def results_folder(
     absolute = check_results_folder(Path(target), inputs)
     made = _made_parents(absolute)
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{absolute.name}.tmp-", dir=absolute.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX, dir=absolute.parent))
     except OSError as error:
         _remove_empty(made)
         raise OutputError(f"--out {target}: cannot write in {absolute.parent}: {error.strerror}") from None
@@ -230,7 +254,7 @@ def results_folder(
     with _no_interrupt():
         old = None
         if absolute.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{absolute.name}.old-", dir=absolute.parent))
+            old = Path(tempfile.mkdtemp(prefix=OLD_PREFIX, dir=absolute.parent))
             absolute.rename(old / absolute.name)
         tmp.rename(absolute)
         if old is not None:
@@ -268,7 +292,7 @@ def write_file(
     """Write a file through `write(tmp)` beside `target`, then rename it in one step."""
     absolute = check_output_file(Path(target), ours, inputs)
     made = _made_parents(absolute)
-    fd, name = tempfile.mkstemp(prefix=f".{absolute.name}.tmp-", dir=absolute.parent)
+    fd, name = tempfile.mkstemp(prefix=TMP_PREFIX, dir=absolute.parent)
     os.close(fd)
     tmp = Path(name)
     try:

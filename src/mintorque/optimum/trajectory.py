@@ -65,6 +65,8 @@ IPOPT_DEFAULTS: dict[str, Any] = {
     "constr_viol_tol": 1e-10,
     "max_iter": 500,
     "linear_solver": "mumps",
+    # a start that stalls (an arm of absurd masses, say) gives up instead of running on
+    "max_wall_time": 120.0,
 }
 #: threads the per-sample functions are evaluated on
 THREADS = min(os.cpu_count() or 1, 8)

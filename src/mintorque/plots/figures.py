@@ -106,7 +106,8 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
         c = color(run.origin.method)
         if not run.samples:
             ax.set_title(f"({letter}) {_title(run)} (diverged)")
-            ax.text(
+            say = ax.text2D if spatial else ax.text  # type: ignore[attr-defined]  # 3-D axes: text2D
+            say(
                 0.5,
                 0.5,
                 "diverged at its first sample:\nnothing to draw",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.metadata
+import math
 import os
 import sys
 import tempfile
@@ -22,7 +23,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError
 from mintorque.files import read_text
-from mintorque.input_limits import MAX_JOINTS
+from mintorque.input_limits import MAX_JOINTS, MAX_MAGNITUDE
 from mintorque.robots.pinocchio import PinocchioArm
 
 #: the Panda's ready pose (deg), a common non-singular start configuration
@@ -49,6 +50,36 @@ def panda_urdf_path() -> Path:
     return path
 
 
+#: the numeric attributes of the elements the dynamics read
+NUMERIC = {
+    "mass": ("value",),
+    "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+    "origin": ("xyz", "rpy"),
+    "axis": ("xyz",),
+    "limit": ("effort", "velocity", "lower", "upper"),
+}
+
+
+def _check_numbers(root: ET.Element, source: str) -> None:
+    """Refuse a number of the model that is not one, not finite, beyond ±1e150, or a negative mass
+    (the URDF parser would read it as 0, or build a model that is no arm)."""
+    for owner in [*root.iter("link"), *root.iter("joint")]:
+        for element in owner.iter():
+            for name in NUMERIC.get(element.tag, ()):
+                text = element.get(name)
+                if text is None:
+                    continue
+                where = f"{owner.tag} {owner.get('name')!r}: <{element.tag} {name}={text[:40]!r}>"
+                try:
+                    values = [float(v) for v in text.split()]
+                except ValueError:
+                    raise ConfigError(f"robot.urdf: {source}: {where} is not a number") from None
+                if not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in values):
+                    raise ConfigError(f"robot.urdf: {source}: {where} must be finite and within ±1e150")
+                if element.tag == "mass" and values and values[0] < 0:
+                    raise ConfigError(f"robot.urdf: {source}: {where}: a mass cannot be negative")
+
+
 def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") -> str:
     """The URDF without visual and collision geometry and with the `locked` joints fixed."""
     try:
@@ -62,6 +93,7 @@ def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") ->
     for link in root.iter("link"):
         for child in [c for c in link if c.tag in ("visual", "collision")]:
             link.remove(child)
+    _check_numbers(root, source)
     for joint in root.iter("joint"):
         # joint friction and damping are not part of the rigid-body model τ = M q̈ + S q̇ + g
         for child in [c for c in joint if c.tag in ("dynamics", "safety_controller")]:

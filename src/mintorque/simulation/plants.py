@@ -84,6 +84,14 @@ def urdf_mjcf_options(urdf: str, timestep: float, gravity: Array) -> str:
     return urdf.replace(">", ">" + extension, 1) if urdf.lstrip().startswith("<robot") else urdf
 
 
+def _ignore_warning(message: str) -> None:
+    """MuJoCo's warning callback: nothing printed, nothing logged."""
+
+
+def _one_line(error: Exception) -> str:
+    return " ".join(line.strip() for line in str(error).splitlines() if line.strip()).removeprefix("Error: ")
+
+
 class MujocoPlant:
     """MuJoCo integrating the arm under the applied joint torque (held for one sample)."""
 
@@ -92,13 +100,19 @@ class MujocoPlant:
     def __init__(self, robot: Robot, ts: float, substeps: int = 10) -> None:
         import mujoco
 
+        # MuJoCo's own warnings (an unstable simulation) would be printed and logged to a file in
+        # the working folder; a run that goes unstable is reported as diverged instead
+        mujoco.set_mju_user_warning(_ignore_warning)
         self._mj = mujoco
         if substeps < 1:
             raise ConfigError(f"control.substeps: must be ≥ 1, got {substeps}")
         self.substeps = substeps
         dt = ts / substeps
         if isinstance(robot, PlanarArm):
-            self.model = mujoco.MjModel.from_xml_string(planar_mjcf(robot, dt))
+            try:
+                self.model = mujoco.MjModel.from_xml_string(planar_mjcf(robot, dt))
+            except ValueError as error:
+                raise ConfigError(f"control.plant: MuJoCo cannot load this arm: {_one_line(error)}") from None
             self._index = np.arange(robot.n)
         elif isinstance(robot, PinocchioArm) and robot.urdf is not None:
             gravity = np.asarray(robot.model.gravity.linear)
@@ -106,7 +120,9 @@ class MujocoPlant:
             try:
                 self.model = mujoco.MjModel.from_xml_string(spec)
             except ValueError as error:
-                raise ConfigError(f"control.plant: MuJoCo cannot load this robot: {error}") from None
+                raise ConfigError(
+                    f"control.plant: MuJoCo cannot load this robot: {_one_line(error)}"
+                ) from None
             self.model.opt.timestep = dt
             self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
             self.model.opt.gravity[:] = gravity

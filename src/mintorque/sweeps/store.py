@@ -50,6 +50,17 @@ def read_document(out: Path) -> dict[str, Any]:
         doc = json.loads(path.read_text())
         if not isinstance(doc, dict) or "mintorque_sweep" not in doc:
             raise KeyError("mintorque_sweep")
+        kinds = {
+            "mintorque_sweep": str,
+            "name": str,
+            "rollouts": int,
+            "chunks": int,
+            "joints": int,
+            "sweep": dict,
+        }
+        for key, kind in kinds.items():
+            if not isinstance(doc.get(key), kind):
+                raise ValueError(f"{key!r} is missing or not a {kind.__name__}")
     except FileNotFoundError:
         raise SweepError(f"{out}: not a sweep's results folder (no {SPEC_FILE})") from None
     except (OSError, ValueError, KeyError, TypeError) as error:
@@ -102,7 +113,8 @@ def init_folder(out: Path, sweep: Sweep) -> None:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".*.tmp-*"):
-        stale.unlink(missing_ok=True)
+        if stale.is_file() and not stale.is_symlink():
+            stale.unlink(missing_ok=True)
     if not (out / SPEC_FILE).exists():
         text = json.dumps(_document(sweep), indent=1)
 
@@ -127,5 +139,11 @@ def read_results(out: Path, columns: list[str] | None = None) -> pa.Table:
 
     if not any(Path(out).glob(CHUNK_GLOB)):
         raise SweepError(f"{out}: no results yet; run the sweep first")
-    table = pq.read_table(out, columns=columns)
+    import pyarrow as pa
+
+    try:
+        table = pq.read_table(out, columns=columns)
+    except (pa.ArrowException, OSError) as error:
+        text = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise SweepError(f"{out}: its chunk files cannot be read as one dataset: {text}") from None
     return table.sort_by("run") if "run" in table.column_names else table
