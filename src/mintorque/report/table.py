@@ -47,6 +47,9 @@ def cells(row: dict[str, Any]) -> list[str]:
             value = "yes" if value else "no"
         elif key == "method" and value == OPTIMUM and row.get("weighting") in Weighting.__members__:
             value = f"{OPTIMUM} {Weighting[row['weighting']].label}"
+        if isinstance(value, float) and abs(value) >= 1e6:  # a diverged run's 1e147 N·m, readable
+            out.append(f"{value:.3g}")
+            continue
         out.append(fmt.format(value) if value != "" else "")
     return out
 
