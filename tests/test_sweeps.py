@@ -29,7 +29,7 @@ from mintorque.sweeps import (
 )
 from mintorque.sweeps import chunks as sweep_chunks
 from mintorque.sweeps import executors as sweep_executors
-from mintorque.sweeps.store import init_folder, write_chunk
+from mintorque.sweeps.store import SweepError, init_folder, write_chunk
 
 EXAMPLES = Path(__file__).parent.parent / "examples" / "sweeps"
 
@@ -186,6 +186,16 @@ def test_bad_sweep_file_is_one_line_and_nothing_written(
     assert len(err) == 1 and err[0].startswith("mintorque: error: "), err
     assert expected in err[0]
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "address", ["tcp://host", "nope://h:1", "tcp://h:99999", "inproc://h:1", "", "h:abc"]
+)
+def test_an_address_dask_cannot_reach_is_refused_before_connecting(address: str) -> None:
+    from mintorque.sweeps.executors import connect
+
+    with pytest.raises(SweepError, match="not a scheduler address"):
+        connect(address, timeout=0.1)
 
 
 def test_unreachable_scheduler_is_one_line_and_nothing_written(

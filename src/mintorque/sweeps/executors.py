@@ -4,7 +4,6 @@ cluster (which reruns a dead worker's tasks), with at most `IN_FLIGHT` chunks pe
 from __future__ import annotations
 
 import os
-import re
 import signal
 import threading
 import time
@@ -24,8 +23,6 @@ if TYPE_CHECKING:
 
 
 CONNECT_TIMEOUT = 5.0
-#: a Dask scheduler's address: [tcp|tls|ws|wss|ucx://]HOST:PORT
-ADDRESS = re.compile(r"^((tcp|tls|ws|wss|ucx)://)?(\[[0-9a-fA-F:]+\]|[^:/\s]+):([1-9][0-9]{0,4})$")
 #: chunks in flight per worker
 IN_FLIGHT = 2
 #: a chunk in flight when this many local pools broke stops the sweep
@@ -103,12 +100,25 @@ def _local_results(sweep: Sweep, pending: Iterator[int], workers: int) -> Genera
         _stop_pool(pool)
 
 
+def _is_address(address: str) -> bool:
+    """Whether Dask reads `address` as PROTOCOL://HOST:PORT of a network protocol it has."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+
+    try:
+        protocol, location = parse_address(address)
+        host, port = parse_host_port(location)
+    except ValueError:
+        return False
+    return protocol in backends and protocol != "inproc" and bool(host) and 0 < int(port) < 65536
+
+
 def connect(address: str, timeout: float | None = None) -> Client:
     """A client of the Dask scheduler at `address` that has at least one worker; SweepError if not."""
     from distributed import Client
 
     timeout = CONNECT_TIMEOUT if timeout is None else timeout
-    if not ADDRESS.match(address):
+    if not _is_address(address):
         raise SweepError(f"--cluster {address}: not a scheduler address like tcp://HOST:PORT")
     try:
         client = Client(address, timeout=timeout, set_as_default=False)
