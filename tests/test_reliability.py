@@ -627,12 +627,10 @@ def test_stderr_of_a_run_is_its_one_line(tmp_path: Path) -> None:
 
 def test_odd_out_names_are_refused_up_front_in_one_line(tmp_path: Path) -> None:
     file = write(tmp_path, SHORT)
-    for name in ("L" * 250, "L" * 300):
-        started = time.perf_counter()
-        status, said = cli(["simulate", str(file), "--out", str(tmp_path / name)])
-        assert status in (0, 2), said
-        if status == 2:
-            assert "longer than" in said and time.perf_counter() - started < 5
+    assert cli(["simulate", str(file), "--out", str(tmp_path / ("L" * 250))])[0] == 0  # fits 255 bytes
+    started = time.perf_counter()
+    status, said = cli(["simulate", str(file), "--out", str(tmp_path / ("L" * 300))])
+    assert status == 2 and "longer than" in said and time.perf_counter() - started < 5, said
     (tmp_path / "bad\nname").mkdir()
     (tmp_path / "bad\nname" / "x").write_text("mine")
     status, said = cli(["simulate", str(file), "--out", str(tmp_path / "bad\nname")])

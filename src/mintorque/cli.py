@@ -17,6 +17,7 @@ import click
 from mintorque.entry import INTERRUPTED, TERMINATED, Terminated
 from mintorque.exceptions import MintorqueError
 from mintorque.files import check_output_file, check_results_folder
+from mintorque.terminal import progress, status
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -177,7 +178,7 @@ def optimal(
         s.ts,
         setup.hold,
     )
-    with _status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
+    with status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
     write_run_report(out, result.run, name, inputs=inputs)
     converged = sum(a.success for a in result.attempts)
@@ -213,7 +214,7 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
     from mintorque.bench import run_bench
     from mintorque.report.table import print_bench
 
-    with _status("benchmarking (compiles on the first run, then loads the cache)"):
+    with status("benchmarking (compiles on the first run, then loads the cache)"):
         result = run_bench(repeat=repeat, batch_size=batch_size)
     if as_json:
         click.echo(json.dumps(result))
@@ -252,14 +253,13 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
 )
 def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     """Train the preview-window policy with CMA-ES on random line tasks of the seed's 3R."""
-    from rich.progress import Progress
 
     from mintorque.files import write_file
     from mintorque.learning.train import train
     from mintorque.schemes.window import is_policy_file
 
     check_output_file(out, is_policy_file)
-    with Progress(transient=True, console=_stderr(), disable=not _stderr().is_terminal) as bar:
+    with progress() as bar:
         job = bar.add_task("CMA-ES over the window policy", total=steps)
         result = train(steps, seed, tasks, progress=lambda k: bar.advance(job, k))
     text = result.policy.to_json()
@@ -316,7 +316,6 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
 def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, methods: tuple[str, ...]) -> None:
     """Fixed, adaptive and learned windows against the whole-trajectory optimum on held-out tasks."""
     from rich.console import Console
-    from rich.progress import Progress
     from rich.table import Table
 
     from mintorque.learning.evaluate import evaluate, wins, write
@@ -326,7 +325,7 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     trained = load_policy(policy) if policy is not None else None
     if trained is not None:
         trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
-    with Progress(transient=True, console=_stderr(), disable=not _stderr().is_terminal) as bar:
+    with progress() as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(methods))
         _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
     write(out, rows, inputs=[policy] if policy is not None else [])
@@ -355,20 +354,6 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
             f"its mean cost ratio is {100 * abs(gain):.2f} % {side}"
         )
     click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv, {out}/cost_ratio.png", err=True)
-
-
-def _stderr():  # type: ignore[no-untyped-def]
-    from rich.console import Console
-
-    return Console(stderr=True)
-
-
-def _status(message: str):  # type: ignore[no-untyped-def]
-    """A spinner with a message on a terminal; nothing on a log or a pipe."""
-    import contextlib
-
-    console = _stderr()
-    return console.status(message) if console.is_terminal else contextlib.nullcontext()
 
 
 @main.command()

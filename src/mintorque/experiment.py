@@ -13,7 +13,6 @@ Types and key names are checked here; values (signs, sizes, reach) by the object
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -320,8 +319,6 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     )
     if window is not None and (cc.bounded or cc.plant != "ideal"):
         raise ConfigError(f"control.preview: {cc.preview!r} runs on the ideal plant without torque bounds")
-    if not (math.isfinite(cc.hold) and cc.hold >= 0):
-        raise ConfigError(f"control.hold: must be non-negative, got {cc.hold}")
     samples = check_size(robot, task, scheme.ts, cc.hold)
     if cc.plant != "ideal":
         check_plant_steps(samples, cc.substeps)

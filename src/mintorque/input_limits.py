@@ -44,8 +44,7 @@ def samples_of(duration: float, ts: float, hold: float = 0.0) -> int:
     """
     if not (math.isfinite(ts) and ts > 0):
         raise ConfigError(f"control.ts: must be positive and finite, got {ts}")
-    if not (math.isfinite(hold) and hold >= 0):
-        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    check_hold(hold)
     path, rest = duration / ts, hold / ts
     count = path + rest + 1
     if not (math.isfinite(count) and count <= MAX_SAMPLES):
@@ -56,6 +55,12 @@ def samples_of(duration: float, ts: float, hold: float = 0.0) -> int:
             f"T_s = {ts:.6g} s); the limit is {MAX_SAMPLES:,}"
         )
     return round(path) + round(rest) + 1
+
+
+def check_hold(hold: float) -> None:
+    """Refuse a hold time (s at rest after the path) that is negative or not finite."""
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
 
 
 def check_series(samples: int, joints: int, task_dim: int) -> None:
@@ -69,9 +74,8 @@ def check_series(samples: int, joints: int, task_dim: int) -> None:
 
 
 def check_plant_steps(samples: int, substeps: int) -> None:
-    """Refuse a physics-engine run of more than MAX_PLANT_STEPS engine steps."""
-    if substeps > MAX_SUBSTEPS:
-        raise ConfigError(f"control.substeps: must be ≤ {MAX_SUBSTEPS}, got {substeps}")
+    """Refuse a physics-engine run of more than MAX_PLANT_STEPS engine steps (substeps themselves are
+    bounded by MAX_SUBSTEPS in the experiment schema)."""
     if samples * substeps > MAX_PLANT_STEPS:
         raise ConfigError(
             f"control.substeps: {samples:,} samples × {substeps} substeps = {samples * substeps:,} "

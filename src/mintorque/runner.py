@@ -11,8 +11,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from mintorque import terminal
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes import SEED_ORDER
@@ -134,19 +135,6 @@ def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Exp
     return experiments
 
 
-class _Silent:
-    """A status line that shows nothing (stderr is not a terminal)."""
-
-    def __enter__(self) -> _Silent:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-    def update(self, *args: object, **kwargs: object) -> None:
-        return None
-
-
 def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any]:
     """The whole-trajectory optimum of each path for W = I, M⁻¹ and M⁻², started from that
     path's undamped local runs (their best converged solution; see `mintorque.optimum`)."""
@@ -155,8 +143,7 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any
 
     optima = []
     paths = list(dict.fromkeys(r.task.name for r in runs))
-    console = console or Console(stderr=True)
-    with console.status("") if console.is_terminal else _Silent() as status:
+    with terminal.status("", console) as status:
         for path in paths:
             local = [r for r in runs if r.task.name == path and not r.origin.bounded]
             starts = [r for r in local if r.origin.damping == 0] or local
@@ -204,8 +191,7 @@ def run_experiments(
         TimeRemainingColumn(),
     )
     runs = []
-    console = console or Console(stderr=True)
-    with Progress(*columns, console=console, transient=True, disable=not console.is_terminal) as bar:
+    with terminal.progress(*columns, console=console) as bar:
         task_id = bar.add_task("simulating", total=total)
         for experiment in experiments:
             bar.update(task_id, description=f"simulating {experiment.name}")

@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from mintorque.exceptions import ConfigError, SingularityError
-from mintorque.input_limits import check_series, samples_of
+from mintorque.input_limits import check_hold, check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.simulation.plants import IdealPlant, Plant
@@ -58,8 +58,7 @@ def check_run(robot: Robot, task: LineTask, q0: Array, hold: float) -> Array:
     """
     q0 = np.asarray(q0, dtype=float)
     check_start(robot, q0)
-    if not (np.isfinite(hold) and hold >= 0):
-        raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+    check_hold(hold)
     task.check_reachable(robot)
     return q0
 

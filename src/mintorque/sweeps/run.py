@@ -48,6 +48,7 @@ from rich.progress import (
 )
 from rich.text import Text
 
+from mintorque import terminal
 from mintorque.sweeps.executors import _dask_results, _local_results, connect, default_workers
 from mintorque.sweeps.spec import Sweep
 from mintorque.sweeps.store import (
@@ -110,7 +111,7 @@ class RateColumn(ProgressColumn):
 
 
 def _progress(console: Console) -> Progress:
-    return Progress(
+    return terminal.progress(
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
@@ -120,8 +121,6 @@ def _progress(console: Console) -> Progress:
         TextColumn("left"),
         TimeRemainingColumn(),
         console=console,
-        transient=True,
-        disable=not console.is_terminal,  # a log or a pipe gets the summary line, not bar frames
     )
 
 
