@@ -629,8 +629,9 @@ def test_odd_out_names_are_refused_up_front_in_one_line(tmp_path: Path) -> None:
     file = write(tmp_path, SHORT)
     assert cli(["simulate", str(file), "--out", str(tmp_path / ("L" * 250))])[0] == 0  # fits 255 bytes
     started = time.perf_counter()
-    status, said = cli(["simulate", str(file), "--out", str(tmp_path / ("L" * 300))])
-    assert status == 2 and "longer than" in said and time.perf_counter() - started < 5, said
+    for long in (tmp_path / ("L" * 300), tmp_path / ("L" * 300) / "x"):
+        status, said = cli(["simulate", str(file), "--out", str(long)])
+        assert status == 2 and "longer than" in said and time.perf_counter() - started < 5, said
     (tmp_path / "bad\nname").mkdir()
     (tmp_path / "bad\nname" / "x").write_text("mine")
     status, said = cli(["simulate", str(file), "--out", str(tmp_path / "bad\nname")])

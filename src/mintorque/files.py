@@ -121,17 +121,12 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
                     raise OutputError(f"{option} {target}: holds the input {given}; name another folder")
     if target.is_symlink():
         raise OutputError(f"{option} {target}: is a symbolic link; name a folder, not a link")
-    longest = _name_max(absolute.parent)
-    if len(os.fsencode(absolute.name)) > longest:
-        raise OutputError(
-            f"{option} {target}: a name longer than the {longest} bytes this file system allows"
-        )
     return absolute
 
 
 def _name_max(folder: Path) -> int:
     """The longest file name (bytes) of the file system that holds `folder` (or its nearest parent)."""
-    while not folder.exists() and folder != folder.parent:
+    while folder != folder.parent and not os.path.lexists(folder):  # lexists never raises
         folder = folder.parent
     try:
         return int(os.pathconf(folder, "PC_NAME_MAX"))
