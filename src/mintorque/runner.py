@@ -60,7 +60,7 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
             return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
         return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
     plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
-    stepper = CompiledStep(e.robot, e.scheme) if fast else None  # type: ignore[arg-type]
+    stepper = CompiledStep(e.robot, e.scheme) if fast else None
     run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant, stepper=stepper)
     _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
     return run

@@ -1,15 +1,11 @@
 # Numba infers these kernels' types from their arguments; annotations would not be checked.
 # mypy: disable-error-code="no-untyped-def"
-"""Compiled kernels (Numba) for planar arms: model terms, one control step, whole rollouts.
+"""Compiled kernels (Numba): one control step and whole rollouts, for any arm with compiled terms.
 
-The same equations as the readable NumPy path (`mintorque.robots.planar`, `mintorque.schemes`,
-`mintorque.simulation`), written as loops over preallocated workspaces so that a control step
-costs its arithmetic. Planar specifics used here:
-
-    J_ci[:, k] = Σ_{j=k..i} a_ij e⊥(θ_j),   J̇_ci[:, k] = −Σ_{j=k..i} a_ij e(θ_j) θ̇_j,
-    M = Σ_i m_i J_ciᵀ J_ci + I_i 1_iᵀ1_i,   S = Σ_i m_i J_ciᵀ J̇_ci   (the Christoffel S of a planar
-    chain: its links' angular Jacobians are constant),   g = −Σ_i m_i J_ciᵀ g₀,
-    h = −Σ_j l_j e(θ_j) θ̇_j².
+The same equations as the readable NumPy path (`mintorque.schemes`, `mintorque.simulation`),
+written as loops over preallocated workspaces so that a control step costs its arithmetic. The
+model terms come from `terms`, which picks the arm's own: the closed forms of a planar arm
+(`mintorque.fast.planar`) or the recursive algorithms of any chain (`mintorque.fast.chain`).
 
 Compiled functions are cached on disk (`cache=True`): a second process loads them.
 """
@@ -20,15 +16,16 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
+from mintorque.fast.chain import SCRATCH_COLUMNS, Chain, chain_terms
+from mintorque.fast.planar import SCRATCH_ROWS, Planar, planar_terms
 from mintorque.metrics import METRIC_NAMES
 from mintorque.schemes.window import window_size
 from mintorque.simulation.loop import DIVERGENCE_SPEED
 from mintorque.tasks.line import bang_bang
 
-#: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
-Arm = namedtuple("Arm", ["mass", "length", "com", "inertia", "grav"])
 #: a scheme: W = M⁻ʷ (weight 0, 1, 2), a previewed step or not, damping d, weights ω_k and ω_k+1,
 #: task gains K_P, K_D, and γ, the share of gravity in the objective's torque (0 when compensated)
 Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj"])
@@ -92,60 +89,57 @@ PREVIEW_MAX = COLUMNS.index("preview_max")
 N_SCALAR_METRICS = len(COLUMNS)
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
-    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a planar arm in place.
+def terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
+    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of an arm record (`Planar`, `Chain`)."""
+    raise NotImplementedError("compiled only")
 
-    scratch is 7 × n: J_ci columns (x, y), J̇_ci columns (x, y), cos θ, sin θ, θ̇; ntok is a
-    tuple of n values whose length, a compile-time constant, fixes the loops' trip counts.
-    """
-    n = len(ntok)
-    mass, length, com, inertia, grav = arm.mass, arm.length, arm.com, arm.inertia, arm.grav
-    jx, jy, dx, dy = scratch[0], scratch[1], scratch[2], scratch[3]
-    ct, st, td = scratch[4], scratch[5], scratch[6]
-    theta = 0.0
-    theta_dot = 0.0
-    for j in range(n):
-        theta += q[j]
-        theta_dot += qd[j]
-        ct[j] = math.cos(theta)
-        st[j] = math.sin(theta)
-        td[j] = theta_dot
-    for a in range(n):
-        g[a] = 0.0
-        for b in range(n):
-            M[a, b] = 0.0
-            S[a, b] = 0.0
-    for i in range(n):
-        # centre of mass of link i: columns k ≤ i by a backward running sum
-        ax, ay, bx, by = 0.0, 0.0, 0.0, 0.0
-        for k in range(i, -1, -1):
-            lever = com[i] if k == i else length[k]
-            ax -= lever * st[k]
-            ay += lever * ct[k]
-            bx -= lever * ct[k] * td[k]
-            by -= lever * st[k] * td[k]
-            jx[k], jy[k], dx[k], dy[k] = ax, ay, bx, by
-        mi, Ii = mass[i], inertia[i]
-        for a in range(i + 1):
-            g[a] -= mi * (jx[a] * grav[0] + jy[a] * grav[1])
-            for b in range(i + 1):
-                M[a, b] += mi * (jx[a] * jx[b] + jy[a] * jy[b]) + Ii
-                S[a, b] += mi * (jx[a] * dx[b] + jy[a] * dy[b])
-    ax, ay = 0.0, 0.0
-    hx, hy = 0.0, 0.0
-    for k in range(n - 1, -1, -1):
-        ax -= length[k] * st[k]
-        ay += length[k] * ct[k]
-        J[0, k], J[1, k] = ax, ay
-        hx -= length[k] * ct[k] * td[k] * td[k]
-        hy -= length[k] * st[k] * td[k] * td[k]
-    h[0], h[1] = hx, hy
-    px, py = 0.0, 0.0
-    for k in range(n):
-        px += length[k] * ct[k]
-        py += length[k] * st[k]
-    x[0], x[1] = px, py
+
+def task_size(arm):
+    """m, the task's dimension: 2 for a planar arm (a constant the compiler sees), the chain's axes."""
+    raise NotImplementedError("compiled only")
+
+
+def new_scratch(arm, n):
+    """The scratch array of the arm's `terms`."""
+    raise NotImplementedError("compiled only")
+
+
+def _record(arm) -> type | None:
+    return getattr(arm, "instance_class", None) if isinstance(arm, types.BaseNamedTuple) else None
+
+
+@overload(terms, inline="always")
+def _terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
+    kind = _record(arm)
+    if kind is Planar:
+        return lambda q, qd, arm, M, S, g, J, h, x, scratch, ntok: planar_terms(
+            q, qd, arm, M, S, g, J, h, x, scratch, ntok
+        )
+    if kind is Chain:
+        return lambda q, qd, arm, M, S, g, J, h, x, scratch, ntok: chain_terms(
+            q, qd, arm, M, S, g, J, h, x, scratch, ntok
+        )
+    return None
+
+
+@overload(task_size, inline="always")
+def _task_size(arm):
+    kind = _record(arm)
+    if kind is Planar:
+        return lambda arm: 2
+    if kind is Chain:
+        return lambda arm: arm.axes.shape[0]
+    return None
+
+
+@overload(new_scratch, inline="always")
+def _new_scratch(arm, n):
+    kind = _record(arm)
+    if kind is Planar:
+        return lambda arm, n: np.empty((SCRATCH_ROWS, n))
+    if kind is Chain:
+        return lambda arm, n: np.zeros((n, SCRATCH_COLUMNS))
+    return None
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
@@ -271,23 +265,24 @@ def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def make_workspace(n):
-    """The `Workspace` of an n-joint arm (sized for a preview step: z = (q̈_k, q̈_k+1), 4 constraints)."""
-    nz, mz = 2 * n, 4
+def make_workspace(arm, n):
+    """The `Workspace` of an n-joint arm record, sized for a preview step: z = (q̈_k, q̈_k+1), 2m rows of A."""
+    m = task_size(arm)
+    nz, mz = 2 * n, 2 * m
     return Workspace(
         np.empty((n, n)),
         np.empty((n, n)),
         np.empty(n),
-        np.empty((2, n)),
-        np.empty(2),
-        np.empty(2),
+        np.empty((m, n)),
+        np.empty(m),
+        np.empty(m),
         np.empty((n, n)),
         np.empty((n, n)),
         np.empty(n),
-        np.empty((2, n)),
-        np.empty(2),
-        np.empty(2),
-        np.empty((7, n)),
+        np.empty((m, n)),
+        np.empty(m),
+        np.empty(m),
+        new_scratch(arm, n),
         np.zeros((nz, nz)),
         np.zeros(nz),
         np.zeros((mz, nz)),
@@ -308,7 +303,7 @@ def make_workspace(n):
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
 def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok):
-    """One step of a scheme (`Gains`) on an `Arm`: fill q̈_k and the real τ_k; False if the solve failed.
+    """One step of a scheme (`Gains`) on an arm record: fill q̈_k and the real τ_k; False if the solve failed.
 
     (xr, xdr, xddr) = (x_d, ẋ_d, ẍ_d) at t_k and xdd_prev = ẍ_d(t_k + T), T the preview time.
     ntok is a tuple of n values: its length is a compile-time constant, so every loop over the
@@ -321,9 +316,10 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
     weight, preview, d, wk, wk1 = gains.weight, gains.preview, gains.d, gains.wk, gains.wk1
     kp, kd, gobj = gains.kp, gains.kd, gains.gobj
     n = len(ntok)
-    planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
+    terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
+    m = task_size(arm)
     nz = 2 * n if preview else n
-    mz = 4 if preview else 2
+    mz = 2 * m if preview else m
     for a in range(nz):
         r[a] = 0.0
         for c in range(nz):
@@ -331,7 +327,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
         for c in range(mz):
             A[c, a] = 0.0
     # b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P (x_d − f(q)) − h
-    for i in range(2):
+    for i in range(m):
         Jqd = 0.0
         for c in range(n):
             Jqd += J[i, c] * qd[c]
@@ -348,7 +344,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
     if preview:
         for i in range(n):
             q_plus[i] = q[i] + qd[i] * T
-        planar_terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+        terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
         # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + γ g₊
         for i in range(n):
             s = gobj * gp[i]
@@ -360,18 +356,18 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
             e[i] = s
         add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, nz, nz)
         # A = [[J, 0], [J₊ − J, J₊]], b₂ = ẍ_d(t + T) − (J₊ − J) q̇ / T
-        for i in range(2):
+        for i in range(m):
             s = 0.0
             for c in range(n):
                 dJ = Jp[i, c] - J[i, c]
-                A[2 + i, c] = dJ
-                A[2 + i, n + c] = Jp[i, c]
+                A[m + i, c] = dJ
+                A[m + i, n + c] = Jp[i, c]
                 s += dJ * qd[c]
-            b[2 + i] = xdd_prev[i] - s / T
+            b[m + i] = xdd_prev[i] - s / T
     if preview:
-        if not solve_lq(Q, r, A, b, 2 * n, 4, LQ, Y, G, LG, z):
+        if not solve_lq(Q, r, A, b, 2 * n, 2 * m, LQ, Y, G, LG, z):
             return False
-    elif not solve_lq(Q, r, A, b, n, 2, LQ, Y, G, LG, z):
+    elif not solve_lq(Q, r, A, b, n, m, LQ, Y, G, LG, z):
         return False
     for i in range(n):
         qdd[i] = z[i]
@@ -400,8 +396,8 @@ def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
     for i in range(n):
         q_plus[i] = q[i] + qd[i] * T
         speed2 += qd[i] * qd[i]
-    planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
-    planar_terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+    terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
+    terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
     num, den = 0.0, 0.0
     for a in range(n):
         for c in range(n):
@@ -416,7 +412,7 @@ def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, ntok):
-    """The closed loop of a scheme (`Gains`, `Window`) on an `Arm` from rest at q0 along a `Line`,
+    """The closed loop of a scheme (`Gains`, `Window`) on an arm record from rest at q0 along a `Line`,
     for `samples` samples of T_s = ts.
 
     Fills `metrics` (see the column constants) and, when `record`, the `Logs`. Returns the number
@@ -426,12 +422,13 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
     x0, u, L, Aacc = line.x0, line.u, line.L, line.A
     preview, p, variable = gains.preview, window.p, window.variable
     n = q0.shape[0]
-    ws = make_workspace(n)
+    ws = make_workspace(arm, n)
+    m = task_size(arm)
     q = q0.copy()
     qd = np.zeros(n)
     qdd = np.zeros(n)
     tau = np.zeros(n)
-    xr, xdr, xddr, xdd_prev = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+    xr, xdr, xddr, xdd_prev = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     Tf = 2.0 * math.sqrt(L / Aacc)
     for c in range(metrics.shape[0]):
         metrics[c] = 0.0
@@ -456,7 +453,7 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
         T = pk * ts if preview else 0.0
         s, sd, sdd = bang_bang(t, L, Aacc)
         sdd_prev = bang_bang(t + T, L, Aacc)[2]
-        for i in range(2):
+        for i in range(m):
             xr[i] = x0[i] + s * u[i]
             xdr[i] = sd * u[i]
             xddr[i] = sdd * u[i]
@@ -478,7 +475,10 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
             if abs(tau[i]) > metrics[N_SCALAR_METRICS + i]:
                 metrics[N_SCALAR_METRICS + i] = abs(tau[i])
         tau_norm = math.sqrt(tau2)
-        err = math.sqrt((xr[0] - x[0]) ** 2 + (xr[1] - x[1]) ** 2)
+        err2 = 0.0
+        for i in range(m):
+            err2 += (xr[i] - x[i]) ** 2
+        err = math.sqrt(err2)
         metrics[PEAK_TAU] = max(metrics[PEAK_TAU], tau_norm)
         metrics[SUM_TAU2] += tau2 * ts
         metrics[SUM_TAU] += tau_norm * ts
@@ -497,7 +497,7 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
                 logs.qd[k, i] = qd[i]
                 logs.qdd[k, i] = qdd[i]
                 logs.tau[k, i] = tau[i]
-            for i in range(2):
+            for i in range(m):
                 logs.x[k, i] = x[i]
                 logs.xd[k, i] = xr[i]
         for i in range(n):
@@ -509,6 +509,18 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
     return kept
 
 
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def start_kinematics(Q0, arm, X, JJ, ntok):
+    """X[b] = f(Q0[b]) and JJ[b] = J(Q0[b]) for the B start configurations of a batch."""
+    B, n = Q0.shape
+    ws = make_workspace(arm, n)
+    still = np.zeros(n)
+    for bi in range(B):
+        terms(Q0[bi], still, arm, ws.M, ws.S, ws.g, ws.J, ws.h, ws.x, ws.scratch, ntok)
+        X[bi] = ws.x
+        JJ[bi] = ws.J
+
+
 @njit(cache=True, parallel=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
     """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept.
@@ -517,14 +529,15 @@ def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
     and `ts`; one window policy for all rollouts, whose `p` is each one's fixed window (B).
     """
     B, n = Q0.shape
+    m = task_size(arm)
     empty = Logs(
         np.empty(0),
         np.empty((0, n)),
         np.empty((0, n)),
         np.empty((0, n)),
         np.empty((0, n)),
-        np.empty((0, 2)),
-        np.empty((0, 2)),
+        np.empty((0, m)),
+        np.empty((0, m)),
     )
     for bi in prange(B):
         line = Line(lines.x0[bi], lines.u[bi], lines.L[bi], lines.A[bi])

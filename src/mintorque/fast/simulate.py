@@ -10,9 +10,12 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import kernels
+from mintorque.fast.chain import Chain, chain_record
+from mintorque.fast.planar import Planar
 from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
 from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
+from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
@@ -22,21 +25,40 @@ from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
+ArmRecord = Planar | Chain
+
 
 def supports(robot: Robot) -> bool:
-    """Whether the compiled path has kernels for this robot (planar arms)."""
-    return isinstance(robot, PlanarArm)
+    """Whether the compiled path has kernels for this robot: planar arms, and Pinocchio models
+    whose joints are all revolute or prismatic (every URDF arm mintorque loads)."""
+    try:
+        arm_record(robot)
+    except TypeError:
+        return False
+    return True
 
 
-def arm_record(robot: PlanarArm) -> kernels.Arm:
-    """The kernels' `Arm`: masses, lengths, com, inertias and gravity as float arrays."""
-    return kernels.Arm(
-        np.asarray(robot.masses, dtype=float),
-        np.asarray(robot.lengths, dtype=float),
-        np.asarray(robot.com, dtype=float),
-        np.asarray(robot.inertias, dtype=float),
-        np.asarray(robot.gravity_vector, dtype=float),
-    )
+def arm_record(robot: Robot) -> ArmRecord:
+    """The kernels' arm record: a `Planar` (masses, lengths, com, inertias, gravity) for a planar
+    arm, a `Chain` (the model's tree, placements and inertias) for a Pinocchio arm.
+
+    Raises TypeError for a robot the compiled path has no terms for.
+    """
+    if isinstance(robot, PlanarArm):
+        return Planar(
+            np.asarray(robot.masses, dtype=float),
+            np.asarray(robot.lengths, dtype=float),
+            np.asarray(robot.com, dtype=float),
+            np.asarray(robot.inertias, dtype=float),
+            np.asarray(robot.gravity_vector, dtype=float),
+        )
+    if isinstance(robot, PinocchioArm):
+        record = getattr(robot, "_chain", None)
+        if record is None:
+            record = chain_record(robot)
+            robot._chain = record  # type: ignore[attr-defined]
+        return record
+    raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
 
 
 def window_record(window: WindowPolicy | None, p: Any) -> kernels.Window:
@@ -69,14 +91,13 @@ def simulate_fast(
     hold: float = 0.0,
     progress: Callable[[int], None] | None = None,
 ) -> Run:
-    """`mintorque.simulation.simulate`, run by the compiled kernels (planar arms)."""
-    if not isinstance(robot, PlanarArm):
-        raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
+    """`mintorque.simulation.simulate`, run by the compiled kernels (see `supports`)."""
+    arm = arm_record(robot)
     q0 = check_run(robot, task, q0, hold)
-    K, n = check_size(robot, task, scheme.ts, hold), robot.n
+    K, n, m = check_size(robot, task, scheme.ts, hold), robot.n, robot.m
     t = np.empty(K)
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
-    x, x_d = np.empty((K, 2)), np.empty((K, 2))
+    x, x_d = np.empty((K, m)), np.empty((K, m))
     metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
     line = kernels.Line(
         np.asarray(task.x0, dtype=float),
@@ -93,7 +114,7 @@ def simulate_fast(
         scheme.ts,
         gains_record(scheme),
         window,
-        arm_record(robot),
+        arm,
         True,
         logs,
         metrics,
@@ -130,8 +151,13 @@ def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
     return array
 
 
-def _start_kinematics(robot: PlanarArm, q0: Array) -> tuple[Array, Array]:
-    """x0 = f(q0) (B × 2) and J(q0) (B × 2 × n) of many start configurations at once."""
+def _start_kinematics(robot: Robot, q0: Array) -> tuple[Array, Array]:
+    """x0 = f(q0) (B × m) and J(q0) (B × m × n) of many start configurations at once."""
+    if not isinstance(robot, PlanarArm):
+        B, n = q0.shape
+        x0, J = np.empty((B, robot.m)), np.empty((B, robot.m, n))
+        kernels.start_kinematics(q0, arm_record(robot), x0, J, (0.0,) * n)
+        return x0, J
     theta = np.cumsum(q0, axis=1)
     lengths = np.asarray(robot.lengths)
     c, s = np.cos(theta) * lengths, np.sin(theta) * lengths
@@ -142,8 +168,18 @@ def _start_kinematics(robot: PlanarArm, q0: Array) -> tuple[Array, Array]:
     return x0, np.stack((Jx, Jy), axis=1)
 
 
-def check_lines(robot: PlanarArm, x0: Array, u: Array, L: Array) -> None:
-    """Vectorised workspace check of many lines x0 + s u, 0 ≤ s ≤ L, against the planar annulus."""
+def check_lines(robot: Robot, x0: Array, u: Array, L: Array) -> None:
+    """Vectorised workspace check of many lines x0 + s u, 0 ≤ s ≤ L: against the annulus of a
+    planar arm, against `Robot.unreachable` at both ends for others (whose test is a ball, which
+    a segment leaves only if an end does)."""
+    if not isinstance(robot, PlanarArm):
+        for ends in (x0, x0 + L[:, None] * u):
+            i = robot.unreachable(ends)
+            if i is not None:
+                raise WorkspaceError(
+                    f"rollout {i}: the line leaves the reachable workspace of the {robot.describe()}"
+                )
+        return
     r_min, r_max = robot.reach
     end = x0 + L[:, None] * u
     outer = np.maximum(np.linalg.norm(x0, axis=1), np.linalg.norm(end, axis=1))
@@ -159,7 +195,7 @@ def check_lines(robot: PlanarArm, x0: Array, u: Array, L: Array) -> None:
 
 
 def run_batch(
-    robot: PlanarArm,
+    robot: Robot,
     q0: Array,
     direction: Array,
     length: Array | float,
@@ -178,23 +214,27 @@ def run_batch(
 ) -> dict[str, np.ndarray]:
     """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
 
-    q0 is B × n (rad), direction B × 2 (normalised here); every other argument is one value
+    q0 is B × n (rad), direction B × m (normalised here); every other argument is one value
     for all rollouts or one per rollout; `window`, one policy for all, makes the preview window change
     from step to step. Returns the SPEC metrics plus `samples` and preview_mean, _min and _max.
     """
+    arm = arm_record(robot)
     q0 = np.atleast_2d(np.asarray(q0, dtype=float))
     B, n = q0.shape
+    m = robot.m
     if n != robot.n:
         raise ConfigError(f"q0: needs {robot.n} angles per rollout, got {n}")
     try:
-        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, 2)))  # a copy: normalised below
+        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, m)))  # a copy: normalised below
     except ValueError:
-        raise ConfigError(f"direction: needs one 2-vector or {B}, got shape {np.shape(direction)}") from None
-    if u.shape != (B, 2) or not np.all(np.isfinite(u)):
-        raise ConfigError("direction: needs a finite 2-vector per rollout")
+        raise ConfigError(
+            f"direction: needs one {m}-vector or {B}, got shape {np.shape(direction)}"
+        ) from None
+    if u.shape != (B, m) or not np.all(np.isfinite(u)):
+        raise ConfigError(f"direction: needs a finite {m}-vector per rollout")
     scale = np.abs(u).max(axis=1)
     if not np.all(scale > 0):
-        raise ConfigError("direction: needs a non-zero 2-vector per rollout")
+        raise ConfigError(f"direction: needs a non-zero {m}-vector per rollout")
     u /= scale[:, None]  # scaled first, so that neither 1e308 nor 1e-200 over- or underflows
     u /= np.linalg.norm(u, axis=1)[:, None]
     L, A = _column("length", length, B, float), _column("accel", accel, B, float)
@@ -259,7 +299,7 @@ def run_batch(
         gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
         wk, wk1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
         gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj)
-        lines, arm = kernels.Line(x0, u, L, A), arm_record(robot)
+        lines = kernels.Line(x0, u, L, A)
         kernels.batch(q0, lines, samples, ts_, gains, window_record(window, p), arm, out, (0.0,) * n)
     finally:
         numba.set_num_threads(previous)
@@ -275,19 +315,17 @@ def run_batch(
 
 
 class CompiledStep:
-    """A scheme's control step run by the compiled kernel, for a loop of one's own (planar arms).
+    """A scheme's control step run by the compiled kernel, for a loop of one's own (see `supports`).
 
     `CompiledStep(robot, scheme)(q, qd, ref)` returns the same `Step` as `scheme.step(robot, q, qd, ref)`
     (to round-off); the workspace is allocated once, here.
     """
 
-    def __init__(self, robot: PlanarArm, scheme: Scheme) -> None:
-        if not isinstance(robot, PlanarArm):
-            raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
+    def __init__(self, robot: Robot, scheme: Scheme) -> None:
         self.robot, self.scheme = robot, scheme
-        self._gains = gains_record(scheme)
         self._arm = arm_record(robot)
-        self._ws = kernels.make_workspace(robot.n)
+        self._gains = gains_record(scheme)
+        self._ws = kernels.make_workspace(self._arm, robot.n)
         self._token = (0.0,) * robot.n
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:

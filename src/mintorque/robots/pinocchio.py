@@ -86,7 +86,7 @@ class PinocchioArm(Robot):
 
     def S(self, q: Array, qd: Array) -> Array:
         """S = computeCoriolisMatrix(q, q̇)."""
-        return np.array(_pin().computeCoriolisMatrix(self.model, self.data, q, qd))
+        return np.reshape(_pin().computeCoriolisMatrix(self.model, self.data, q, qd), (self.n, self.n))
 
     def g(self, q: Array) -> Array:
         return np.array(_pin().computeGeneralizedGravity(self.model, self.data, q))
@@ -99,7 +99,7 @@ class PinocchioArm(Robot):
     def J(self, q: Array) -> Array:
         pin = _pin()
         J = pin.computeFrameJacobian(self.model, self.data, q, self.frame, pin.LOCAL_WORLD_ALIGNED)
-        return np.array(J[self._axes])
+        return np.reshape(J, (6, self.n))[self._axes]  # one joint: Pinocchio returns a vector
 
     def h(self, q: Array, qd: Array) -> Array:
         """J̇ q̇: the frame's classical acceleration with q̈ = 0."""

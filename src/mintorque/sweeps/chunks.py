@@ -13,6 +13,7 @@ import numpy as np
 from mintorque.exceptions import MintorqueError, WorkspaceError
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.metrics import METRIC_NAMES
+from mintorque.robots.planar import PlanarArm
 from mintorque.simulation.loop import sample_count
 from mintorque.sweeps.spec import Kind, Sweep
 
@@ -71,7 +72,7 @@ def _in_batch_reach(e: Experiment) -> bool:
 
     try:
         check_lines(
-            e.robot,  # type: ignore[arg-type]
+            e.robot,
             np.asarray([e.task.x0]),
             np.asarray([e.task.direction]),
             np.asarray([e.task.length]),
@@ -81,10 +82,12 @@ def _in_batch_reach(e: Experiment) -> bool:
     return True
 
 
-def _robot_key(e: Experiment) -> tuple[tuple[float, ...], ...]:
+def _robot_key(e: Experiment) -> tuple[tuple[str, tuple[int, ...], bytes], ...]:
+    """What identifies an arm to the compiled batch: every field of its record, exactly."""
     from mintorque.fast.simulate import arm_record
 
-    return tuple(tuple(a.tolist()) for a in arm_record(e.robot))  # type: ignore[arg-type]
+    fields = (np.asarray(value) for value in arm_record(e.robot))
+    return tuple((a.dtype.str, a.shape, a.tobytes()) for a in fields)
 
 
 def _failure(error: BaseException) -> str:
@@ -93,12 +96,12 @@ def _failure(error: BaseException) -> str:
 
 
 def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
-    """Metrics of rollouts of one planar arm, run together by the compiled batch on one thread."""
+    """Metrics of rollouts of one arm, run together by the compiled batch on one thread."""
     from mintorque.fast import run_batch
 
     s = [e.scheme for e in group]
     cols = run_batch(
-        group[0].robot,  # type: ignore[arg-type]
+        group[0].robot,
         np.stack([e.q0 for e in group]),
         np.asarray([e.task.direction for e in group]),
         np.asarray([e.task.length for e in group]),
@@ -130,9 +133,10 @@ def _run_one(e: Experiment) -> dict[str, Any]:
 
 #: a sweep of at least this many rollouts is announced with an estimate of its time
 LARGE_SWEEP = 100_000
-#: rough cost of one control step [s]: compiled batches of planar arms, and every other rollout
-#: (URDF arms, MuJoCo, torque bounds), from `mintorque bench` on a 2-core machine
-STEP_SECONDS = {"compiled": 1.5e-6, "other": 4e-4}
+#: rough cost of one control step [s]: compiled batches (ideal plant, no bounds) of planar and
+#: of URDF arms, and every other rollout (MuJoCo, torque bounds), from `mintorque bench` on a
+#: 2-core machine
+STEP_SECONDS = {"planar": 1.5e-6, "chain": 5e-6, "other": 4e-4}
 
 
 def estimate(sweep: Sweep, workers: int | None) -> str:
@@ -146,7 +150,8 @@ def estimate(sweep: Sweep, workers: int | None) -> str:
     except MintorqueError:
         return line
     steps = sample_count(e.task, e.scheme.ts, e.hold)
-    cost = STEP_SECONDS["compiled" if _batchable(e) else "other"]
+    kind = "other" if not _batchable(e) else "planar" if isinstance(e.robot, PlanarArm) else "chain"
+    cost = STEP_SECONDS[kind]
     seconds = sweep.size * steps * cost / max(workers, 1)
     return f"{line}, about {_duration(seconds)} on {workers} workers ({steps:,} steps each)"
 
@@ -172,7 +177,7 @@ def evaluate_chunk(sweep: Sweep, index: int) -> ChunkResult:
             built[len(rows) - 1] = build(parse_config(sweep.config(values)), name=f"run{run}")
         except Exception as error:  # a rollout that cannot be built is a row saying why
             rows[-1]["error"] = _failure(error)
-    groups: dict[tuple[tuple[float, ...], ...], list[int]] = {}
+    groups: dict[tuple[tuple[str, tuple[int, ...], bytes], ...], list[int]] = {}
     singles = []
     for i, e in built.items():
         if _batchable(e) and _in_batch_reach(e):
