@@ -21,3 +21,7 @@ def test_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert batch["cores"] >= 1 and batch["steps_per_s_1core"] > 0 and batch["steps_per_s_all"] > 0
     assert result["steps_per_rollout"] == 1823
     assert {"rollout_first_call_s", "batch_first_call_s", "from_cache"} <= set(result["compile"])
+    panda = result["arms"]["panda"]
+    assert set(panda["schemes"]) == set(result["schemes"]) and panda["steps_per_rollout"] == 1096
+    assert panda["pinocchio_mbp_us_per_step"] > 0 and panda["compiled_step_from_python_us"] > 0
+    assert panda["batch"]["steps_per_s_1core"] > 0

@@ -38,6 +38,30 @@ def test_pinocchio_mbp_step_equals_the_scheme(q: np.ndarray, qd: np.ndarray) -> 
     np.testing.assert_allclose(tau, want.tau, rtol=1e-8, atol=1e-8 * (1 + np.abs(want.tau).max()))
 
 
+@given(speeds(7))
+def test_pinocchio_mbp_step_equals_the_scheme_on_the_panda(qd: np.ndarray) -> None:
+    from mintorque.robots.urdf import PANDA_Q0_DEG, panda
+
+    arm = panda()
+    q = np.radians(PANDA_Q0_DEG) + 0.1 * qd
+    ref = TaskReference(arm.f(q), *np.random.default_rng(1).normal(size=(3, 3)))
+    scheme = Scheme("MBP", gravity_compensation=True)
+    want = scheme.step(arm, q, qd, ref)
+    got = pinocchio_mbp_step(
+        arm.model,
+        arm.model.createData(),
+        arm.frame,
+        q,
+        qd,
+        ref,
+        scheme.horizon,
+        axes=(0, 1, 2),
+        gravity_compensation=True,
+    )
+    for a, b in zip(got, (want.qdd, want.tau), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-8 * (1 + np.abs(b).max()))
+
+
 def test_pinocchio_arm_runs_a_scheme() -> None:
     """Any Robot works in the reference loop: the seed's MBP run through Pinocchio's terms."""
     from mintorque import LineTask, simulate

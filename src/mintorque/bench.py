@@ -1,10 +1,11 @@
 """`mintorque bench`: what a control step and a rollout cost, compiled, in NumPy and through Pinocchio.
 
 Every time is the median of repeated runs (`time.perf_counter`). A control step is measured inside
-a whole long-path rollout of the seed's 3R (1823 steps, metrics accumulated, no logging), so
-it includes the reference, the checks and the integration; the Pinocchio step is the MBP step as
-a Pinocchio user writes it (CRBA, Coriolis matrix, frame Jacobian and classical acceleration at
-q_k and at the preview state, NumPy for the rest), timed over the states of a seed run.
+a whole rollout (metrics accumulated, no logging): the seed's long path on its 3R (1823 steps) and
+the Panda's default line (1096 steps), so it includes the reference, the checks and the
+integration. The Pinocchio step is the MBP step as a Pinocchio user writes it (CRBA, Coriolis
+matrix, gravity, frame Jacobian and classical acceleration at q_k and at the preview state, NumPy
+for the rest), timed over the states of a run, as is the compiled step called from Python.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import os
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -44,14 +45,17 @@ def pinocchio_mbp_step(
     T: float,
     kp: float = SEED_KP,
     kd: float = SEED_KD,
+    axes: Sequence[int] = (0, 1),
+    gravity_compensation: bool = False,
 ) -> tuple[Array, Array]:
     """The MBP step (W = I, no damping, ω = 1) with Pinocchio's algorithms and NumPy for the rest.
 
-    Returns (q̈_k, τ_k); equal to `Scheme("MBP").step` on the same arm (tested).
+    The task is the frame's position on `axes`; with `gravity_compensation` the objective's
+    torques leave g out. Returns (q̈_k, τ_k); equal to `Scheme("MBP").step` on the same arm (tested).
     """
     import pinocchio as pin
 
-    axes = [0, 1]
+    axes = list(axes)
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
     S = pin.computeCoriolisMatrix(model, data, q, qd).copy()
@@ -70,7 +74,8 @@ def pinocchio_mbp_step(
     n = q.shape[0]
     Phi0 = np.hstack((M, np.zeros((n, n))))
     Phi1 = np.hstack((T * Sp, Mp))
-    e0, e1 = S @ qd + g, Sp @ qd + gp
+    gamma = 0.0 if gravity_compensation else 1.0
+    e0, e1 = S @ qd + gamma * g, Sp @ qd + gamma * gp
     Q = Phi0.T @ Phi0 + Phi1.T @ Phi1
     r = Phi0.T @ e0 + Phi1.T @ e1
     A = np.block([[J, np.zeros_like(J)], [Jp - J, Jp]])
@@ -105,27 +110,25 @@ def _machine() -> dict[str, Any]:
     }
 
 
-def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) -> dict[str, Any]:
-    """Measure everything `mintorque bench` reports; returns the JSON object it prints."""
-    import numba
+def _arm_bench(
+    robot: Any, task: LineTask, q0: Array, compensate: bool, repeat: int, pin_steps: int
+) -> dict[str, Any]:
+    """One arm: µs per step of each scheme inside compiled rollouts, the compiled step called from
+    Python and the Pinocchio + NumPy MBP step over the states of an MBP run, and the NumPy step."""
+    from mintorque.fast import CompiledStep, kernels
+    from mintorque.fast.simulate import arm_record, gains_record, joint_token, simulate_fast, window_record
+    from mintorque.robots.pinocchio import PinocchioArm, planar_model
+    from mintorque.simulation.loop import sample_count
 
-    from mintorque.fast import kernels
-    from mintorque.fast.simulate import arm_record, gains_record, run_batch, window_record
-    from mintorque.robots.pinocchio import planar_model
-    from mintorque.simulation.loop import sample_count, simulate
-
-    arm = PlanarArm.seed()
-    q0 = np.radians(SEED_Q0_DEG)
-    task = LineTask.seed("long", arm.f(q0))
-    K = sample_count(task, 1e-3)
-    record = arm_record(arm)
+    K, n, m = sample_count(task, 1e-3), robot.n, robot.m
+    record = arm_record(robot)
     line = kernels.Line(np.asarray(task.x0), np.asarray(task.direction), task.length, task.profile.accel)
-    e1, e2, ex = np.empty(0), np.empty((0, arm.n)), np.empty((0, 2))
-    logs, metrics = kernels.Logs(e1, e2, e2, e2, e2, ex, ex), np.zeros(kernels.N_SCALAR_METRICS + arm.n)
-    token = (0.0,) * arm.n
+    e1, e2, ex = np.empty(0), np.empty((0, n)), np.empty((0, m))
+    logs, metrics = kernels.Logs(e1, e2, e2, e2, e2, ex, ex), np.zeros(kernels.N_SCALAR_METRICS + n)
+    token = joint_token(robot)
 
     def rollout(name: str) -> Callable[[], object]:
-        scheme = Scheme(name)
+        scheme = Scheme(name, gravity_compensation=compensate)
         gains, window = gains_record(scheme), window_record(None, scheme.preview)
         return lambda: kernels.rollout(
             q0, line, K, scheme.ts, gains, window, record, False, logs, metrics, token
@@ -134,34 +137,105 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     start = time.perf_counter()
     rollout("MBP")()
     first_call = time.perf_counter() - start
-    stats = kernels.rollout.stats
-    from_cache = bool(sum(stats.cache_hits.values())) and not sum(stats.cache_misses.values())
-
     schemes = {}
     for name in SEED_ORDER:
         rollout(name)()  # compile or load this specialisation before timing
         seconds = _median_time(rollout(name), repeat)
         schemes[name] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
 
-    # the reference NumPy step and the Pinocchio step, over states of a seed run
-    scheme = Scheme("MBP")
-    run = simulate(arm, task, scheme, q0)
+    scheme = Scheme("MBP", gravity_compensation=compensate)
+    run = simulate_fast(robot, task, scheme, q0)
     picks = np.linspace(0, run.samples - 1, pin_steps).astype(int)
     states = [(run.q[k], run.qd[k], task.reference(run.t[k], scheme.horizon)) for k in picks]
-    model, frame = planar_model(arm)
+    if isinstance(robot, PinocchioArm):
+        model, frame, axes = robot.model, robot.frame, robot.axes
+    else:
+        (model, frame), axes = planar_model(robot), (0, 1)
     data = model.createData()
+    step = CompiledStep(robot, scheme)
 
     def pin_pass() -> None:
         for q, qd, ref in states:
-            pinocchio_mbp_step(model, data, frame, q, qd, ref, scheme.horizon)
+            pinocchio_mbp_step(
+                model, data, frame, q, qd, ref, scheme.horizon, axes=axes, gravity_compensation=compensate
+            )
+
+    def compiled_pass() -> None:
+        for q, qd, ref in states:
+            step(q, qd, ref)
 
     def numpy_pass() -> None:
         for q, qd, ref in states[:100]:
-            scheme.step(arm, q, qd, ref)
+            scheme.step(robot, q, qd, ref)
 
     pin_pass()
+    compiled_pass()
     pin_us = 1e6 * _median_time(pin_pass, max(3, repeat // 4)) / len(states)
-    numpy_us = 1e6 * _median_time(numpy_pass, 3) / 100
+    return {
+        "schemes": schemes,
+        "pinocchio_mbp_us_per_step": pin_us,
+        "compiled_step_from_python_us": 1e6 * _median_time(compiled_pass, max(3, repeat // 4)) / len(states),
+        "numpy_mbp_us_per_step": 1e6 * _median_time(numpy_pass, 3) / 100,
+        "speedup_vs_pinocchio": {name: pin_us / s["us_per_step"] for name, s in schemes.items()},
+        "steps_per_rollout": K,
+        "rollout_first_call_s": first_call,
+    }
+
+
+def _batch_bench(
+    robot: Any, task: LineTask, q0: Array, compensate: bool, size: int, repeat: int
+) -> dict[str, Any]:
+    """Steps per second of a batch of MBP rollouts from nearby starts, on one core and on all."""
+    import numba
+
+    from mintorque.fast.simulate import run_batch
+    from mintorque.simulation.loop import sample_count
+
+    rng = np.random.default_rng(0)
+    Q0 = q0 + np.radians(2.0) * rng.standard_normal((size, robot.n))
+    cores = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    u, L, A = np.asarray(task.direction), task.length, task.profile.accel
+
+    def batch(threads: int) -> Callable[[], object]:
+        return lambda: run_batch(robot, Q0, u, L, A, "MBP", threads=threads, gravity_compensation=compensate)
+
+    start = time.perf_counter()
+    batch(cores)()  # compile or load
+    first_call = time.perf_counter() - start
+    reps = max(3, repeat // 5)
+    steps = size * sample_count(task, 1e-3)
+    one = steps / _median_time(batch(1), reps)
+    every = steps / _median_time(batch(cores), reps)
+    return {
+        "cores": cores,
+        "rollouts": size,
+        "steps_per_s_1core": one,
+        "steps_per_s_all": every,
+        "scaling": every / one,
+        "first_call_s": first_call,
+    }
+
+
+def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) -> dict[str, Any]:
+    """Measure everything `mintorque bench` reports; returns the JSON object it prints.
+
+    The top-level keys are the seed's 3R; `arms` holds the same for the Panda.
+    """
+    import numba
+
+    from mintorque.experiment import build, parse_config
+    from mintorque.fast import kernels
+    from mintorque.simulation.loop import simulate
+
+    arm = PlanarArm.seed()
+    q0 = np.radians(SEED_Q0_DEG)
+    task = LineTask.seed("long", arm.f(q0))
+    planar = _arm_bench(arm, task, q0, False, repeat, pin_steps)
+    stats = kernels.rollout.stats
+    from_cache = bool(sum(stats.cache_hits.values())) and not sum(stats.cache_misses.values())
+    scheme = Scheme("MBP")
+    run = simulate(arm, task, scheme, q0)
+    picks = np.linspace(0, run.samples - 1, pin_steps).astype(int)
 
     # the bounded MBP step (the paper's limits, ProxSuite) over the states of a bounded run
     from mintorque.robots.planar import PAPER_TORQUE_LIMITS
@@ -179,44 +253,32 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
             bounded.step(arm, q, qd, ref)
 
     bounded_us = 1e6 * _median_time(bounded_pass, 3) / len(bounded_states)
+    batch = _batch_bench(arm, task, q0, False, batch_size, repeat)
 
-    # batch throughput: long-path MBP rollouts from nearby start configurations
-    rng = np.random.default_rng(0)
-    Q0 = q0 + np.radians(2.0) * rng.standard_normal((batch_size, arm.n))
-    cores = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-
-    def batch(threads: int) -> Callable[[], object]:
-        return lambda: run_batch(arm, Q0, line.u, task.length, task.profile.accel, "MBP", threads=threads)
-
-    start = time.perf_counter()
-    batch(cores)()  # compile or load
-    batch_first_call = time.perf_counter() - start
-    reps = max(3, repeat // 5)
-    steps = batch_size * K
-    one = steps / _median_time(batch(1), reps)
-    every = steps / _median_time(batch(cores), reps)
+    # the Panda's default experiment: its line in space, gravity compensated
+    p = build(parse_config({"robot": {"model": "panda"}}))
+    compensate = p.scheme.gravity_compensation
+    panda_row = _arm_bench(p.robot, p.task, p.q0, compensate, repeat, pin_steps)
+    panda_row["batch"] = _batch_bench(p.robot, p.task, p.q0, compensate, batch_size, repeat)
 
     return {
-        "schemes": schemes,
-        "pinocchio_mbp_us_per_step": pin_us,
-        "numpy_mbp_us_per_step": numpy_us,
+        "schemes": planar["schemes"],
+        "pinocchio_mbp_us_per_step": planar["pinocchio_mbp_us_per_step"],
+        "compiled_step_from_python_us": planar["compiled_step_from_python_us"],
+        "numpy_mbp_us_per_step": planar["numpy_mbp_us_per_step"],
         "bounded_mbp_us_per_step": bounded_us,
         "bounded_mbp_qp_fraction": sum(stage != "closed form" for stage in stages) / len(stages),
-        "speedup_vs_pinocchio": {name: pin_us / s["us_per_step"] for name, s in schemes.items()},
-        "batch": {
-            "cores": cores,
-            "rollouts": batch_size,
-            "steps_per_s_1core": one,
-            "steps_per_s_all": every,
-            "scaling": every / one,
-        },
+        "speedup_vs_pinocchio": planar["speedup_vs_pinocchio"],
+        "batch": {key: value for key, value in batch.items() if key != "first_call_s"},
+        "arms": {"panda": panda_row},
         "compile": {
-            "rollout_first_call_s": first_call,
-            "batch_first_call_s": batch_first_call,
+            "rollout_first_call_s": planar["rollout_first_call_s"],
+            "batch_first_call_s": batch["first_call_s"],
+            "panda_rollout_first_call_s": panda_row["rollout_first_call_s"],
             "from_cache": from_cache,
             "cache_dir": stats.cache_path,
         },
-        "steps_per_rollout": K,
+        "steps_per_rollout": planar["steps_per_rollout"],
         "repeat": repeat,
         "machine": _machine(),
         "versions": {"numba": numba.__version__, "numpy": np.__version__},

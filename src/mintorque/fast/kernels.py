@@ -108,7 +108,7 @@ def _record(arm) -> type | None:
     return getattr(arm, "instance_class", None) if isinstance(arm, types.BaseNamedTuple) else None
 
 
-@overload(terms, inline="always")
+@overload(terms)
 def _terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
     kind = _record(arm)
     if kind is Planar:
@@ -264,7 +264,7 @@ def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
     return True
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def make_workspace(arm, n):
     """The `Workspace` of an n-joint arm record, sized for a preview step: z = (q̈_k, q̈_k+1), 2m rows of A."""
     m = task_size(arm)
@@ -301,7 +301,7 @@ def make_workspace(arm, n):
     )
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok):
     """One step of a scheme (`Gains`) on an arm record: fill q̈_k and the real τ_k; False if the solve failed.
 
@@ -379,7 +379,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
     return True
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
     """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.schemes.window`.
 

@@ -28,6 +28,13 @@ from mintorque.tasks.reference import TaskReference
 ArmRecord = Planar | Chain
 
 
+def joint_token(robot: Robot) -> Any:
+    """What the kernels read n from (`len(token)`): a tuple of n values for a planar arm, so that
+    n is a compile-time constant and every small loop is unrolled; an array for other arms, whose
+    longer loops gain little from unrolling and would cost much more compile time."""
+    return (0.0,) * robot.n
+
+
 def supports(robot: Robot) -> bool:
     """Whether the compiled path has kernels for this robot: planar arms, and Pinocchio models
     whose joints are all revolute or prismatic (every URDF arm mintorque loads)."""
@@ -118,7 +125,7 @@ def simulate_fast(
         True,
         logs,
         metrics,
-        (0.0,) * n,
+        joint_token(robot),
     )
     if progress is not None:
         progress(kept)
@@ -156,7 +163,7 @@ def _start_kinematics(robot: Robot, q0: Array) -> tuple[Array, Array]:
     if not isinstance(robot, PlanarArm):
         B, n = q0.shape
         x0, J = np.empty((B, robot.m)), np.empty((B, robot.m, n))
-        kernels.start_kinematics(q0, arm_record(robot), x0, J, (0.0,) * n)
+        kernels.start_kinematics(q0, arm_record(robot), x0, J, joint_token(robot))
         return x0, J
     theta = np.cumsum(q0, axis=1)
     lengths = np.asarray(robot.lengths)
@@ -300,7 +307,7 @@ def run_batch(
         wk, wk1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
         gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj)
         lines = kernels.Line(x0, u, L, A)
-        kernels.batch(q0, lines, samples, ts_, gains, window_record(window, p), arm, out, (0.0,) * n)
+        kernels.batch(q0, lines, samples, ts_, gains, window_record(window, p), arm, out, joint_token(robot))
     finally:
         numba.set_num_threads(previous)
     columns: dict[str, np.ndarray] = {
@@ -318,31 +325,30 @@ class CompiledStep:
     """A scheme's control step run by the compiled kernel, for a loop of one's own (see `supports`).
 
     `CompiledStep(robot, scheme)(q, qd, ref)` returns the same `Step` as `scheme.step(robot, q, qd, ref)`
-    (to round-off); the workspace is allocated once, here.
+    (to round-off); the records the kernel reads are built once, here.
     """
 
     def __init__(self, robot: Robot, scheme: Scheme) -> None:
         self.robot, self.scheme = robot, scheme
         self._arm = arm_record(robot)
         self._gains = gains_record(scheme)
-        self._ws = kernels.make_workspace(self._arm, robot.n)
-        self._token = (0.0,) * robot.n
+        self._token = joint_token(robot)
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
-        qdd, tau = np.empty(self.robot.n), np.empty(self.robot.n)
-        ok = kernels.control_step(
+        n = self.robot.n
+        qdd, tau = np.empty(n), np.empty(n)
+        ok = kernels.step(
             np.ascontiguousarray(q, dtype=float),
             np.ascontiguousarray(qd, dtype=float),
-            np.asarray(ref.x, dtype=float),
-            np.asarray(ref.xd, dtype=float),
-            np.asarray(ref.xdd, dtype=float),
-            np.asarray(ref.xdd_preview, dtype=float),
+            np.ascontiguousarray(ref.x, dtype=float),
+            np.ascontiguousarray(ref.xd, dtype=float),
+            np.ascontiguousarray(ref.xdd, dtype=float),
+            np.ascontiguousarray(ref.xdd_preview, dtype=float),
             T,
             self._gains,
             self._arm,
-            self._ws,
             qdd,
             tau,
             self._token,

@@ -70,7 +70,7 @@ def print_table(rows: Sequence[dict[str, Any]], title: str, console: Console | N
 
 
 def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
-    """The benchmark as two tables: per scheme, and batch throughput."""
+    """The benchmark as tables: per scheme on the 3R, batch throughput, per scheme on the Panda."""
     console = console or Console()
     pin_us = result["pinocchio_mbp_us_per_step"]
     table = Table(
@@ -100,6 +100,30 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     batch.add_row("1", f"{b['steps_per_s_1core']:,.0f}", f"{b['steps_per_s_1core'] / per:,.0f}")
     batch.add_row(str(b["cores"]), f"{b['steps_per_s_all']:,.0f}", f"{b['steps_per_s_all'] / per:,.0f}")
     console.print(batch)
+    arm = result["arms"]["panda"]
+    pin_panda = arm["pinocchio_mbp_us_per_step"]
+    panda = Table(
+        title=f"control step, Franka Panda (7 joints), its default line ({arm['steps_per_rollout']} steps)",
+        header_style="bold",
+    )
+    for header in ("scheme", "µs / step", "rollouts / s", "× faster than Pinocchio MBP"):
+        panda.add_column(header, justify="right")
+    for name, row in arm["schemes"].items():
+        panda.add_row(
+            name,
+            f"{row['us_per_step']:.3f}",
+            f"{row['rollouts_per_s']:,.0f}",
+            f"{pin_panda / row['us_per_step']:,.0f}",
+        )
+    panda.add_row("MBP, CompiledStep from Python", f"{arm['compiled_step_from_python_us']:.2f}", "", "")
+    panda.add_row("MBP, Pinocchio + NumPy", f"{pin_panda:.1f}", "", "1")
+    panda.add_row("MBP, NumPy reference", f"{arm['numpy_mbp_us_per_step']:.1f}", "", "")
+    console.print(panda)
+    pb = arm["batch"]
+    console.print(
+        f"Panda batch of {pb['rollouts']} MBP rollouts: {pb['steps_per_s_1core']:,.0f} steps/s on 1 core, "
+        f"{pb['steps_per_s_all']:,.0f} on {pb['cores']} ({pb['scaling']:.2f}×)"
+    )
     c, m = result["compile"], result["machine"]
     origin = "loaded from the cache" if c["from_cache"] else "compiled"
     console.print(
