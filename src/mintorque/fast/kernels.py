@@ -380,6 +380,14 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, qdd, tau, ntok):
+    """`control_step` with a workspace of its own, for calls from Python: allocating the small
+    arrays here costs less than passing a workspace's 28 arrays in from Python."""
+    ws = make_workspace(arm, len(ntok))
+    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
     """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.schemes.window`.
 
