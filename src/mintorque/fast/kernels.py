@@ -29,8 +29,10 @@ from mintorque.tasks.line import bang_bang
 #: a scheme: W = M⁻ʷ (weight 0, 1, 2), a previewed step or not, damping d, weights ω_k and ω_k+1,
 #: task gains K_P, K_D, and γ, the share of gravity in the objective's torque (0 when compensated)
 Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj"])
-#: the preview window: p, or the policy (θ, p_min, p_max) when `variable`
-Window = namedtuple("Window", ["p", "theta", "p_min", "p_max", "variable"])
+#: a fixed preview window p
+Fixed = namedtuple("Fixed", ["p"])
+#: a window that changes from step to step: the policy (θ, p_min, p_max); p is its value at rest
+Window = namedtuple("Window", ["p", "theta", "p_min", "p_max"])
 #: the task: x_d = x0 + s(t) u, s the bang-bang profile of length L and peak acceleration A
 Line = namedtuple("Line", ["x0", "u", "L", "A"])
 #: what a rollout records at each sample (empty arrays when it records nothing)
@@ -139,6 +141,39 @@ def _new_scratch(arm, n):
         return lambda arm, n: np.empty((SCRATCH_ROWS, n))
     if kind is Chain:
         return lambda arm, n: np.zeros((n, SCRATCH_COLUMNS))
+    return None
+
+
+def window_at(window, q, qd, t_left, accel, ts, arm, ws, ntok):
+    """p_k: a `Fixed` window's p, or a `Window` policy's choice (`window_policy`)."""
+    raise NotImplementedError("compiled only")
+
+
+def window_row(window, i):
+    """The window of rollout i of a batch, whose `p` holds one value per rollout."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(window_at)
+def _window_at(window, q, qd, t_left, accel, ts, arm, ws, ntok):
+    # a fixed window is its own type, so that a rollout with one never compiles the policy
+    kind = _record(window)
+    if kind is Fixed:
+        return lambda window, q, qd, t_left, accel, ts, arm, ws, ntok: window.p
+    if kind is Window:
+        return lambda window, q, qd, t_left, accel, ts, arm, ws, ntok: window_policy(
+            q, qd, t_left, accel, ts, window, arm, ws, ntok
+        )
+    return None
+
+
+@overload(window_row, inline="always")
+def _window_row(window, i):
+    kind = _record(window)
+    if kind is Fixed:
+        return lambda window, i: Fixed(window.p[i])
+    if kind is Window:
+        return lambda window, i: Window(window.p[i], window.theta, window.p_min, window.p_max)
     return None
 
 
@@ -424,11 +459,11 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
     for `samples` samples of T_s = ts.
 
     Fills `metrics` (see the column constants) and, when `record`, the `Logs`. Returns the number
-    of samples kept (fewer than `samples` when the run diverged). With `window.variable` (and a
-    preview scheme) the window p_k comes from the policy at each step, else p_k = window.p.
+    of samples kept (fewer than `samples` when the run diverged). With a `Window` (and a
+    preview scheme) the window p_k comes from the policy at each step; with a `Fixed` one p_k = p.
     """
     x0, u, L, Aacc = line.x0, line.u, line.L, line.A
-    preview, p, variable = gains.preview, window.p, window.variable
+    preview = gains.preview
     n = q0.shape[0]
     ws = make_workspace(arm, n)
     m = task_size(arm)
@@ -455,9 +490,9 @@ def rollout(q0, line, samples, ts, gains, window, arm, record, logs, metrics, nt
             diverged = True
             break
         t = k * ts
-        pk = p
-        if variable and preview:
-            pk = window_policy(q, qd, Tf - t, Aacc, ts, window, arm, ws, ntok)
+        pk = window.p
+        if preview:
+            pk = window_at(window, q, qd, Tf - t, Aacc, ts, arm, ws, ntok)
         T = pk * ts if preview else 0.0
         s, sd, sdd = bang_bang(t, L, Aacc)
         sdd_prev = bang_bang(t + T, L, Aacc)[2]
@@ -534,7 +569,8 @@ def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
     """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept.
 
     `lines` and `gains` hold one value per rollout in each field (arrays of B), as do `samples`
-    and `ts`; one window policy for all rollouts, whose `p` is each one's fixed window (B).
+    and `ts`; one window for all rollouts (`Fixed` or a `Window` policy) whose `p` holds one value
+    per rollout (B).
     """
     B, n = Q0.shape
     m = task_size(arm)
@@ -559,5 +595,5 @@ def batch(Q0, lines, samples, ts, gains, window, arm, out, ntok):
             gains.kd[bi],
             gains.gobj[bi],
         )
-        w = Window(window.p[bi], window.theta, window.p_min, window.p_max, window.variable)
+        w = window_row(window, bi)
         rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, False, empty, out[bi], ntok)

@@ -68,12 +68,12 @@ def arm_record(robot: Robot) -> ArmRecord:
     raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
 
 
-def window_record(window: WindowPolicy | None, p: Any) -> kernels.Window:
-    """The kernels' `Window`: the fixed p (one value, or one per rollout), and the policy's
-    (θ, p_min, p_max) when it changes the window (variable)."""
+def window_record(window: WindowPolicy | None, p: Any) -> kernels.Fixed | kernels.Window:
+    """The kernels' window: `Fixed` p (one value, or one per rollout), or a `Window` with the
+    policy's (θ, p_min, p_max) when it changes the window from step to step."""
     if window is None or window.constant:
-        return kernels.Window(p, np.zeros(5), 1, 1, False)
-    return kernels.Window(p, np.asarray(window.theta, dtype=float), window.p_min, window.p_max, True)
+        return kernels.Fixed(p)
+    return kernels.Window(p, np.asarray(window.theta, dtype=float), window.p_min, window.p_max)
 
 
 def gains_record(scheme: Scheme) -> kernels.Gains:
