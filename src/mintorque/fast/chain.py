@@ -408,3 +408,41 @@ def chain_record(robot: Any) -> Chain:
         np.array(frame.placement.translation, dtype=float),
         np.asarray(robot.axes, dtype=np.int64),
     )
+
+
+def pack(record: Chain) -> tuple[np.ndarray, np.ndarray]:
+    """A `Chain` as one float array and one integer array (see `unpack`): two arguments instead
+    of thirteen for a call from Python, whose cost is per argument."""
+    floats = [record.axis, record.rot, record.pos, record.mass, record.com, record.inertia]
+    floats += [record.grav, record.frame_rot, record.frame_pos]
+    ints = [record.parent, record.kind, np.array([record.frame_joint]), record.axes]
+    return (
+        np.concatenate([np.ravel(a).astype(float) for a in floats]),
+        np.concatenate([np.ravel(a).astype(np.int64) for a in ints]),
+    )
+
+
+@njit(**OPTIONS)
+def unpack(floats, ints, n):
+    """The `Chain` of n joints that `pack` wrote, as views of its two arrays."""
+    a = 3 * n
+    b = a + 9 * n
+    c = b + 3 * n
+    d = c + n
+    e = d + 3 * n
+    f = e + 9 * n
+    return Chain(
+        ints[:n],
+        ints[n : 2 * n],
+        floats[:a].reshape((n, 3)),
+        floats[a:b].reshape((n, 3, 3)),
+        floats[b:c].reshape((n, 3)),
+        floats[c:d],
+        floats[d:e].reshape((n, 3)),
+        floats[e:f].reshape((n, 3, 3)),
+        floats[f : f + 3],
+        ints[2 * n],
+        floats[f + 3 : f + 12].reshape((3, 3)),
+        floats[f + 12 : f + 15],
+        ints[2 * n + 1 :],
+    )

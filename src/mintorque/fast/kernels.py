@@ -20,7 +20,9 @@ from numba import njit, prange, types
 from numba.extending import overload
 
 from mintorque.fast.chain import SCRATCH_COLUMNS, Chain, chain_terms
+from mintorque.fast.chain import unpack as unpack_chain
 from mintorque.fast.planar import SCRATCH_ROWS, Planar, planar_terms
+from mintorque.fast.planar import unpack as unpack_planar
 from mintorque.metrics import METRIC_NAMES
 from mintorque.schemes.window import window_size
 from mintorque.simulation.loop import DIVERGENCE_SPEED
@@ -101,8 +103,8 @@ def task_size(arm):
     raise NotImplementedError("compiled only")
 
 
-def new_scratch(arm, n):
-    """The scratch array of the arm's `terms`."""
+def scratch_shape(arm, n):
+    """The shape of the scratch array of the arm's `terms`."""
     raise NotImplementedError("compiled only")
 
 
@@ -134,13 +136,13 @@ def _task_size(arm):
     return None
 
 
-@overload(new_scratch, inline="always")
-def _new_scratch(arm, n):
+@overload(scratch_shape, inline="always")
+def _scratch_shape(arm, n):
     kind = _record(arm)
     if kind is Planar:
-        return lambda arm, n: np.empty((SCRATCH_ROWS, n))
+        return lambda arm, n: (SCRATCH_ROWS, n)
     if kind is Chain:
-        return lambda arm, n: np.zeros((n, SCRATCH_COLUMNS))
+        return lambda arm, n: (n, SCRATCH_COLUMNS)
     return None
 
 
@@ -300,40 +302,96 @@ def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def make_workspace(arm, n):
-    """The `Workspace` of an n-joint arm record, sized for a preview step: z = (q̈_k, q̈_k+1), 2m rows of A."""
+def workspace_shapes(arm, n):
+    """The shapes of the `Workspace` fields of an n-joint arm record (vectors as k × 1), sized
+    for a preview step: z = (q̈_k, q̈_k+1) and 2m rows of A."""
     m = task_size(arm)
     nz, mz = 2 * n, 2 * m
-    return Workspace(
-        np.empty((n, n)),
-        np.empty((n, n)),
-        np.empty(n),
-        np.empty((m, n)),
-        np.empty(m),
-        np.empty(m),
-        np.empty((n, n)),
-        np.empty((n, n)),
-        np.empty(n),
-        np.empty((m, n)),
-        np.empty(m),
-        np.empty(m),
-        new_scratch(arm, n),
-        np.zeros((nz, nz)),
-        np.zeros(nz),
-        np.zeros((mz, nz)),
-        np.zeros(mz),
-        np.zeros((n, nz)),
-        np.zeros(n),
-        np.zeros((n, nz + 1)),
-        np.zeros((n, n)),
-        np.zeros((nz, nz)),
-        np.zeros((nz, mz + 1)),
-        np.zeros((mz, mz + 1)),
-        np.zeros((mz, mz)),
-        np.zeros(nz),
-        np.empty(n),
-        np.empty(5),
+    return (
+        (n, n),
+        (n, n),
+        (n, 1),
+        (m, n),
+        (m, 1),
+        (m, 1),
+        (n, n),
+        (n, n),
+        (n, 1),
+        (m, n),
+        (m, 1),
+        (m, 1),
+        scratch_shape(arm, n),
+        (nz, nz),
+        (nz, 1),
+        (mz, nz),
+        (mz, 1),
+        (n, nz),
+        (n, 1),
+        (n, nz + 1),
+        (n, n),
+        (nz, nz),
+        (nz, mz + 1),
+        (mz, mz + 1),
+        (mz, mz),
+        (nz, 1),
+        (n, 1),
+        (5, 1),
     )
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def workspace_size(arm, n):
+    """The floats of a `Workspace` (see `workspace_in`)."""
+    size = 0
+    for shape in workspace_shapes(arm, n):
+        size += shape[0] * shape[1]
+    return size
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def workspace_in(buf, arm, n):
+    """The `Workspace` of an n-joint arm record as views of one zeroed float array of
+    `workspace_size` floats: one allocation, or none when the caller keeps the array."""
+    sh = workspace_shapes(arm, n)
+    o = np.zeros(len(sh) + 1, dtype=np.int64)
+    for i in range(len(sh)):
+        o[i + 1] = o[i] + sh[i][0] * sh[i][1]
+    return Workspace(
+        buf[o[0] : o[1]].reshape(sh[0]),
+        buf[o[1] : o[2]].reshape(sh[1]),
+        buf[o[2] : o[3]],
+        buf[o[3] : o[4]].reshape(sh[3]),
+        buf[o[4] : o[5]],
+        buf[o[5] : o[6]],
+        buf[o[6] : o[7]].reshape(sh[6]),
+        buf[o[7] : o[8]].reshape(sh[7]),
+        buf[o[8] : o[9]],
+        buf[o[9] : o[10]].reshape(sh[9]),
+        buf[o[10] : o[11]],
+        buf[o[11] : o[12]],
+        buf[o[12] : o[13]].reshape(sh[12]),
+        buf[o[13] : o[14]].reshape(sh[13]),
+        buf[o[14] : o[15]],
+        buf[o[15] : o[16]].reshape(sh[15]),
+        buf[o[16] : o[17]],
+        buf[o[17] : o[18]].reshape(sh[17]),
+        buf[o[18] : o[19]],
+        buf[o[19] : o[20]].reshape(sh[19]),
+        buf[o[20] : o[21]].reshape(sh[20]),
+        buf[o[21] : o[22]].reshape(sh[21]),
+        buf[o[22] : o[23]].reshape(sh[22]),
+        buf[o[23] : o[24]].reshape(sh[23]),
+        buf[o[24] : o[25]].reshape(sh[24]),
+        buf[o[25] : o[26]],
+        buf[o[26] : o[27]],
+        buf[o[27] : o[28]],
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def make_workspace(arm, n):
+    """A new `Workspace` of an n-joint arm record (`workspace_in` of a new array)."""
+    return workspace_in(np.zeros(workspace_size(arm, n)), arm, n)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
@@ -415,11 +473,31 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, qdd, tau, ntok):
-    """`control_step` with a workspace of its own, for calls from Python: allocating the small
-    arrays here costs less than passing a workspace's 28 arrays in from Python."""
-    ws = make_workspace(arm, len(ntok))
-    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok)
+def packed_gains(v):
+    """The `Gains` that `v` = (weight, preview, d, ω_k, ω_k+1, K_P, K_D, γ) holds as floats."""
+    return Gains(np.int64(v[0]), v[1] != 0.0, v[2], v[3], v[4], v[5], v[6], v[7])
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def chain_step(q, qd, ref, T, gains, floats, ints, buf, qdd, tau, ntok):
+    """`control_step` on a packed `Chain` (`chain.pack`) with packed gains, the workspace in `buf`
+    (`workspace_in`) and ref = (x_d, ẋ_d, ẍ_d, ẍ_d(t + T)) as rows: the call from Python with the
+    fewest arguments, as each costs time to pass."""
+    arm = unpack_chain(floats, ints, len(ntok))
+    ws = workspace_in(buf, arm, len(ntok))
+    return control_step(
+        q, qd, ref[0], ref[1], ref[2], ref[3], T, packed_gains(gains), arm, ws, qdd, tau, ntok
+    )
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def planar_step(q, qd, ref, T, gains, floats, buf, qdd, tau, ntok):
+    """`chain_step` for a packed `Planar` (`planar.pack`)."""
+    arm = unpack_planar(floats, len(ntok))
+    ws = workspace_in(buf, arm, len(ntok))
+    return control_step(
+        q, qd, ref[0], ref[1], ref[2], ref[3], T, packed_gains(gains), arm, ws, qdd, tau, ntok
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})

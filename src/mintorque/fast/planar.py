@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 #: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
@@ -76,3 +77,16 @@ def planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
         px += length[k] * ct[k]
         py += length[k] * st[k]
     x[0], x[1] = px, py
+
+
+def pack(record: Planar) -> np.ndarray:
+    """A `Planar` as one float array (see `unpack`)."""
+    return np.concatenate([np.asarray(a, dtype=float) for a in record])
+
+
+@njit(cache=True)
+def unpack(floats, n):
+    """The `Planar` of n links that `pack` wrote, as views of its array."""
+    return Planar(
+        floats[:n], floats[n : 2 * n], floats[2 * n : 3 * n], floats[3 * n : 4 * n], floats[4 * n :]
+    )

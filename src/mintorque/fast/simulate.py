@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
-from mintorque.fast import kernels
+from mintorque.fast import chain, kernels, planar
 from mintorque.fast.chain import Chain, chain_record
 from mintorque.fast.planar import Planar
 from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
@@ -330,29 +330,28 @@ class CompiledStep:
 
     def __init__(self, robot: Robot, scheme: Scheme) -> None:
         self.robot, self.scheme = robot, scheme
-        self._arm = arm_record(robot)
-        self._gains = gains_record(scheme)
+        record = arm_record(robot)
+        gains = np.array(gains_record(scheme), dtype=float)
         self._token = joint_token(robot)
+        self._ref = np.empty((4, robot.m))
+        # the records packed into a few arrays: a call from Python costs time per argument
+        self._kernel: Any
+        self._args: tuple[np.ndarray, ...]
+        buf = np.zeros(kernels.workspace_size(record, robot.n))
+        if isinstance(record, Chain):
+            self._kernel, self._args = kernels.chain_step, (gains, *chain.pack(record), buf)
+        else:
+            self._kernel, self._args = kernels.planar_step, (gains, planar.pack(record), buf)
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         n = self.robot.n
+        rows = self._ref
+        rows[0], rows[1], rows[2], rows[3] = ref.x, ref.xd, ref.xdd, ref.xdd_preview
         qdd, tau = np.empty(n), np.empty(n)
-        ok = kernels.step(
-            np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(qd, dtype=float),
-            np.ascontiguousarray(ref.x, dtype=float),
-            np.ascontiguousarray(ref.xd, dtype=float),
-            np.ascontiguousarray(ref.xdd, dtype=float),
-            np.ascontiguousarray(ref.xdd_preview, dtype=float),
-            T,
-            self._gains,
-            self._arm,
-            qdd,
-            tau,
-            self._token,
-        )
-        if not ok:
+        q = np.ascontiguousarray(q, dtype=float)
+        qd = np.ascontiguousarray(qd, dtype=float)
+        if not self._kernel(q, qd, rows, T, *self._args, qdd, tau, self._token):
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
         return Step(qdd, tau)
