@@ -390,8 +390,40 @@ def workspace_in(buf, arm, n):
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def make_workspace(arm, n):
-    """A new `Workspace` of an n-joint arm record (`workspace_in` of a new array)."""
-    return workspace_in(np.zeros(workspace_size(arm, n)), arm, n)
+    """A new `Workspace` of an n-joint arm record, each field its own array (which the compiler
+    knows do not overlap, unlike the views of `workspace_in`)."""
+    m = task_size(arm)
+    nz, mz = 2 * n, 2 * m
+    return Workspace(
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((m, n)),
+        np.empty(m),
+        np.empty(m),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty(n),
+        np.empty((m, n)),
+        np.empty(m),
+        np.empty(m),
+        np.zeros(scratch_shape(arm, n)),
+        np.zeros((nz, nz)),
+        np.zeros(nz),
+        np.zeros((mz, nz)),
+        np.zeros(mz),
+        np.zeros((n, nz)),
+        np.zeros(n),
+        np.zeros((n, nz + 1)),
+        np.zeros((n, n)),
+        np.zeros((nz, nz)),
+        np.zeros((nz, mz + 1)),
+        np.zeros((mz, mz + 1)),
+        np.zeros((mz, mz)),
+        np.zeros(nz),
+        np.empty(n),
+        np.empty(5),
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
