@@ -9,7 +9,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pyarrow as pa
@@ -29,6 +29,7 @@ from mintorque.sweeps import (
 )
 from mintorque.sweeps import chunks as sweep_chunks
 from mintorque.sweeps import executors as sweep_executors
+from mintorque.sweeps.chunks import ChunkResult
 from mintorque.sweeps.store import SweepError, init_folder, write_chunk
 
 EXAMPLES = Path(__file__).parent.parent / "examples" / "sweeps"
@@ -322,20 +323,31 @@ def test_dask_worker_killed_mid_sweep(
     assert runs_once(tmp_path / "dask", 300).equals(local)
 
 
+def _killing(victim: int, marker: Path, every_time: bool = False) -> Callable[[Sweep, int], ChunkResult]:
+    """`evaluate_chunk`, except that chunk `victim` kills the worker process running it (SIGKILL),
+    the first time only (the dead worker's pid then in `marker`) or every time. A closure: Dask
+    sends it to the workers by value."""
+
+    def evaluate(sweep: Sweep, index: int) -> ChunkResult:
+        if index == victim and (every_time or not marker.exists()):
+            marker.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return evaluate_chunk(sweep, index)
+
+    return evaluate
+
+
 @pytest.mark.slow  # worker processes and clusters started and killed
-def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_path: Path) -> None:
+def test_local_worker_killed_mid_sweep(
+    small: tuple[Sweep, Path, pa.Table], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     sweep, _, local = small
-    killed: list[int] = []
-    pids: set[int] = set()
-
-    def kill_one(done: ChunkDone) -> None:
-        pids.add(done.pid)
-        if not killed:
-            os.kill(done.pid, signal.SIGKILL)
-            killed.append(done.pid)
-
-    summary = run_sweep(sweep, tmp_path / "out", workers=2, on_chunk=kill_one)
-    assert summary.computed == 300 and len(pids) > 2  # the broken pool was restarted
+    marker = tmp_path / "killed"
+    monkeypatch.setattr(sweep_executors, "evaluate_chunk", _killing(5, marker))
+    by: dict[int, int] = {}
+    summary = run_sweep(sweep, tmp_path / "out", workers=2, on_chunk=lambda d: by.update({d.index: d.pid}))
+    assert marker.exists() and summary.computed == 300
+    assert by[5] != int(marker.read_text())  # the chunk the dead worker was running, run again
     assert runs_once(tmp_path / "out", 300).equals(local)
 
 

@@ -42,7 +42,7 @@ def sweep(
     from mintorque.sweeps.spec import load_sweep
 
     if cluster is not None and workers is not None:
-        raise click.UsageError("--workers is for the local pool; a cluster runs on its own workers")
+        raise click.UsageError("--workers is for the local cluster; a cluster runs on its own workers")
     spec = load_sweep(sweep_file)
     out = out or Path("sweeps") / spec.name
     check_new_folder(out, [sweep_file, *spec.inputs])

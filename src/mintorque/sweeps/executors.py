@@ -1,103 +1,125 @@
-"""Where a sweep's chunks run: a local process pool (restarted when a worker dies) or a Dask
-cluster (which reruns a dead worker's tasks), with at most `IN_FLIGHT` chunks per worker."""
+"""Where a sweep's chunks run: a Dask cluster, the user's (`connect`) or one of worker processes
+on this machine (`local_cluster`), at most `IN_FLIGHT` chunks per worker thread in flight. Both
+go through `_dask_results`: a worker that dies has its chunks rerun by the scheduler (on the local
+cluster its nanny starts a new one), and a chunk that was running on more dead workers than
+Dask's `distributed.scheduler.allowed-failures` stops the sweep."""
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import os
 import signal
 import threading
-import time
-from collections import Counter
 from collections.abc import Generator, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
-from itertools import chain
+from contextlib import ExitStack, contextmanager
+from multiprocessing import resource_tracker
 from typing import TYPE_CHECKING, Any
 
+from mintorque.sweeps import local_worker
 from mintorque.sweeps.chunks import ChunkResult, evaluate_chunk
 from mintorque.sweeps.spec import Sweep
 from mintorque.sweeps.store import SweepError
 
 if TYPE_CHECKING:
-    from distributed import Client
+    from distributed import Client, LocalCluster
 
 
 CONNECT_TIMEOUT = 5.0
-#: chunks in flight per worker
+#: chunks in flight per worker thread
 IN_FLIGHT = 2
-#: a chunk in flight when this many local pools broke stops the sweep
-MAX_POOL_BREAKS = 3
+#: how long a local worker is given to exit on its own when the cluster stops [s]
+STOP_SECONDS = 0.2
 
 
-def _start_worker(parent: int) -> None:
-    """Local workers leave Ctrl-C to the parent, which stops them, and exit when it is gone (killed)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM that come during the block take effect at its end: a cluster whose start
+    or stop is cut short cannot be closed any more. (Signals are the main thread's only.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
 
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(1)
+    def hold(signum: int, frame: object) -> None:
+        held.append(signum)
 
-    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    # terminate the workers: shutdown() alone would wait for the chunks they are running
-    for process in list(getattr(pool, "_processes", {}).values()):
-        process.terminate()
-    pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _local_results(sweep: Sweep, pending: Iterator[int], workers: int) -> Generator[ChunkResult]:
-    """Chunks computed by a pool of `workers` processes, as they finish; a broken pool is restarted."""
-    import multiprocessing
-
-    context = multiprocessing.get_context("spawn")
-
-    def start() -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(
-            workers, mp_context=context, initializer=_start_worker, initargs=(os.getpid(),)
-        )
-
-    pool = start()
-    running: dict[Future[ChunkResult], int] = {}
-    breaks: Counter[int] = Counter()
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s, handler in previous.items():
+        if handler is not signal.SIG_IGN:
+            signal.signal(s, hold)
     try:
-        while True:
-            while len(running) < IN_FLIGHT * workers and (index := next(pending, None)) is not None:
-                running[pool.submit(evaluate_chunk, sweep, index)] = index
-            if not running:
-                return
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            if not any(isinstance(f.exception(), BrokenProcessPool) for f in done):
-                for future in done:
-                    del running[future]
-                    yield future.result()
-                continue
-            # a worker died: the pool is broken and every chunk in flight without a result is lost
-            wait(running)
-            lost = []
-            for future, index in running.items():
-                if future.exception() is None:
-                    yield future.result()
-                elif isinstance(future.exception(), BrokenProcessPool):
-                    lost.append(index)
-                else:
-                    future.result()
-            running.clear()
-            for index in lost:
-                breaks[index] += 1
-                if breaks[index] >= MAX_POOL_BREAKS:
-                    runs = sweep.chunk_runs(index)
-                    raise SweepError(
-                        f"chunk {index} (runs {runs.start}–{runs.stop - 1}): a worker process died "
-                        f"{MAX_POOL_BREAKS} times while it was running"
-                    )
-            _stop_pool(pool)
-            pool = start()
-            pending = chain(lost, pending)
+        yield
     finally:
-        _stop_pool(pool)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if held:  # what the signal does now (KeyboardInterrupt, Terminated), before any error
+            signal.raise_signal(held[0])
+
+
+def _stop(cluster: LocalCluster) -> None:
+    """Stop the workers of `cluster` (a chunk still running is given up after `STOP_SECONDS`:
+    the sweep is over), then the cluster."""
+
+    async def stop_workers() -> None:
+        nannies = list(cluster.workers.values())
+        await asyncio.gather(*(n.close(timeout=STOP_SECONDS) for n in nannies), return_exceptions=True)
+
+    with _signals_held():
+        try:
+            cluster.sync(stop_workers)
+        finally:
+            cluster.close()
+
+
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread during the block: the threads started in it inherit the mask,
+    and so do the processes they start (Dask's event loop thread starts the worker processes,
+    then and when it restarts one), which never see the Ctrl-C the terminal sends to the whole
+    process group, not even while they start."""
+    if not hasattr(signal, "pthread_sigmask"):  # not on POSIX: the workers' preload does it
+        yield
+        return
+    # started now: starting it later unblocks SIGINT in the thread that does (Dask's event loop)
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextmanager
+def local_cluster(workers: int) -> Iterator[Client]:
+    """A client of a Dask cluster of `workers` single-threaded processes on this machine, stopped
+    when the block is left for whatever reason (done, an error, Ctrl-C, SIGTERM).
+
+    Listens on 127.0.0.1 only, with no dashboard, no memory limit (as plain processes have) and
+    no log lines. The workers leave Ctrl-C to this process (SIGINT blocked from their start, and
+    ignored by `local_worker`) and exit when it dies (Dask's worker processes watch a pipe that
+    their parent holds open).
+    """
+    from distributed import Client, LocalCluster
+
+    with ExitStack() as stack:
+        with _signals_held():
+            with _sigint_blocked():
+                cluster = LocalCluster(
+                    n_workers=workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                    # its HTTP server (health, metrics) on a free port, not 8787 with a warning if taken
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    silence_logs=logging.CRITICAL,
+                    memory_limit=0,
+                    preload=[local_worker.__name__],
+                )
+            stack.callback(_stop, cluster)
+            client = stack.enter_context(Client(cluster, set_as_default=False))
+        yield client
 
 
 def _is_address(address: str) -> bool:
@@ -134,35 +156,39 @@ def connect(address: str, timeout: float | None = None) -> Client:
 
 
 def _dask_results(sweep: Sweep, pending: Iterator[int], client: Client) -> Generator[ChunkResult]:
-    """Chunks computed on a Dask cluster, as they finish; the scheduler reruns a dead worker's tasks."""
+    """Chunks computed on a Dask cluster, as they finish; the scheduler reruns a dead worker's
+    tasks, and SweepError names the chunk that was running on too many of them."""
     from distributed import KilledWorker, as_completed
 
     slots = IN_FLIGHT * max(1, sum(client.nthreads().values()))
     prefix = f"mintorque-sweep-{sweep.digest[:16]}"
+    live: dict[Any, int] = {}
 
     def submit(index: int) -> Any:
-        return client.submit(evaluate_chunk, sweep, index, key=f"{prefix}-{index}", pure=False)
+        future = client.submit(evaluate_chunk, sweep, index, key=f"{prefix}-{index}", pure=False)
+        live[future] = index
+        return future
 
-    first = [submit(i) for _, i in zip(range(slots), pending, strict=False)]
-    futures = as_completed(first, loop=client.loop)
-    live = set(first)
+    futures = as_completed([submit(i) for _, i in zip(range(slots), pending, strict=False)], loop=client.loop)
     try:
         for future in futures:
-            live.discard(future)
+            index = live.pop(future)
             try:
                 result: ChunkResult = future.result()
             except KilledWorker as error:
-                raise SweepError(f"{future.key}: {error}".splitlines()[0]) from None
+                runs = sweep.chunk_runs(index)
+                raise SweepError(
+                    f"chunk {index} (runs {runs.start}–{runs.stop - 1}): a worker process died "
+                    f"{error.allowed_failures + 1} times while it was running"
+                ) from None
             except ImportError as error:
                 raise SweepError(
                     f"a Dask worker cannot run mintorque: {error} (install it on the workers)"
                 ) from None
             future.release()
-            index = next(pending, None)
-            if index is not None:
-                nxt = submit(index)
-                live.add(nxt)
-                futures.add(nxt)
+            following = next(pending, None)
+            if following is not None:
+                futures.add(submit(following))
             yield result
     finally:
         if live:

@@ -1,4 +1,4 @@
-"""Running a sweep: chunks of rollouts on a local process pool or a Dask cluster, into Parquet.
+"""Running a sweep: chunks of rollouts on Dask workers (local processes or a cluster), into Parquet.
 
 The results folder is a Parquet dataset, one file per chunk, and what identifies the sweep:
 
@@ -14,9 +14,11 @@ of metrics.csv (see :mod:`mintorque.metrics`, null for a failed rollout) with `s
 Nothing is lost and nothing is done twice: each chunk file is written under a temporary name
 and renamed when whole, and a sweep run again with the same DIR computes only the chunks that
 are not on disk (a DIR that holds another sweep is refused). At most two chunks per worker are
-in flight, so memory stays flat whatever the sweep's size. A local worker that dies breaks the
-pool: it is restarted and the chunks that were in flight are submitted again; on Dask the
-scheduler reruns a dead worker's tasks elsewhere.
+in flight, so memory stays flat whatever the sweep's size. Local runs and `--cluster` runs take
+the same path: a local run starts a Dask cluster of its own on this machine (`local_cluster`).
+When a worker dies the scheduler reruns its chunks on the others (a local worker's nanny starts
+a new one); a chunk that was running on `distributed.scheduler.allowed-failures` + 1 dead
+workers (Dask's default: 3 + 1) stops the sweep with a SweepError naming it.
 
 A chunk is a pure function of the sweep and its index (`evaluate_chunk`), so a local run and a
 cluster run give the same rows, bit for bit on machines with the same CPU and libraries: rows that
@@ -31,7 +33,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from collections.abc import Callable
-from contextlib import closing
+from contextlib import ExitStack, closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -49,7 +51,7 @@ from rich.progress import (
 from rich.text import Text
 
 from mintorque import terminal
-from mintorque.sweeps.executors import _dask_results, _local_results, connect, default_workers
+from mintorque.sweeps.executors import _dask_results, connect, default_workers, local_cluster
 from mintorque.sweeps.spec import Sweep
 from mintorque.sweeps.store import (
     check_folder,
@@ -153,51 +155,45 @@ def run_sweep(
     console: Console | None = None,
     on_chunk: Callable[[ChunkDone], None] | None = None,
 ) -> SweepSummary:
-    """Run every rollout of `sweep` not yet in `out`, on `workers` local processes (default: all
-    cores) or on the Dask scheduler at `cluster`, writing each chunk as it finishes.
+    """Run every rollout of `sweep` not yet in `out`, on a Dask cluster of `workers` local
+    processes (default: all cores) or on the Dask scheduler at `cluster`, writing each chunk as
+    it finishes.
 
     Checks the folder and reaches the scheduler before anything is written; raises SweepError
     (one line) when either fails. `on_chunk` is called after each chunk's file is written.
     """
     out = Path(out)
     done = check_folder(out, sweep)
-    client = connect(cluster) if cluster is not None else None
-    try:
+    processes = workers or default_workers()
+    with ExitStack() as stack:
+        client = connect(cluster) if cluster is not None else None
+        if client is not None:
+            stack.callback(client.close)
         init_folder(out, sweep)
         skipped = sum(len(sweep.chunk_runs(i)) for i in done)
         pending = (i for i in range(sweep.chunks) if i not in done)
-        where = f"on {cluster}" if client is not None else f"on {workers or default_workers()} processes"
-        results = (
-            _dask_results(sweep, pending, client)
-            if client is not None
-            else _local_results(sweep, pending, workers or default_workers())
-        )
+        where = f"on {cluster}" if cluster is not None else f"on {processes} processes"
         started = time.perf_counter()
+        bar = stack.enter_context(_progress(console or Console(stderr=True)))
+        task = bar.add_task(
+            f"{sweep.name} {where}", total=sweep.size, completed=skipped, diverged=0, failed=0
+        )
+        if client is None:
+            client = stack.enter_context(local_cluster(processes))
+        results = stack.enter_context(closing(_dask_results(sweep, pending, client)))
         computed, compute = 0, 0.0
-        with (
-            closing(results),
-            _progress(console or Console(stderr=True)) as bar,
-        ):
-            task = bar.add_task(
-                f"{sweep.name} {where}", total=sweep.size, completed=skipped, diverged=0, failed=0
-            )
-            diverged = failed = 0
-            for result in results:
-                path = write_chunk(out, result)
-                status = Counter(result.table.column("status").to_pylist())
-                diverged += status["diverged"]
-                failed += status["failed"]
-                computed += result.table.num_rows
-                compute += result.seconds
-                bar.update(task, advance=result.table.num_rows, diverged=diverged, failed=failed)
-                if on_chunk is not None:
-                    rows, pid, seconds = result.table.num_rows, result.pid, result.seconds
-                    on_chunk(
-                        ChunkDone(
-                            result.index, path, rows, status["diverged"], status["failed"], pid, seconds
-                        )
-                    )
-        return _summary(out, sweep, computed, skipped, time.perf_counter() - started, compute)
-    finally:
-        if client is not None:
-            client.close()
+        diverged = failed = 0
+        for result in results:
+            path = write_chunk(out, result)
+            status = Counter(result.table.column("status").to_pylist())
+            diverged += status["diverged"]
+            failed += status["failed"]
+            computed += result.table.num_rows
+            compute += result.seconds
+            bar.update(task, advance=result.table.num_rows, diverged=diverged, failed=failed)
+            if on_chunk is not None:
+                rows, pid, seconds = result.table.num_rows, result.pid, result.seconds
+                on_chunk(
+                    ChunkDone(result.index, path, rows, status["diverged"], status["failed"], pid, seconds)
+                )
+    return _summary(out, sweep, computed, skipped, time.perf_counter() - started, compute)
