@@ -29,6 +29,7 @@ from mintorque.sweeps import (
 )
 from mintorque.sweeps import chunks as sweep_chunks
 from mintorque.sweeps import executors as sweep_executors
+from mintorque.sweeps import run as sweep_run
 from mintorque.sweeps.chunks import ChunkResult
 from mintorque.sweeps.store import SweepError, init_folder, write_chunk
 
@@ -356,7 +357,7 @@ def test_local_worker_killed_mid_sweep(
 
 @pytest.mark.slow  # worker processes and clusters started and killed
 def test_interrupted_sweep_resumes_without_recomputing(
-    small: tuple[Sweep, Path, pa.Table], tmp_path: Path
+    small: tuple[Sweep, Path, pa.Table], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     sweep, _, local = small
     out = tmp_path / "out"
@@ -378,6 +379,13 @@ def test_interrupted_sweep_resumes_without_recomputing(
     assert {name: (out / name).stat().st_mtime_ns for name in on_disk} == on_disk
     assert runs_once(out, 300).equals(local)
     assert pq.read_table(out).num_rows == 300  # the folder is a Parquet dataset as it is
+
+    def no_workers(workers: int) -> None:
+        raise AssertionError("a sweep that is done starts no workers")
+
+    monkeypatch.setattr(sweep_run, "local_cluster", no_workers)
+    again = run_sweep(sweep, out, workers=2)
+    assert (again.skipped, again.computed, again.rollouts) == (300, 0, 300)
 
 
 @pytest.mark.slow

@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, closing
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -51,6 +52,7 @@ from rich.progress import (
 from rich.text import Text
 
 from mintorque import terminal
+from mintorque.sweeps.chunks import ChunkResult
 from mintorque.sweeps.executors import _dask_results, connect, default_workers, local_cluster
 from mintorque.sweeps.spec import Sweep
 from mintorque.sweeps.store import (
@@ -178,9 +180,11 @@ def run_sweep(
         task = bar.add_task(
             f"{sweep.name} {where}", total=sweep.size, completed=skipped, diverged=0, failed=0
         )
-        if client is None:
-            client = stack.enter_context(local_cluster(processes))
-        results = stack.enter_context(closing(_dask_results(sweep, pending, client)))
+        results: Iterator[ChunkResult] = iter(())
+        if (first := next(pending, None)) is not None:  # no workers started for a sweep that is done
+            if client is None:
+                client = stack.enter_context(local_cluster(processes))
+            results = stack.enter_context(closing(_dask_results(sweep, chain([first], pending), client)))
         computed, compute = 0, 0.0
         diverged = failed = 0
         for result in results:
