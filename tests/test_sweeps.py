@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import psutil
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -352,6 +353,45 @@ def test_local_worker_killed_mid_sweep(
     assert runs_once(tmp_path / "out", 300).equals(local)
 
 
+@pytest.mark.slow  # worker processes started and killed
+def test_a_chunk_that_kills_every_worker_stops_the_sweep_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dask
+
+    file, out = write(tmp_path, SMALL), tmp_path / "out"
+    monkeypatch.setattr(sweep_executors, "evaluate_chunk", _killing(3, tmp_path / "killed", every_time=True))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # Dask's default: 3
+        assert run(["sweep", str(file), "--out", str(out), "--workers", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "mintorque: error: chunk 3 (runs 60–79): a worker process died 2 times while it was running"
+    ]
+    assert not (out / "chunk-000003.parquet").exists()
+
+
+@pytest.mark.slow  # worker processes started and killed
+def test_local_workers_are_single_threaded_leave_ctrl_c_and_are_replaced_when_they_die() -> None:
+    def setup() -> tuple[int, bool, bool]:
+        blocked = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        return os.getpid(), blocked, signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+    with sweep_executors.local_cluster(2) as client:
+        assert list(client.nthreads().values()) == [1, 1]
+        before = client.run(setup)
+        assert len(before) == 2 and all(blocked and ignored for _, blocked, ignored in before.values())
+        first = {pid for pid, _, _ in before.values()}
+        os.kill(min(first), signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            now = client.run(setup, on_error="ignore")
+            if len(now) == 2 and {pid for pid, _, _ in now.values()} != first:
+                break  # the dead worker's nanny started a new one
+            time.sleep(0.2)
+        assert len(now) == 2 and {pid for pid, _, _ in now.values()} != first
+        assert all(blocked and ignored for _, blocked, ignored in now.values())
+
+
 # ---------------------------------------------------------------------------- interrupted, resumed
 
 
@@ -388,25 +428,49 @@ def test_interrupted_sweep_resumes_without_recomputing(
     assert (again.skipped, again.computed, again.rollouts) == (300, 0, 300)
 
 
+def _running(process: psutil.Process) -> bool:
+    try:
+        return process.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 @pytest.mark.slow
 def test_ctrl_c_and_a_killed_client_resume(tmp_path: Path) -> None:
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the workers start
+    and after a chunk is written: exit 130 and one line; SIGKILL: the workers exit too. The chunks
+    written stay, and the sweep resumes."""
     file = write(tmp_path, LONG)
     sweep, out = load_sweep(file), tmp_path / "out"
     command = [sys.executable, "-m", "mintorque", "sweep", str(file), "--out", str(out), "--workers", "2"]
     on_disk: set[Path] = set()
-    for sig, status in ((signal.SIGINT, 130), (signal.SIGKILL, -signal.SIGKILL)):
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def ready(when: str) -> bool:
+        if when == "start":  # the folder is made just before the workers start
+            return (out / "_sweep.json").exists()
+        return bool(set(out.glob("chunk-*.parquet")) - on_disk)
+
+    for sig, when in ((signal.SIGINT, "start"), (signal.SIGINT, "chunk"), (signal.SIGKILL, "chunk")):
+        process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        )
         deadline = time.monotonic() + 60
-        while not set(out.glob("chunk-*.parquet")) - on_disk and time.monotonic() < deadline:
+        while not ready(when) and time.monotonic() < deadline:
             time.sleep(0.05)
-        process.send_signal(sig)
+        children = psutil.Process(process.pid).children(recursive=True)
+        if sig == signal.SIGINT:
+            os.killpg(process.pid, sig)
+        else:
+            process.kill()
         _, err = process.communicate(timeout=30)
-        assert process.returncode == status, err
+        assert process.returncode == (130 if sig == signal.SIGINT else -sig), err
         if sig == signal.SIGINT:
             (line,) = err.strip().splitlines()
             assert line.startswith("mintorque: interrupted;") and "run the same command to resume" in line
+        _, alive = psutil.wait_procs(children, timeout=10)
+        assert not [p for p in alive if _running(p)], "no worker outlives its parent"
         on_disk = set(out.glob("chunk-*.parquet"))
-        assert 0 < len(on_disk) < sweep.chunks
+        assert len(on_disk) < sweep.chunks and (when == "start" or on_disk)
     summary = run_sweep(sweep, out, workers=2)
     assert summary.skipped == sum(pq.read_metadata(p).num_rows for p in on_disk)
     assert summary.skipped + summary.computed == sweep.size
