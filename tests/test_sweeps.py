@@ -9,9 +9,10 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import psutil
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -29,6 +30,8 @@ from mintorque.sweeps import (
 )
 from mintorque.sweeps import chunks as sweep_chunks
 from mintorque.sweeps import executors as sweep_executors
+from mintorque.sweeps import run as sweep_run
+from mintorque.sweeps.chunks import ChunkResult
 from mintorque.sweeps.store import SweepError, init_folder, write_chunk
 
 EXAMPLES = Path(__file__).parent.parent / "examples" / "sweeps"
@@ -322,21 +325,71 @@ def test_dask_worker_killed_mid_sweep(
     assert runs_once(tmp_path / "dask", 300).equals(local)
 
 
+def _killing(victim: int, marker: Path, every_time: bool = False) -> Callable[[Sweep, int], ChunkResult]:
+    """`evaluate_chunk`, except that chunk `victim` kills the worker process running it (SIGKILL),
+    the first time only (the dead worker's pid then in `marker`) or every time. A closure: Dask
+    sends it to the workers by value."""
+
+    def evaluate(sweep: Sweep, index: int) -> ChunkResult:
+        if index == victim and (every_time or not marker.exists()):
+            marker.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return evaluate_chunk(sweep, index)
+
+    return evaluate
+
+
 @pytest.mark.slow  # worker processes and clusters started and killed
-def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_path: Path) -> None:
+def test_local_worker_killed_mid_sweep(
+    small: tuple[Sweep, Path, pa.Table], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     sweep, _, local = small
-    killed: list[int] = []
-    pids: set[int] = set()
-
-    def kill_one(done: ChunkDone) -> None:
-        pids.add(done.pid)
-        if not killed:
-            os.kill(done.pid, signal.SIGKILL)
-            killed.append(done.pid)
-
-    summary = run_sweep(sweep, tmp_path / "out", workers=2, on_chunk=kill_one)
-    assert summary.computed == 300 and len(pids) > 2  # the broken pool was restarted
+    marker = tmp_path / "killed"
+    monkeypatch.setattr(sweep_executors, "evaluate_chunk", _killing(5, marker))
+    by: dict[int, int] = {}
+    summary = run_sweep(sweep, tmp_path / "out", workers=2, on_chunk=lambda d: by.update({d.index: d.pid}))
+    assert marker.exists() and summary.computed == 300
+    assert by[5] != int(marker.read_text())  # the chunk the dead worker was running, run again
     assert runs_once(tmp_path / "out", 300).equals(local)
+
+
+@pytest.mark.slow  # worker processes started and killed
+def test_a_chunk_that_kills_every_worker_stops_the_sweep_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dask
+
+    file, out = write(tmp_path, SMALL), tmp_path / "out"
+    monkeypatch.setattr(sweep_executors, "evaluate_chunk", _killing(3, tmp_path / "killed", every_time=True))
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # Dask's default: 3
+        assert run(["sweep", str(file), "--out", str(out), "--workers", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "mintorque: error: chunk 3 (runs 60–79): a worker process died 2 times while it was running"
+    ]
+    assert not (out / "chunk-000003.parquet").exists()
+
+
+@pytest.mark.slow  # worker processes started and killed
+def test_local_workers_are_single_threaded_leave_ctrl_c_and_are_replaced_when_they_die() -> None:
+    def setup() -> tuple[int, bool, bool]:
+        blocked = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+        return os.getpid(), blocked, signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+    with sweep_executors.local_cluster(2) as client:
+        assert list(client.nthreads().values()) == [1, 1]
+        before = client.run(setup)
+        assert len(before) == 2 and all(blocked and ignored for _, blocked, ignored in before.values())
+        first = {pid for pid, _, _ in before.values()}
+        os.kill(min(first), signal.SIGKILL)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            now = client.run(setup, on_error="ignore")
+            if len(now) == 2 and {pid for pid, _, _ in now.values()} != first:
+                break  # the dead worker's nanny started a new one
+            time.sleep(0.2)
+        assert len(now) == 2 and {pid for pid, _, _ in now.values()} != first
+        assert all(blocked and ignored for _, blocked, ignored in now.values())
 
 
 # ---------------------------------------------------------------------------- interrupted, resumed
@@ -344,7 +397,7 @@ def test_local_worker_killed_mid_sweep(small: tuple[Sweep, Path, pa.Table], tmp_
 
 @pytest.mark.slow  # worker processes and clusters started and killed
 def test_interrupted_sweep_resumes_without_recomputing(
-    small: tuple[Sweep, Path, pa.Table], tmp_path: Path
+    small: tuple[Sweep, Path, pa.Table], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     sweep, _, local = small
     out = tmp_path / "out"
@@ -367,26 +420,57 @@ def test_interrupted_sweep_resumes_without_recomputing(
     assert runs_once(out, 300).equals(local)
     assert pq.read_table(out).num_rows == 300  # the folder is a Parquet dataset as it is
 
+    def no_workers(workers: int) -> None:
+        raise AssertionError("a sweep that is done starts no workers")
+
+    monkeypatch.setattr(sweep_run, "local_cluster", no_workers)
+    again = run_sweep(sweep, out, workers=2)
+    assert (again.skipped, again.computed, again.rollouts) == (300, 0, 300)
+
+
+def _running(process: psutil.Process) -> bool:
+    try:
+        return process.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
 
 @pytest.mark.slow
 def test_ctrl_c_and_a_killed_client_resume(tmp_path: Path) -> None:
+    """Ctrl-C as a terminal sends it (SIGINT to the whole process group) while the workers start
+    and after a chunk is written: exit 130 and one line; SIGKILL: the workers exit too. The chunks
+    written stay, and the sweep resumes."""
     file = write(tmp_path, LONG)
     sweep, out = load_sweep(file), tmp_path / "out"
     command = [sys.executable, "-m", "mintorque", "sweep", str(file), "--out", str(out), "--workers", "2"]
     on_disk: set[Path] = set()
-    for sig, status in ((signal.SIGINT, 130), (signal.SIGKILL, -signal.SIGKILL)):
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def ready(when: str) -> bool:
+        if when == "start":  # the folder is made just before the workers start
+            return (out / "_sweep.json").exists()
+        return bool(set(out.glob("chunk-*.parquet")) - on_disk)
+
+    for sig, when in ((signal.SIGINT, "start"), (signal.SIGINT, "chunk"), (signal.SIGKILL, "chunk")):
+        process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+        )
         deadline = time.monotonic() + 60
-        while not set(out.glob("chunk-*.parquet")) - on_disk and time.monotonic() < deadline:
+        while not ready(when) and time.monotonic() < deadline:
             time.sleep(0.05)
-        process.send_signal(sig)
+        children = psutil.Process(process.pid).children(recursive=True)
+        if sig == signal.SIGINT:
+            os.killpg(process.pid, sig)
+        else:
+            process.kill()
         _, err = process.communicate(timeout=30)
-        assert process.returncode == status, err
+        assert process.returncode == (130 if sig == signal.SIGINT else -sig), err
         if sig == signal.SIGINT:
             (line,) = err.strip().splitlines()
             assert line.startswith("mintorque: interrupted;") and "run the same command to resume" in line
+        _, alive = psutil.wait_procs(children, timeout=10)
+        assert not [p for p in alive if _running(p)], "no worker outlives its parent"
         on_disk = set(out.glob("chunk-*.parquet"))
-        assert 0 < len(on_disk) < sweep.chunks
+        assert len(on_disk) < sweep.chunks and (when == "start" or on_disk)
     summary = run_sweep(sweep, out, workers=2)
     assert summary.skipped == sum(pq.read_metadata(p).num_rows for p in on_disk)
     assert summary.skipped + summary.computed == sweep.size
