@@ -511,25 +511,20 @@ def packed_gains(v):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def chain_step(q, qd, ref, T, gains, floats, ints, buf, qdd, tau, ntok):
-    """`control_step` on a packed `Chain` (`chain.pack`) with packed gains, the workspace in `buf`
-    (`workspace_in`) and ref = (x_d, ẋ_d, ẍ_d, ẍ_d(t + T)) as rows: the call from Python with the
-    fewest arguments, as each costs time to pass."""
+def chain_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, floats, ints, buf, qdd, tau, ntok):
+    """`control_step` on a packed `Chain` (`chain.pack`) with packed gains and the workspace in
+    `buf` (`workspace_in`): the call from Python with the fewest arguments, as each costs time."""
     arm = unpack_chain(floats, ints, len(ntok))
     ws = workspace_in(buf, arm, len(ntok))
-    return control_step(
-        q, qd, ref[0], ref[1], ref[2], ref[3], T, packed_gains(gains), arm, ws, qdd, tau, ntok
-    )
+    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, packed_gains(gains), arm, ws, qdd, tau, ntok)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def planar_step(q, qd, ref, T, gains, floats, buf, qdd, tau, ntok):
+def planar_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, floats, buf, qdd, tau, ntok):
     """`chain_step` for a packed `Planar` (`planar.pack`)."""
     arm = unpack_planar(floats, len(ntok))
     ws = workspace_in(buf, arm, len(ntok))
-    return control_step(
-        q, qd, ref[0], ref[1], ref[2], ref[3], T, packed_gains(gains), arm, ws, qdd, tau, ntok
-    )
+    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, packed_gains(gains), arm, ws, qdd, tau, ntok)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})

@@ -333,7 +333,6 @@ class CompiledStep:
         record = arm_record(robot)
         gains = np.array(gains_record(scheme), dtype=float)
         self._token = joint_token(robot)
-        self._ref = np.empty((4, robot.m))
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any
         self._args: tuple[np.ndarray, ...]
@@ -347,11 +346,15 @@ class CompiledStep:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         n = self.robot.n
-        rows = self._ref
-        rows[0], rows[1], rows[2], rows[3] = ref.x, ref.xd, ref.xdd, ref.xdd_preview
         qdd, tau = np.empty(n), np.empty(n)
-        q = np.ascontiguousarray(q, dtype=float)
-        qd = np.ascontiguousarray(qd, dtype=float)
-        if not self._kernel(q, qd, rows, T, *self._args, qdd, tau, self._token):
+        c = np.ascontiguousarray
+        refs = (
+            c(ref.x, dtype=float),
+            c(ref.xd, dtype=float),
+            c(ref.xdd, dtype=float),
+            c(ref.xdd_preview, dtype=float),
+        )
+        q, qd = c(q, dtype=float), c(qd, dtype=float)
+        if not self._kernel(q, qd, *refs, T, *self._args, qdd, tau, self._token):
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
         return Step(qdd, tau)

@@ -26,8 +26,9 @@ if TYPE_CHECKING:
 
 
 CONNECT_TIMEOUT = 5.0
-#: chunks in flight per worker thread
-IN_FLIGHT = 2
+#: chunks in flight per worker thread: one, so that a chunk waits on the scheduler, not in a
+#: worker's queue, where Dask would count the worker's death against it too
+IN_FLIGHT = 1
 #: how long a local worker is given to exit on its own when the cluster stops [s]
 STOP_SECONDS = 0.2
 
