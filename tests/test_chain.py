@@ -220,3 +220,29 @@ def test_panda_compiled_step_equals_reference_step(name: str, seed: int, d: floa
     got = CompiledStep(arm, scheme)(q, qd, ref)
     np.testing.assert_allclose(got.qdd, want.qdd, rtol=1e-8, atol=1e-9 * (1.0 + np.abs(want.qdd).max()))
     np.testing.assert_allclose(got.tau, want.tau, rtol=1e-8, atol=1e-9 * (1.0 + np.abs(want.tau).max()))
+
+
+@pytest.mark.parametrize("name", ["panda", "planar"])
+def test_packed_records_are_the_same_types(name: str) -> None:
+    """CompiledStep's packed records and single-array workspace unpack to exactly the types the
+    rollouts use, so both share one compiled control step."""
+    import numba
+
+    from mintorque import PlanarArm
+    from mintorque.fast import chain, kernels, planar
+    from mintorque.fast.simulate import arm_record
+
+    robot = panda() if name == "panda" else PlanarArm.seed()
+    record = arm_record(robot)
+    if name == "panda":
+        unpacked = chain.unpack(*chain.pack(record), robot.n)
+    else:
+        unpacked = planar.unpack(planar.pack(record), robot.n)
+    assert numba.typeof(unpacked) == numba.typeof(record)
+    for a, b in zip(unpacked, record, strict=True):
+        np.testing.assert_array_equal(a, b)
+    size = kernels.workspace_size(record, robot.n)
+    views = kernels.workspace_in(np.zeros(size), record, robot.n)
+    ws = kernels.make_workspace(record, robot.n)
+    assert numba.typeof(views) == numba.typeof(ws)
+    assert [v.shape for v in views] == [w.shape for w in ws]

@@ -404,7 +404,7 @@ def chain_record(robot: Any) -> Chain:
         inertia,
         np.array(model.gravity.linear, dtype=float),
         int(frame.parentJoint) - 1,
-        np.array(frame.placement.rotation, dtype=float),
+        np.ascontiguousarray(frame.placement.rotation, dtype=float),
         np.array(frame.placement.translation, dtype=float),
         np.asarray(robot.axes, dtype=np.int64),
     )
