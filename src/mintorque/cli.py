@@ -34,7 +34,7 @@ ENGINE = click.option(
     type=click.Choice(["compiled", "reference"]),
     default="compiled",
     show_default=True,
-    help="compiled: Numba kernels (planar arms; others fall back); reference: the readable NumPy path.",
+    help="compiled: Numba kernels (planar and URDF arms); reference: the readable NumPy path.",
 )
 
 

@@ -22,7 +22,7 @@ workers (Dask's default: 3 + 1) stops the sweep with a SweepError naming it.
 
 A chunk is a pure function of the sweep and its index (`evaluate_chunk`), so a local run and a
 cluster run give the same rows, bit for bit on machines with the same CPU and libraries: rows that
-the compiled batch takes (planar arms, ideal plant, unbounded) run through
+the compiled batch takes (planar and URDF arms, ideal plant, unbounded) run through
 `mintorque.fast.run_batch` grouped by robot, one thread each (its rollouts are independent, so the
 thread count changes nothing but speed), the others one by one through
 `mintorque.runner.compiled_simulator`.
