@@ -188,3 +188,31 @@ def test_reproduce_panda(tmp_path: Path) -> None:
     assert len(rows) == 1 + 12 + 6  # header, the seed's comparison, the bounded schemes
     for name in ("norms", "joints", "motion", "work_impulse", "damping", "bounded"):
         assert (out / "line" / f"{name}.png").exists()
+
+
+def test_experiments_on_one_urdf_load_it_once_and_keep_their_own_limits(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from mintorque.experiment import build, parse_config
+    from mintorque.robots.urdf import panda_urdf_path
+
+    a = build(parse_config({"robot": {"model": "panda"}}))
+    b = build(parse_config({"robot": {"model": "panda", "torque_limits": [1.0] * 7}}))
+    assert a.robot.model is b.robot.model  # loaded once (a sweep builds one experiment per rollout)
+    assert b.robot.torque_limits == (1.0,) * 7 and a.robot.torque_limits != b.robot.torque_limits
+    # a URDF file that changes is read again
+    file = tmp_path / "arm.urdf"
+    text = panda_urdf_path().read_text()
+    file.write_text(text)
+    robot = {
+        "model": "urdf",
+        "urdf": str(file),
+        "frame": "panda_hand_tcp",
+        "lock": ["panda_finger_joint1", "panda_finger_joint2"],
+        "q0_deg": [0.0, -45.0, 0.0, -135.0, 0.0, 90.0, 45.0],
+    }
+    first = build(parse_config({"robot": robot, "control": {"method": "MTN"}}))
+    assert (
+        build(parse_config({"robot": robot, "control": {"method": "MTN"}})).robot.model is first.robot.model
+    )
+    file.write_text(text.replace('<mass value="0.73"', '<mass value="0.74"', 1) + "\n")
+    second = build(parse_config({"robot": robot, "control": {"method": "MTN"}}))
+    assert second.robot.model is not first.robot.model

@@ -13,6 +13,8 @@ Types and key names are checked here; values (signs, sizes, reach) by the object
 
 from __future__ import annotations
 
+import copy
+import functools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -225,9 +227,26 @@ def _planar_robot(rc: RobotConfig) -> PlanarArm:
     )
 
 
-def _urdf_robot(rc: RobotConfig, root: Path | None = None) -> Robot:
+@functools.lru_cache(maxsize=8)
+def _loaded_arm(
+    path: Path | None,
+    stamp: tuple[int, int],
+    frame: str | None,
+    space: str,
+    lock: tuple[str, ...],
+    gravity: Any,
+) -> Robot:
+    """A URDF arm as loaded (the Panda for path None), kept for the next experiment on the same
+    file (`stamp`: its modification time and size), as a sweep builds one per rollout."""
     from mintorque.robots.urdf import load_urdf, panda
 
+    if path is None:
+        return panda(space, gravity)
+    assert frame is not None
+    return load_urdf(path, frame, space, lock, gravity)
+
+
+def _urdf_robot(rc: RobotConfig, root: Path | None = None) -> Robot:
     for key in ("links", "mass", "length", "com", "inertia"):
         if key in rc.model_fields_set:
             raise ConfigError(f"robot.{key}: only for model = 'planar'")
@@ -235,11 +254,19 @@ def _urdf_robot(rc: RobotConfig, root: Path | None = None) -> Robot:
         for key in ("urdf", "frame", "lock"):
             if key in rc.model_fields_set:
                 raise ConfigError(f"robot.{key}: the Panda's own is used; set model = 'urdf' for another")
-        arm = panda(rc.space, rc.gravity)
+        path, stamp = None, (0, 0)
     else:
         if rc.urdf is None or rc.frame is None:
             raise ConfigError("robot.urdf and robot.frame: both are needed for model = 'urdf'")
-        arm = load_urdf(resolve(rc.urdf, root), rc.frame, rc.space, rc.lock, rc.gravity)
+        path = resolve(rc.urdf, root)
+        try:
+            info = path.stat()
+            stamp = (info.st_mtime_ns, info.st_size)
+        except OSError:
+            stamp = (0, 0)  # load_urdf says what is wrong with the path
+    gravity = None if rc.gravity is None else tuple(rc.gravity)
+    # a copy of the loaded arm: it shares the (read-only) model, and takes its own torque limits
+    arm = copy.copy(_loaded_arm(path, stamp, rc.frame, rc.space, tuple(rc.lock), gravity))
     if rc.torque_limits == "paper":
         raise ConfigError("robot.torque_limits: 'paper' is for the seed's planar 3R arm")
     if rc.torque_limits == "none":
