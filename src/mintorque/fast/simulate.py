@@ -28,11 +28,16 @@ from mintorque.tasks.reference import TaskReference
 ArmRecord = Planar | Chain
 
 
+#: the most joints for which the kernels are compiled with n as a constant (loops unrolled)
+UNROLL_JOINTS = 12
+
+
 def joint_token(robot: Robot) -> Any:
-    """What the kernels read n from (`len(token)`): a tuple of n values for a planar arm, so that
-    n is a compile-time constant and every small loop is unrolled; an array for other arms, whose
-    longer loops gain little from unrolling and would cost much more compile time."""
-    return (0.0,) * robot.n
+    """What the kernels read n from (`len(token)`): a tuple of n values, so that n is a
+    compile-time constant and every small loop is unrolled (7 joints: MBP 4.6 µs against 5.5 µs
+    rolled); beyond `UNROLL_JOINTS` an array, as the unrolled code would grow as n³ and take
+    minutes to compile."""
+    return (0.0,) * robot.n if robot.n <= UNROLL_JOINTS else np.zeros(robot.n)
 
 
 def supports(robot: Robot) -> bool:
