@@ -246,3 +246,19 @@ def test_packed_records_are_the_same_types(name: str) -> None:
     ws = kernels.make_workspace(record, robot.n)
     assert numba.typeof(views) == numba.typeof(ws)
     assert [v.shape for v in views] == [w.shape for w in ws]
+
+
+@pytest.mark.slow  # compiles the kernels once more, for arrays of joints
+def test_a_long_chain_runs_compiled_with_its_loops_rolled() -> None:
+    from mintorque.fast.simulate import UNROLL_JOINTS, joint_token
+    from mintorque.tasks.line import LineTask
+
+    n = UNROLL_JOINTS + 2
+    arm = random_chain(3, n)
+    assert isinstance(joint_token(arm), np.ndarray) and isinstance(joint_token(random_chain(3, 7)), tuple)
+    q0 = np.random.default_rng(0).uniform(-1.0, 1.0, n)
+    task = LineTask.from_start(arm.f(q0), [1.0, 0.0, 0.0], 0.01, 1.0)
+    scheme = Scheme("MBIWP", damping=10.0)
+    fast, ref = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
+    assert fast.samples == ref.samples
+    _same_metrics(fast.metrics(), ref.metrics())
