@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -20,10 +21,11 @@ from mintorque.schemes import METHODS
 from mintorque.simulation import simulate
 
 ROBOTS = Path(str(panda_urdf_path())).parents[2]
+# each loaded once: Hypothesis calls the tests many times
 URDF_ARMS = {
-    "panda": lambda: panda(),
-    "ur5": lambda: load_urdf(ROBOTS / "ur_description/urdf/ur5_robot.urdf", "tool0"),
-    "xarm7": lambda: load_urdf(ROBOTS / "xarm_description/urdf/xarm7.urdf", "link_eef"),
+    "panda": functools.cache(lambda: panda()),
+    "ur5": functools.cache(lambda: load_urdf(ROBOTS / "ur_description/urdf/ur5_robot.urdf", "tool0")),
+    "xarm7": functools.cache(lambda: load_urdf(ROBOTS / "xarm_description/urdf/xarm7.urdf", "link_eef")),
 }
 
 
@@ -210,7 +212,7 @@ def test_panda_batch_refuses_unreachable_lines() -> None:
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), d=st.sampled_from([0.0, 10.0]), p=st.integers(1, 150))
 def test_panda_compiled_step_equals_reference_step(name: str, seed: int, d: float, p: int) -> None:
-    arm = panda()
+    arm = URDF_ARMS["panda"]()
     rng = np.random.default_rng(seed)
     q = np.radians([0.0, -45.0, 0.0, -135.0, 0.0, 90.0, 45.0]) + 0.3 * rng.normal(size=7)
     qd = rng.normal(size=7)
