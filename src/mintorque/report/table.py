@@ -69,29 +69,34 @@ def print_table(rows: Sequence[dict[str, Any]], title: str, console: Console | N
     console.print(metrics_table(rows, title))
 
 
-def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
-    """The benchmark as tables: per scheme on the 3R, batch throughput, per scheme on the Panda."""
-    console = console or Console()
-    pin_us = result["pinocchio_mbp_us_per_step"]
-    table = Table(
-        title=f"control step, seed's 3R, long path ({result['steps_per_rollout']} steps)", header_style="bold"
-    )
+def _scheme_table(title: str, arm: dict[str, Any], extra: list[tuple[str, str]]) -> Table:
+    """One arm's schemes: µs per step, rollouts per second and the ratio to the Pinocchio step,
+    then `extra` rows (label, µs) and the Pinocchio and NumPy MBP steps."""
+    pin_us = arm["pinocchio_mbp_us_per_step"]
+    table = Table(title=title, header_style="bold")
     for header in ("scheme", "µs / step", "rollouts / s", "× faster than Pinocchio MBP"):
         table.add_column(header, justify="right")
-    for name, row in result["schemes"].items():
+    for name, row in arm["schemes"].items():
         table.add_row(
             name,
             f"{row['us_per_step']:.3f}",
             f"{row['rollouts_per_s']:,.0f}",
             f"{pin_us / row['us_per_step']:,.0f}",
         )
+    for label, value in extra:
+        table.add_row(label, value, "", "")
     table.add_row("MBP, Pinocchio + NumPy", f"{pin_us:.1f}", "", "1")
-    table.add_row("MBP, NumPy reference", f"{result['numpy_mbp_us_per_step']:.1f}", "", "")
+    table.add_row("MBP, NumPy reference", f"{arm['numpy_mbp_us_per_step']:.1f}", "", "")
+    return table
+
+
+def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
+    """The benchmark as tables: per scheme on the 3R, batch throughput, per scheme on the Panda."""
+    console = console or Console()
     share = 100 * result["bounded_mbp_qp_fraction"]
-    table.add_row(
-        f"MBP bounded (QP on {share:.0f} % of steps)", f"{result['bounded_mbp_us_per_step']:.1f}", "", ""
-    )
-    console.print(table)
+    bounded = (f"MBP bounded (QP on {share:.0f} % of steps)", f"{result['bounded_mbp_us_per_step']:.1f}")
+    title = f"control step, seed's 3R, long path ({result['steps_per_rollout']} steps)"
+    console.print(_scheme_table(title, result, [bounded]))
     b = result["batch"]
     batch = Table(title=f"batch of {b['rollouts']} long-path MBP rollouts", header_style="bold")
     for header in ("cores", "steps / s", "rollouts / s"):
@@ -101,24 +106,9 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     batch.add_row(str(b["cores"]), f"{b['steps_per_s_all']:,.0f}", f"{b['steps_per_s_all'] / per:,.0f}")
     console.print(batch)
     arm = result["arms"]["panda"]
-    pin_panda = arm["pinocchio_mbp_us_per_step"]
-    panda = Table(
-        title=f"control step, Franka Panda (7 joints), its default line ({arm['steps_per_rollout']} steps)",
-        header_style="bold",
-    )
-    for header in ("scheme", "µs / step", "rollouts / s", "× faster than Pinocchio MBP"):
-        panda.add_column(header, justify="right")
-    for name, row in arm["schemes"].items():
-        panda.add_row(
-            name,
-            f"{row['us_per_step']:.3f}",
-            f"{row['rollouts_per_s']:,.0f}",
-            f"{pin_panda / row['us_per_step']:,.0f}",
-        )
-    panda.add_row("MBP, CompiledStep from Python", f"{arm['compiled_step_from_python_us']:.2f}", "", "")
-    panda.add_row("MBP, Pinocchio + NumPy", f"{pin_panda:.1f}", "", "1")
-    panda.add_row("MBP, NumPy reference", f"{arm['numpy_mbp_us_per_step']:.1f}", "", "")
-    console.print(panda)
+    title = f"control step, Franka Panda (7 joints), its default line ({arm['steps_per_rollout']} steps)"
+    step = ("MBP, CompiledStep from Python", f"{arm['compiled_step_from_python_us']:.2f}")
+    console.print(_scheme_table(title, arm, [step]))
     pb = arm["batch"]
     console.print(
         f"Panda batch of {pb['rollouts']} MBP rollouts: {pb['steps_per_s_1core']:,.0f} steps/s on 1 core, "
