@@ -25,3 +25,46 @@ def test_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert set(panda["schemes"]) == set(result["schemes"]) and panda["steps_per_rollout"] == 1096
     assert panda["pinocchio_mbp_us_per_step"] > 0 and panda["compiled_step_from_python_us"] > 0
     assert panda["batch"]["steps_per_s_1core"] > 0
+
+
+def test_bench_table_shows_both_arms() -> None:
+    import io
+
+    from rich.console import Console
+
+    from mintorque.report.table import print_bench
+
+    schemes = {
+        "MTN": {"us_per_step": 2.0, "rollouts_per_s": 10.0},
+        "MBP": {"us_per_step": 4.0, "rollouts_per_s": 5.0},
+    }
+    batch = {"cores": 2, "rollouts": 10, "steps_per_s_1core": 1e5, "steps_per_s_all": 2e5, "scaling": 2.0}
+    arm = {
+        "schemes": schemes,
+        "pinocchio_mbp_us_per_step": 120.0,
+        "numpy_mbp_us_per_step": 300.0,
+        "compiled_step_from_python_us": 12.5,
+        "steps_per_rollout": 1096,
+        "batch": batch,
+    }
+    result = {
+        **arm,
+        "steps_per_rollout": 1823,
+        "bounded_mbp_us_per_step": 400.0,
+        "bounded_mbp_qp_fraction": 0.02,
+        "arms": {"panda": arm},
+        "compile": {
+            "rollout_first_call_s": 0.1,
+            "batch_first_call_s": 0.2,
+            "from_cache": True,
+            "cache_dir": "x",
+        },
+        "repeat": 3,
+        "machine": {"cpu": "cpu", "cores": 2, "python": "3.11"},
+    }
+    out = io.StringIO()
+    print_bench(result, Console(file=out, width=200))
+    text = out.getvalue()
+    assert "seed's 3R, long path (1823 steps)" in text and "Franka Panda (7 joints)" in text
+    assert "12.50" in text and "400.0" in text and text.count("MBP, Pinocchio + NumPy") == 2
+    assert " 60 " in text and " 30 " in text  # 120 µs / 2 µs and / 4 µs
