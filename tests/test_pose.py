@@ -336,3 +336,83 @@ def test_a_pose_sweep() -> None:
     rows = evaluate_chunk(sweep, 0).table.to_pylist()
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert all(0 < r["peak_orientation_error"] < 1e-3 and r["peak_tracking_error"] < 1e-3 for r in rows)
+
+
+# --------------------------------------------------------------------- turning through waypoints
+#: three waypoints beside the Panda's start, turning the tool about two axes and back
+TURNS = {
+    "path": "waypoints",
+    "points": [[0.40, 0.0, 0.45], [0.40, 0.15, 0.45], [0.30, 0.15, 0.50]],
+    "orientation": [[0.0, 0.0, 0.5], [0.3, 0.0, 0.5], [0.0, 0.0, 0.0]],
+    "accel": 0.5,
+}
+
+
+def test_turning_waypoints_reference_is_consistent() -> None:
+    """ω_d is the angular velocity of R_d and ω̇_d its rate (finite differences); each waypoint is
+    reached in the orientation exp(ρ_i) R_0 and the last one is held."""
+    from scipy.spatial.transform import Rotation
+
+    task = _experiment("MBP", 0.0, TURNS).task
+    assert isinstance(task, PoseTask) and len(task.turns) == 3
+    dt = 1e-5
+    t = np.linspace(2 * dt, task.duration + 0.2, 997)  # from t > 0: the profile starts at rest
+    x, xd, xdd = task.desired_many(t)
+    xp, xdp, _ = task.desired_many(t + dt)
+    xm, xdm, _ = task.desired_many(t - dt)
+    R, Rp, Rm = (Rotation.from_rotvec(v[:, 3:]) for v in (x, xp, xm))
+    omega = ((Rp * R.inv()).as_rotvec() - (Rm * R.inv()).as_rotvec()) / (2 * dt)
+    np.testing.assert_allclose(omega, xd[:, 3:], rtol=0, atol=1e-7)
+    np.testing.assert_allclose((xdp[:, 3:] - xdm[:, 3:]) / (2 * dt), xdd[:, 3:], rtol=0, atol=1e-5)
+    assert np.abs(xd[:, 3:]).max() > 0.5 and np.abs(xdd[:, 3:]).max() > 1.0  # it does turn
+    start = Rotation.from_rotvec(task.rotation)
+    ends = np.cumsum(task.position.times)
+    at_ends = Rotation.from_rotvec(task.desired_many(ends)[0][:, 3:])
+    for i, turn in enumerate(TURNS["orientation"]):
+        target = Rotation.from_rotvec(turn) * start
+        assert (at_ends[i] * target.inv()).magnitude() < 1e-12
+    late = task.desired_many(np.array([task.duration, task.duration + 1.0]))
+    assert (Rotation.from_rotvec(late[0][1, 3:]) * start.inv()).magnitude() < 1e-12  # back to R_0
+    assert np.all(late[1][:, 3:] == 0) and np.all(late[2][:, 3:] == 0)
+
+
+@pytest.mark.parametrize("method", ["MBIWP", "MTSIWN"])
+def test_panda_follows_turning_orientations_to_a_millimetre_and_a_milliradian(method: str) -> None:
+    e = _experiment(method, 10.0, TURNS)
+    fast, ref = compiled_simulator(e), reference_simulator(e)
+    metrics = ref.metrics()
+    assert metrics["peak_tracking_error"] < 1e-3
+    assert 0 < metrics["peak_orientation_error"] < 1e-3
+    _same_metrics(fast.metrics(), metrics)
+    held = _experiment(method, 10.0, {k: v for k, v in TURNS.items() if k != "orientation"})
+    held_cost = reference_simulator(held).metrics()["torque_norm_sq_integral"]
+    assert held_cost != metrics["torque_norm_sq_integral"]
+
+
+def test_bad_orientation_targets() -> None:
+    def error(task: dict, robot: dict | None = None) -> str:
+        with pytest.raises(ConfigError) as caught:
+            build(parse_config({"robot": robot or {"model": "panda", "space": "pose"}, "task": task}))
+        assert "\n" not in str(caught.value)
+        return str(caught.value)
+
+    assert "needs a pose task" in error(TURNS, {"model": "panda"})
+    assert "one rotation per waypoint (3), got 2" in error({**TURNS, "orientation": TURNS["orientation"][:2]})
+    assert error({**TURNS, "orientation": []}).startswith("task.orientation")
+    assert error({**TURNS, "orientation": [[0.0, 0.0]] * 3}).startswith("task.orientation")
+    assert error({**TURNS, "orientation": [[0.0, 0.0, math.nan]] * 3}).startswith("task.orientation")
+    assert error({**TURNS, "orientation": [[0.0, 0.0, 1e308]] * 3}).startswith("task.orientation")
+    assert "only for path = 'waypoints'" in error({**CIRCLE, "orientation": [[0.0, 0.0, 0.1]]})
+
+
+def test_a_sweep_turns_one_waypoint() -> None:
+    from mintorque.sweeps.chunks import evaluate_chunk
+    from mintorque.sweeps.spec import parse_sweep
+
+    turns = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    grid = {"task.orientation.1": turns}
+    sweep = parse_sweep({"robot": {"model": "panda", "space": "pose"}, "task": TURNS, "grid": grid})
+    rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    assert [r["task.orientation.1"] for r in rows] == turns
+    assert all(r["status"] == "ok" and 0 < r["peak_orientation_error"] < 1e-3 for r in rows)
+    assert rows[0]["torque_norm_sq_integral"] != rows[1]["torque_norm_sq_integral"]

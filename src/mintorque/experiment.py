@@ -57,6 +57,7 @@ Positive = Annotated[float, Field(gt=0, le=MAX_MAGNITUDE)]
 NonNegative = Annotated[float, Field(ge=0, le=MAX_MAGNITUDE)]
 #: one value per joint (or per link, per component)
 Reals = Annotated[list[Real], Field(max_length=MAX_JOINTS)]
+Vector3 = Annotated[list[Real], Field(min_length=3, max_length=3)]
 Positives = Annotated[list[Positive], Field(max_length=MAX_JOINTS)]
 #: a position range [lower, upper]: finite, or ±inf for no limit on that side
 Pair = Annotated[list[Annotated[float, Field(allow_inf_nan=True)]], Field(min_length=2, max_length=2)]
@@ -105,6 +106,9 @@ class TaskConfig(BaseModel):
         Annotated[list[Annotated[list[Real], Field(max_length=3)]], Field(max_length=MAX_WAYPOINTS)] | None
     ) = None
     duration: Positive | None = None
+    #: the frame's orientation at each waypoint (pose tasks): the rotation from the start's, world
+    #: axes, as a rotation vector [rx, ry, rz] (rad)
+    orientation: Annotated[list[Vector3], Field(min_length=1, max_length=MAX_WAYPOINTS)] | None = None
     # a recorded trajectory (CSV)
     file: str | None = None
 
@@ -113,7 +117,7 @@ class TaskConfig(BaseModel):
 TASK_KEYS = {
     "line": ("direction", "length", "accel"),
     "circle": ("center", "angle", "normal", "accel"),
-    "waypoints": ("points", "accel", "duration"),
+    "waypoints": ("points", "accel", "duration", "orientation"),
     "file": ("file",),
     "long": (),
     "short": (),
@@ -441,9 +445,12 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     robot, q0 = build_robot(config.robot, root)
     x0 = robot.f(q0)
     task = build_task(config.task, robot, x0[: robot.position_rows], root)
-    if robot.pose:  # the orientation held at the start's
+    turns = [(float(r[0]), float(r[1]), float(r[2])) for r in config.task.orientation or []]
+    if robot.pose:  # the orientation held at the start's, or turning through the waypoints'
         rotation = x0[robot.position_rows :]
-        task = PoseTask(task, (float(rotation[0]), float(rotation[1]), float(rotation[2])))
+        task = PoseTask(task, (float(rotation[0]), float(rotation[1]), float(rotation[2])), tuple(turns))
+    elif config.task.orientation is not None:
+        raise ConfigError("task.orientation: needs a pose task ([robot] space = 'pose')")
     if len(cc.weights) != 2:
         raise ConfigError(f"control.weights: needs two values (ω_k, ω_k+1), got {len(cc.weights)}")
     compensate = (

@@ -87,17 +87,23 @@ class WaypointsTask(Task):
     def describe(self) -> str:
         return f"{len(self.points)} waypoints in {self.duration:.3f} s ({self.name})"
 
-    def desired_many(self, t: Array) -> tuple[Array, Array, Array]:
+    def profile(self, t: Array) -> tuple[np.ndarray, Array, Array, Array, np.ndarray]:
+        """(leg, σ, σ̇, σ̈, done) at the times t: the leg each time falls in (0-based), the time
+        law's value and its first two time derivatives there, and whether the path has ended."""
         t = np.ravel(np.asarray(t, dtype=float))
         starts = np.concatenate(([0.0], np.cumsum(self.times)))
-        corners = np.array([self.x0, *self.points])
         leg = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.times) - 1)
         T = np.asarray(self.times)[leg]
-        tau = np.clip((t - starts[leg]) / T, 0.0, 1.0)[:, None]
-        done = (t >= starts[-1])[:, None]
-        sigma = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-        sigma_d = 30.0 * tau**2 * (1.0 - tau) ** 2 / T[:, None]
-        sigma_dd = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T[:, None] ** 2
+        tau = np.clip((t - starts[leg]) / T, 0.0, 1.0)
+        done = t >= starts[-1]
+        sigma = np.where(done, 1.0, tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2))
+        sigma_d = np.where(done, 0.0, 30.0 * tau**2 * (1.0 - tau) ** 2 / T)
+        sigma_dd = np.where(done, 0.0, 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2)
+        return leg, sigma, sigma_d, sigma_dd, done
+
+    def desired_many(self, t: Array) -> tuple[Array, Array, Array]:
+        leg, sigma, sigma_d, sigma_dd, done = self.profile(t)
+        corners = np.array([self.x0, *self.points])
         d = corners[leg + 1] - corners[leg]
-        x = np.where(done, corners[-1], corners[leg] + sigma * d)
-        return x, np.where(done, 0.0, sigma_d * d), np.where(done, 0.0, sigma_dd * d)
+        x = np.where(done[:, None], corners[-1], corners[leg] + sigma[:, None] * d)
+        return x, sigma_d[:, None] * d, sigma_dd[:, None] * d
