@@ -327,15 +327,27 @@ def test_bad_pose_input() -> None:
         PinocchioArm(arm.model, arm.frame, (0, 1, 3))
 
 
-def test_a_pose_sweep() -> None:
-    from mintorque.sweeps.chunks import evaluate_chunk
+def test_a_pose_sweep(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pose lines run through the compiled batch, with the metrics of single runs."""
+    from mintorque.sweeps import chunks
     from mintorque.sweeps.spec import parse_sweep
 
-    robot = {"model": "panda", "space": "pose"}
-    sweep = parse_sweep({"robot": robot, "task": {"length": 0.05}, "grid": {"control.damping": [0.0, 10.0]}})
-    rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    batches: list[int] = []
+    run_batch = chunks._run_batch
+    monkeypatch.setattr(
+        chunks, "_run_batch", lambda group, j: (batches.append(len(group)), run_batch(group, j))[1]
+    )
+    robot, task = {"model": "panda", "space": "pose"}, {"length": 0.05}
+    sweep = parse_sweep({"robot": robot, "task": task, "grid": {"control.damping": [0.0, 10.0]}})
+    rows = chunks.evaluate_chunk(sweep, 0).table.to_pylist()
+    assert batches == [2]
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert all(0 < r["peak_orientation_error"] < 1e-3 and r["peak_tracking_error"] < 1e-3 for r in rows)
+    for row in rows:
+        config = {"robot": robot, "task": task, "control": {"damping": row["control.damping"]}}
+        single = compiled_simulator(build(parse_config(config))).results()
+        for key in ("torque_norm_sq_integral", "peak_orientation_error", "final_joint_speed"):
+            assert row[key] == pytest.approx(single[key], rel=1e-8), key
 
 
 # --------------------------------------------------------------------- turning through waypoints

@@ -19,6 +19,7 @@ import pytest
 
 from mintorque.cli import run
 from mintorque.exceptions import ConfigError
+from mintorque.experiment import build, parse_config
 from mintorque.sweeps import (
     ChunkDone,
     Sweep,
@@ -294,6 +295,22 @@ def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPat
     unbounded, bounded = evaluate_chunk(sweep, 0).table.to_pylist()
     assert unbounded["status"] == "ok"
     assert (bounded["status"], bounded["error"]) == ("failed", "RuntimeError: solver exploded")
+
+
+def test_a_changing_window_in_a_sweep_is_the_window_of_a_single_run() -> None:
+    """An adaptive or learned window is not a fixed window of its largest p: each such row is
+    the single run's, and the windows differ from one another."""
+    from mintorque.runner import compiled_simulator
+
+    sweep = parse_sweep({"task": {"path": "short"}, "grid": {"control.preview": ["adaptive", "learned"]}})
+    rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    for row in rows:
+        e = build(parse_config({"task": {"path": "short"}, "control": {"preview": row["control.preview"]}}))
+        single = compiled_simulator(e).results()
+        for name in ("torque_norm_sq_integral", "final_joint_speed", "preview_mean", "preview_min"):
+            assert row[name] == pytest.approx(single[name], rel=1e-12), name
+    assert rows[0]["preview_mean"] != rows[1]["preview_mean"]
+    assert rows[0]["preview_min"] < rows[0]["preview_max"]
 
 
 # ---------------------------------------------------------------------------- local, Dask, dead workers

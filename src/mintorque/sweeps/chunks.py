@@ -18,6 +18,7 @@ from mintorque.robots.planar import PlanarArm
 from mintorque.simulation.loop import sample_count
 from mintorque.sweeps.spec import Kind, Sweep
 from mintorque.tasks.line import LineTask
+from mintorque.tasks.pose import PoseTask
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -29,7 +30,9 @@ STATUSES = ("ok", "diverged", "failed")
 def metric_columns(joints: int) -> list[str]:
     """The metric columns of a row: metrics.csv's, then `samples` and the optional ones."""
     per_joint = [f"peak_torque_j{i + 1}" for i in range(joints)]
-    return [*METRIC_NAMES, *per_joint, "diverged", "samples", "peak_deviation_from_ideal", "relaxed_steps"]
+    windows = ["preview_mean", "preview_min", "preview_max"]
+    optional = ["peak_deviation_from_ideal", "relaxed_steps"]
+    return [*METRIC_NAMES, *per_joint, "diverged", "samples", *windows, *optional]
 
 
 def schema(sweep: Sweep) -> pa.Schema:
@@ -62,24 +65,31 @@ class ChunkResult:
     seconds: float
 
 
+def _line(e: Experiment) -> LineTask | None:
+    """The line of a rollout the compiled batch can run: a line, or a pose task holding its start
+    orientation along a line (the batch holds the start orientation); None otherwise."""
+    task = e.task
+    if isinstance(task, PoseTask) and not task.turns:
+        task = task.position
+    return task if isinstance(task, LineTask) else None
+
+
 def _batchable(e: Experiment) -> bool:
     from mintorque.fast import supports
 
-    return supports(e.robot) and e.plant == "ideal" and isinstance(e.task, LineTask)
+    # the batch runs one window policy for all its rollouts: a changing window runs on its own
+    fixed = e.scheme.window is None
+    return supports(e.robot) and e.plant == "ideal" and fixed and _line(e) is not None
 
 
 def _in_batch_reach(e: Experiment) -> bool:
     """Whether run_batch's exact line check accepts this rollout (it rejects a whole batch)."""
     from mintorque.fast.simulate import check_lines
 
-    assert isinstance(e.task, LineTask)
+    line = _line(e)
+    assert line is not None
     try:
-        check_lines(
-            e.robot,
-            np.asarray([e.task.x0]),
-            np.asarray([e.task.direction]),
-            np.asarray([e.task.length]),
-        )
+        check_lines(e.robot, np.asarray([line.x0]), np.asarray([line.direction]), np.asarray([line.length]))
     except WorkspaceError:
         return False
     return True
@@ -104,7 +114,7 @@ def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
     from mintorque.fast import run_batch
 
     s = [e.scheme for e in group]
-    lines = [e.task for e in group if isinstance(e.task, LineTask)]
+    lines = [line for line in map(_line, group) if line is not None]
     assert len(lines) == len(group)  # `_batchable`
     cols = run_batch(
         group[0].robot,
