@@ -31,8 +31,9 @@ from mintorque.schemes.objectives import Weighting
 
 @dataclass(frozen=True)
 class SymbolicArm:
-    """CasADi functions of a planar arm: M(q), S(q, q̇), Sqd(q, q̇) = S q̇, g(q), f(q), J(q),
-    h(q, q̇) and tau(q, q̇, q̈); all SX, so they can be expanded and mapped."""
+    """CasADi functions of an arm: M(q), S(q, q̇), Sqd(q, q̇) = S q̇, g(q), f(q), J(q), h(q, q̇)
+    and tau(q, q̇, q̈); all SX, so they can be expanded and mapped (a planar arm's from
+    `symbolic_arm`, a URDF arm's from :func:`~mintorque.optimum.chain_model.symbolic_chain`)."""
 
     n: int
     M: ca.Function
