@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mintorque import LineTask, PlanarArm
+from mintorque import LineTask, PlanarArm, cli
+from mintorque.exceptions import ConfigError
 from mintorque.optimum import (
     CONVERGED,
     OptimumError,
@@ -21,6 +25,7 @@ from mintorque.optimum import (
     symbolic_arm,
 )
 from mintorque.report.outputs import run_row
+from mintorque.robots.urdf import PANDA_Q0_DEG, panda
 from mintorque.runner import local_starts
 from mintorque.schemes import Weighting
 from mintorque.simulation import Run
@@ -37,14 +42,21 @@ CASES = {
         (0.2, -1.0),
         0.04,
     ),
+    # a URDF arm under gravity, its schemes and optimum measuring τ − g(q)
+    "panda": (panda(), PANDA_Q0_DEG, (0.0, 1.0, 1.0), 0.04),
 }
+#: the cases whose schemes and optimum compensate gravity
+COMPENSATED = {"panda"}
 
 
 def problem(case: str, weighting: Weighting = Weighting.I, **kwargs: object) -> TrajectoryProblem:
     arm, q0_deg, direction, length = CASES[case]
     q0 = np.radians(q0_deg)
     task = LineTask.from_start(arm.f(q0), direction, length, 1.0, name=case)
-    return TrajectoryProblem(arm, task, tuple(q0), weighting, ts=TS, **kwargs)  # type: ignore[arg-type]
+    compensate = case in COMPENSATED
+    return TrajectoryProblem(
+        arm, task, tuple(q0), weighting, ts=TS, gravity_compensation=compensate, **kwargs
+    )  # type: ignore[arg-type]
 
 
 @pytest.fixture(scope="module")
@@ -215,3 +227,58 @@ def test_diverged_start_is_skipped(runs: dict[str, list[Run]]) -> None:
     result = multistart(p, [bad, good])
     assert result.success and result.start == good.origin.label
     assert [a.success for a in result.attempts] == [False, True]
+
+
+# ------------------------------------------------------------------------------------- URDF arms
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
+def test_a_compensated_optimum_measures_torque_less_gravity(solved: dict, runs: dict[str, list[Run]]) -> None:
+    """The Panda's optimum (schemes and optimum measuring τ − g) : its cost is Σ‖τ − g‖² T_s of
+    its own time series, below every local run's, and well below Σ‖τ‖² T_s (gravity dominates)."""
+    _, result = solved["panda", Weighting.I, False]
+    run, arm = result.run, result.problem.robot
+    less_gravity = run.tau - np.array([arm.g(q) for q in run.q])
+    assert result.cost == pytest.approx(np.sum(less_gravity**2) * TS, rel=1e-12)
+    assert result.cost < 0.1 * run.metrics()["torque_norm_sq_integral"]
+    assert all(r.scheme is not None and r.scheme.gravity_compensation for r in runs["panda"])
+    assert all(result.cost <= run_cost(r, Weighting.I) for r in runs["panda"])
+
+
+def test_pose_tasks_and_other_joints_have_no_optimum() -> None:
+    arm = panda("pose")
+    q0 = np.radians(PANDA_Q0_DEG)
+    task = LineTask.from_start(arm.f(q0)[:3], (0.0, 1.0, 0.0), 0.05, 1.0)
+    with pytest.raises(ConfigError, match="position tasks, not 'pose'"):
+        TrajectoryProblem(arm, task, tuple(q0))
+
+
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
+def test_optimal_command_on_the_panda(tmp_path: Path) -> None:
+    """`mintorque optimal` takes a URDF arm: a metrics row of method OPT, its cost below the runs'."""
+    experiment = tmp_path / "panda.toml"
+    experiment.write_text(
+        '[robot]\nmodel = "panda"\n[task]\nlength = 0.02\n[control]\nts = 0.005\npreview = 20\n'
+    )
+    out = tmp_path / "opt"
+    assert cli.run(["optimal", str(experiment), "--out", str(out)]) == 0
+    row = next(csv.DictReader((out / "metrics.csv").open()))
+    assert row["method"] == "OPT" and row["ipopt_status"] == "Solve_Succeeded"
+    assert float(row["constraint_violation"]) < 1e-8 and float(row["objective"]) > 0
+
+
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
+def test_seed_optima_of_a_urdf_arm_from_each_weightings_own_runs() -> None:
+    """`reproduce --robot panda`'s optima: one per W, started from that W's undamped schemes only,
+    compensating gravity as the Panda's schemes do, each below its schemes' costs."""
+    from mintorque.report.pages import add_cost_ratios
+    from mintorque.runner import seed_optima
+
+    p = problem("panda")
+    runs = local_starts(p)
+    optima = seed_optima(runs, own_starts=True)
+    assert [o.problem.weighting for o in optima] == list(Weighting)
+    for o in optima:
+        assert o.success and o.problem.gravity_compensation
+        assert len(o.attempts) == 2  # the instantaneous and the preview scheme of this W, undamped
+    rows: list[dict] = [{} for _ in runs]
+    add_cost_ratios(rows, runs, optima)
+    assert all(row["cost_ratio"] >= 1 - 1e-9 for row in rows)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -280,3 +281,39 @@ def test_harder_tasks_score_every_scheme_against_the_optimum(tmp_path: Path) -> 
     assert all(s.ratio >= 1 - 1e-6 for s in scores if math.isfinite(s.ratio))
     rows = write(tmp_path / "harder", scores)
     assert len(rows) == 12 and (tmp_path / "harder" / "tasks.csv").exists()
+
+
+def test_the_pandas_harder_tasks_start_inside_its_ranges_and_stay_in_reach() -> None:
+    from mintorque.learning.harder import PANDA_INSIDE, PANDA_SPREAD, harder_tasks
+    from mintorque.robots.urdf import PANDA_Q0_DEG, panda
+
+    arm = panda()
+    tasks = harder_tasks(6, seed=1, robot=arm)
+    assert [t.kind for t in tasks] == ["circle", "waypoints"] * 3
+    lower, upper = np.array(arm.position_limits).T
+    ready = np.radians(PANDA_Q0_DEG)
+    for item in tasks:
+        assert np.all(item.q0 >= lower + PANDA_INSIDE - 1e-12) and np.all(
+            item.q0 <= upper - PANDA_INSIDE + 1e-12
+        )
+        assert np.all(np.abs(item.q0 - ready) <= PANDA_SPREAD + 1e-12)
+        np.testing.assert_allclose(item.task.x0, arm.f(item.q0), atol=1e-12)
+        item.task.check_reachable(arm)  # raises if not
+        if item.kind == "circle":
+            assert isinstance(item.task, CircleTask) and len(item.task.center) == 3
+            assert 0.05 - 1e-12 <= np.linalg.norm(np.subtract(item.task.x0, item.task.center)) <= 0.15 + 1e-12
+
+
+@pytest.mark.slow  # IPOPT: three optima per task
+def test_the_pandas_harder_tasks_are_scored_with_gravity_compensated(tmp_path: Path) -> None:
+    from mintorque.learning.harder import harder_tasks, score, write
+    from mintorque.robots.urdf import panda
+
+    arm = panda()
+    tasks = harder_tasks(2, seed=0, robot=arm)
+    scores = score(tasks, arm, ts=0.02)
+    assert len(scores) == 2 * 12
+    assert all(math.isfinite(s.ratio) and s.ratio >= 1 - 1e-6 for s in scores)
+    rows = write(tmp_path / "harder", scores, "panda")
+    assert len(rows) == 12
+    assert json.loads((tmp_path / "harder" / "mintorque.json").read_text())["robot"] == "panda"

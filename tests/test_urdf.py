@@ -184,7 +184,7 @@ def test_bad_robot_or_task(
 @pytest.mark.slow
 def test_reproduce_panda(tmp_path: Path) -> None:
     out = tmp_path / "panda"
-    assert cli(["reproduce", "--robot", "panda", "--out", str(out)]) == 0
+    assert cli(["reproduce", "--robot", "panda", "--no-optimum", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert len(rows) == 12 + 12  # the seed's comparison, the bounded schemes undamped and damped
     free = [r for r in rows if r["bounded"] == "False"]

@@ -71,7 +71,8 @@ ANIMATION = click.option(
     "--optimum/--no-optimum",
     default=True,
     show_default=True,
-    help="Solve the whole-trajectory optimum of each path (W = I, M⁻¹, M⁻²) and add cost_ratio.",
+    help="Solve the whole-trajectory optimum of each path (W = I, M⁻¹, M⁻²) and add cost_ratio "
+    "(the Panda: a few minutes).",
 )
 @ENGINE
 @ANIMATION
@@ -92,7 +93,9 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
     runs = run_experiments(experiments, SIMULATORS[engine])
     if robot == "panda":
         title = "mintorque: the seed's comparison on the Franka Panda"
-        write_seed_report(out, runs, title=title, intro=panda_intro(experiments[0]), animation=animation)
+        optima = seed_optima(runs, own_starts=True) if optimum else []
+        intro = panda_intro(experiments[0])
+        write_seed_report(out, runs, title=title, intro=intro, optima=optima, animation=animation)
     else:
         optima = seed_optima(runs) if optimum else []
         write_seed_report(out, runs, optima=optima, animation=animation)
@@ -156,14 +159,16 @@ def optimal(
     from mintorque.exceptions import ConfigError
     from mintorque.experiment import load
     from mintorque.optimum import TrajectoryProblem, multistart
+    from mintorque.optimum.trajectory import check_model
     from mintorque.report.pages import write_run_report
-    from mintorque.robots.planar import PlanarArm
     from mintorque.runner import local_starts
     from mintorque.schemes import Weighting
 
     setup = load(experiment)
-    if not isinstance(setup.robot, PlanarArm):
-        raise ConfigError(f"{experiment}: robot.model: the whole-trajectory optimum is for planar arms")
+    try:
+        check_model(setup.robot)
+    except ConfigError as error:
+        raise ConfigError(f"{experiment}: {error}") from None
     limits = None
     if bounded:
         if setup.robot.torque_limits is None:
@@ -186,6 +191,7 @@ def optimal(
         s.kd,
         s.ts,
         setup.hold,
+        s.gravity_compensation,
     )
     with status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
@@ -384,20 +390,33 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     show_default=True,
     help="Folder for summary.csv and tasks.csv.",
 )
-def evaluate_tasks(count: int, seed: int, out: Path) -> None:
-    """Every scheme against the whole-trajectory optimum on random circles and waypoint paths (3R)."""
+@click.option(
+    "--robot",
+    type=click.Choice(["planar", "panda"]),
+    default="planar",
+    show_default=True,
+    help="planar: the seed's 3R (Ts = 1 ms); panda: the Franka Panda in space (Ts = 5 ms, p = 20).",
+)
+def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
+    """Every scheme against the whole-trajectory optimum on random circles and waypoint paths."""
     from rich.console import Console
     from rich.table import Table
 
     from mintorque.learning.harder import harder_tasks, score, write
+    from mintorque.robots.planar import PlanarArm
+    from mintorque.robots.urdf import panda
 
     check_results_folder(out, [])
-    tasks = harder_tasks(count, seed)
+    arm = panda() if robot == "panda" else PlanarArm.seed()
+    tasks = harder_tasks(count, seed, arm)
     with progress() as bar:
         job = bar.add_task("tasks (three optima each)", total=count)
-        scores = score(tasks, progress=lambda k: bar.advance(job, k))
-    rows = write(out, scores)
-    table = Table(title=f"cost ratio against the optimum, {count} circles and waypoint paths (seed {seed})")
+        scores = score(tasks, arm, progress=lambda k: bar.advance(job, k))
+    rows = write(out, scores, robot)
+    name = "the Panda's" if robot == "panda" else "the 3R's"
+    table = Table(
+        title=f"cost ratio against the optimum, {count} of {name} circles and waypoint paths (seed {seed})"
+    )
     for header in ("scheme", "d", "mean", "median", "worst", "diverged", "final ‖q̇‖"):
         table.add_column(header, justify="right")
     for r in rows:

@@ -16,7 +16,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainin
 
 from mintorque import terminal
 from mintorque.experiment import Experiment, build, parse_config
-from mintorque.robots.planar import SEED_POSITION_LIMITS_DEG, SEED_VELOCITY_LIMITS, PlanarArm
+from mintorque.robots.planar import SEED_POSITION_LIMITS_DEG, SEED_VELOCITY_LIMITS
 from mintorque.schemes import SEED_ORDER
 from mintorque.simulation import Run, sample_count, simulate
 
@@ -142,9 +142,11 @@ def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Exp
     return experiments
 
 
-def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any]:
+def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts: bool = False) -> list[Any]:
     """The whole-trajectory optimum of each path for W = I, M⁻¹ and M⁻², started from that
-    path's undamped local runs (their best converged solution; see `mintorque.optimum`)."""
+    path's undamped local runs (their best converged solution; see `mintorque.optimum`), or with
+    `own_starts` from the undamped runs of that W's own schemes only (a third of the solves, for
+    arms whose solves are long)."""
     from mintorque.optimum import TrajectoryProblem, multistart
     from mintorque.schemes import Weighting
 
@@ -153,18 +155,25 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None) -> list[Any
     with terminal.status("", console) as status:
         for path in paths:
             local = [r for r in runs if r.task.name == path and not r.origin.bounded]
-            starts = [r for r in local if r.origin.damping == 0] or local
-            first = starts[0]
+            undamped = [r for r in local if r.origin.damping == 0] or local
+            first = undamped[0]
             assert first.scheme is not None  # a scheme's run
             for weighting in Weighting:
+                own = [r for r in undamped if r.origin.weighting is weighting]
+                starts = (own or undamped) if own_starts else undamped
                 status.update(
                     f"whole-trajectory optimum: {path} path, W = {weighting.label} ({len(starts)} starts)"
                 )
                 s = first.scheme
-                arm = first.robot
-                assert isinstance(arm, PlanarArm)  # the optimum is for planar arms
                 problem = TrajectoryProblem(
-                    arm, first.task, tuple(first.q[0]), weighting, kp=s.kp, kd=s.kd, ts=s.ts
+                    first.robot,
+                    first.task,
+                    tuple(first.q[0]),
+                    weighting,
+                    kp=s.kp,
+                    kd=s.kd,
+                    ts=s.ts,
+                    gravity_compensation=s.gravity_compensation,
                 )
                 optima.append(multistart(problem, starts))
     return optima

@@ -2,14 +2,15 @@
 
 Over the samples k = 0 … N of a run (t_k = k T_s, N = round(T_f / T_s)):
 
-    min_{q̈_0 … q̈_N}   Σ_k ‖τ_k‖²_{W_k} T_s,      τ_k = M(q_k) q̈_k + S(q_k, q̇_k) q̇_k + g(q_k)
+    min_{q̈_0 … q̈_N}   Σ_k ‖τ_k − γ g(q_k)‖²_{W_k} T_s,      τ_k = M(q_k) q̈_k + S(q_k, q̇_k) q̇_k + g(q_k)
     subject to        q_{k+1} = q_k + q̇_k T_s + ½ q̈_k T_s²,   q̇_{k+1} = q̇_k + q̈_k T_s,
                       q_0 = q0,  q̇_0 = 0,
                       J_k q̈_k = b_k,
                       b_k = ẍ_d(t_k) + K_D (ẋ_d(t_k) − J_k q̇_k) + K_P (x_d(t_k) − f(q_k)) − h_k,
                       optionally |τ_k,i| ≤ τ_max,i,
 
-with W_k = I, M_k⁻¹ or M_k⁻². The task constraint is the one every local scheme satisfies
+with W_k = I, M_k⁻¹ or M_k⁻², and γ = 0 with gravity compensation (the schemes' objective
+τ − g(q), the default of URDF arms), 1 otherwise. The task constraint is the one every local scheme satisfies
 (J_k q̈_k + h_k = ẍ_d + K_D(…) + K_P(…)), so each local run is feasible and the optimum's value is
 a lower bound on the local schemes' cost with the same W, on the same discretisation.
 
@@ -43,8 +44,10 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
-from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
+from mintorque.optimum.chain_model import symbolic_model
+from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
+from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
@@ -77,16 +80,38 @@ class OptimumError(MintorqueError):
     """No start of the whole-trajectory optimum converged."""
 
 
+def check_model(robot: Robot) -> None:
+    """Raise ConfigError unless the optimum has a symbolic model of `robot`: a planar arm, or a
+    URDF arm of revolute and prismatic joints with a position task."""
+    if isinstance(robot, PlanarArm):
+        return
+    if not isinstance(robot, PinocchioArm):
+        raise ConfigError(f"the whole-trajectory optimum has no model for {type(robot).__name__}")
+    if robot.pose:
+        raise ConfigError(
+            "robot.space: the whole-trajectory optimum is for position tasks, not 'pose' (use 'position')"
+        )
+    from mintorque.fast.chain import chain_record
+
+    try:
+        chain_record(robot)
+    except TypeError as error:
+        raise ConfigError(f"the whole-trajectory optimum: {error}") from None
+
+
 @dataclass(frozen=True)
 class TrajectoryProblem:
-    """min Σ_k ‖τ_k‖²_W T_s  s.t. the integration, q_0 = q0, q̇_0 = 0, J_k q̈_k = b_k (k = 0 … N),
-    optionally q̇_N = J(q_N)ᵀ μ (`rest`) and |τ_k,i| ≤ τ_max,i (`torque_limits`).
+    """min Σ_k ‖τ_k − γ g(q_k)‖²_W T_s  s.t. the integration, q_0 = q0, q̇_0 = 0, J_k q̈_k = b_k
+    (k = 0 … N), optionally q̇_N = J(q_N)ᵀ μ (`rest`) and |τ_k,i| ≤ τ_max,i (`torque_limits`);
+    γ = 0 with `gravity_compensation`, else 1.
 
-    K_P = kp I, K_D = kd I and T_s = ts as in :class:`~mintorque.schemes.Scheme`; the samples are
-    those of a local run with the same `hold`.
+    The robot is a planar arm or a URDF arm with a position task (`PinocchioArm`, joints of one
+    degree of freedom each). K_P = kp I, K_D = kd I, T_s = ts and the gravity compensation are
+    those of :class:`~mintorque.schemes.Scheme`; the samples are those of a local run with the
+    same `hold`.
     """
 
-    robot: PlanarArm
+    robot: Robot
     task: Task
     q0: tuple[float, ...]
     weighting: Weighting = Weighting.I
@@ -96,10 +121,10 @@ class TrajectoryProblem:
     kd: float = SEED_KD
     ts: float = SEED_TS
     hold: float = 0.0
+    gravity_compensation: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.robot, PlanarArm):
-            raise TypeError(f"the whole-trajectory optimum has no model for {type(self.robot).__name__}")
+        check_model(self.robot)
         q0 = np.asarray(self.q0, dtype=float).ravel()
         check_start(self.robot, q0)
         object.__setattr__(self, "q0", tuple(float(v) for v in q0))
@@ -131,7 +156,14 @@ class TrajectoryProblem:
 
     def scheme(self, method: str, damping: float = 0.0) -> Scheme:
         """A local scheme with this problem's gains and sample time."""
-        return Scheme(method, damping=damping, kp=self.kp, kd=self.kd, ts=self.ts)
+        return Scheme(
+            method,
+            damping=damping,
+            kp=self.kp,
+            kd=self.kd,
+            ts=self.ts,
+            gravity_compensation=self.gravity_compensation,
+        )
 
     def reference(self) -> tuple[Array, Array, Array]:
         """x_d(t_k), ẋ_d(t_k), ẍ_d(t_k) at every sample, each K × m."""
@@ -203,8 +235,13 @@ class OptimumResult:
 
 
 # --------------------------------------------------------------------------- NumPy side
-def weighted_cost(robot: Robot, q: Array, tau: Array, ts: float, weighting: Weighting) -> float:
-    """Σ_k τ_kᵀ W(M(q_k)) τ_k T_s; with W = I it is the metric torque_norm_sq_integral."""
+def weighted_cost(
+    robot: Robot, q: Array, tau: Array, ts: float, weighting: Weighting, gravity_compensation: bool = False
+) -> float:
+    """Σ_k e_kᵀ W(M(q_k)) e_k T_s, e_k = τ_k − γ g(q_k) (γ = 0 with `gravity_compensation`, else 1);
+    with W = I and γ = 1 it is the metric torque_norm_sq_integral."""
+    if gravity_compensation:
+        tau = tau - np.array([robot.g(q_k) for q_k in q])
     if weighting is Weighting.I:
         return float(np.sum(tau * tau) * ts)
     total = 0.0
@@ -214,8 +251,10 @@ def weighted_cost(robot: Robot, q: Array, tau: Array, ts: float, weighting: Weig
 
 
 def run_cost(run: Run, weighting: Weighting) -> float:
-    """The weighted cost of a local run, to compare with the optimum of the same W."""
-    return weighted_cost(run.robot, run.q, run.tau, run.ts, weighting)
+    """The weighted cost of a local run (of τ − g(q) if its scheme compensates gravity), to compare
+    with the optimum of the same W and the same compensation."""
+    compensate = run.scheme is not None and run.scheme.gravity_compensation
+    return weighted_cost(run.robot, run.q, run.tau, run.ts, weighting, compensate)
 
 
 def residuals(problem: TrajectoryProblem, q: Array, qd: Array, qdd: Array) -> dict[str, float]:
@@ -261,17 +300,19 @@ def constraint_violation(problem: TrajectoryProblem, q: Array, qd: Array, qdd: A
 
 # --------------------------------------------------------------------------- CasADi side
 def _stage_function(model: SymbolicArm, problem: TrajectoryProblem) -> ca.Function:
-    """(q_k, q̇_k, q̈_k, x_d, ẋ_d, ẍ_d) ↦ (τ_k, J_k q̈_k − b_k, ‖τ_k‖²_W), one sample, SX."""
+    """(q_k, q̇_k, q̈_k, x_d, ẋ_d, ẍ_d) ↦ (τ_k, J_k q̈_k − b_k, ‖τ_k − γ g(q_k)‖²_W), one sample, SX."""
     n = model.n
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    x_d, xd_d, xdd_d = ca.SX.sym("x_d", 2), ca.SX.sym("xd_d", 2), ca.SX.sym("xdd_d", 2)
+    m = problem.robot.m
+    x_d, xd_d, xdd_d = ca.SX.sym("x_d", m), ca.SX.sym("xd_d", m), ca.SX.sym("xdd_d", m)
     M, J = model.M(q), model.J(q)
     tau = model.tau(q, qd, qdd)
+    objective = tau - model.g(q) if problem.gravity_compensation else tau
     b = xdd_d + problem.kd * (xd_d - J @ qd) + problem.kp * (x_d - model.f(q)) - model.h(q, qd)
     return ca.Function(
         "stage",
         [q, qd, qdd, x_d, xd_d, xdd_d],
-        [tau, J @ qdd - b, weighted_norm_sq(problem.weighting, M, tau)],
+        [tau, J @ qdd - b, weighted_norm_sq(problem.weighting, M, objective)],
         ["q", "qd", "qdd", "x_d", "xd_d", "xdd_d"],
         ["tau", "task", "cost"],
     )
@@ -294,7 +335,7 @@ class TrajectoryNLP:
         started = time.perf_counter()
         self.problem = problem
         n, K, ts = problem.robot.n, problem.samples, problem.ts
-        self.model = symbolic_arm(problem.robot)
+        self.model = symbolic_model(problem.robot)
         Xq, Xqd, U = ca.MX.sym("q", n, K - 1), ca.MX.sym("qd", n, K - 1), ca.MX.sym("qdd", n, K)
         mu = ca.MX.sym("mu", problem.robot.m if problem.rest else 0)
         q0 = ca.DM(problem.q0)
@@ -384,7 +425,7 @@ class TrajectoryNLP:
         tau = np.array([robot.tau(*state) for state in zip(q, qd, qdd, strict=True)])
         finite = bool(np.all(np.isfinite(z)) and np.all(np.isfinite(tau)))
         violation = constraint_violation(p, q, qd, qdd) if finite else math.inf
-        cost = weighted_cost(robot, q, tau, p.ts, p.weighting) if finite else math.inf
+        cost = weighted_cost(robot, q, tau, p.ts, p.weighting, p.gravity_compensation) if finite else math.inf
         x = np.array([robot.f(q_k) for q_k in q])
         report: dict[str, object] = {
             "objective": cost,
