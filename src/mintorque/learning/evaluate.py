@@ -8,7 +8,6 @@ every window's run is then scored by cost_ratio = its cost / the optimum's.
 from __future__ import annotations
 
 import contextlib
-import csv
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from mintorque.fast.simulate import run_batch, simulate_fast
 from mintorque.files import PNG_SOFTWARE, results_folder
 from mintorque.learning.tasks import TaskSet, random_tasks
 from mintorque.optimum import OptimumError, TrajectoryProblem, multistart
+from mintorque.report.outputs import write_rows
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
@@ -130,16 +130,21 @@ def _write(out: Path, rows: Sequence[Row]) -> None:
     import matplotlib.pyplot as plt
 
     summaries = [r.summary() for r in rows]
-    with (out / "summary.csv").open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(summaries[0]))
-        writer.writeheader()
-        writer.writerows(summaries)
-    with (out / "tasks.csv").open("w", newline="") as handle:
-        plain = csv.writer(handle)
-        plain.writerow(["method", "window", "task", "cost_ratio", "final_joint_speed"])
-        for r in rows:
-            for i, (v, s) in enumerate(zip(r.ratio, r.final_speed, strict=True)):
-                plain.writerow([r.method, r.window, i, repr(float(v)), repr(float(s))])
+    write_rows(out / "summary.csv", summaries)
+    write_rows(
+        out / "tasks.csv",
+        [
+            {
+                "method": r.method,
+                "window": r.window,
+                "task": i,
+                "cost_ratio": float(v),
+                "final_joint_speed": float(s),
+            }
+            for r in rows
+            for i, (v, s) in enumerate(zip(r.ratio, r.final_speed, strict=True))
+        ],
+    )
     fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
     labels = [f"{r.method} p={r.window}" if r.window.isdigit() else f"{r.method} {r.window}" for r in rows]
     means = [float(s["mean_cost_ratio"]) for s in summaries]

@@ -27,7 +27,6 @@ own W.
 from __future__ import annotations
 
 import contextlib
-import csv
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -40,6 +39,7 @@ from mintorque.fast.simulate import simulate_fast
 from mintorque.files import results_folder
 from mintorque.learning.tasks import CONDITION_FLOOR, MARGIN
 from mintorque.optimum import OptimumError, TrajectoryProblem, multistart, run_cost
+from mintorque.report.outputs import write_rows
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes import SEED_ORDER, Weighting
@@ -239,13 +239,8 @@ def write(out: Path, scores: Sequence[Score], robot: str = "planar") -> list[dic
     folder (`mintorque.files.results_folder`); returns the summary."""
     rows = summary(scores)
     with results_folder(out, {"command": "evaluate-tasks", "robot": robot}) as tmp:
-        with (tmp / "summary.csv").open("w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-        with (tmp / "tasks.csv").open("w", newline="") as handle:
-            plain = csv.writer(handle)
-            plain.writerow(["task", "kind", "method", "damping", "cost_ratio", "final_joint_speed"])
-            for s in scores:
-                plain.writerow([s.task, s.kind, s.method, s.damping, repr(s.ratio), repr(s.final_speed)])
+        write_rows(tmp / "summary.csv", rows)
+        columns = ("task", "kind", "method", "damping", "cost_ratio", "final_joint_speed")
+        values = ((s.task, s.kind, s.method, s.damping, s.ratio, s.final_speed) for s in scores)
+        write_rows(tmp / "tasks.csv", [dict(zip(columns, v, strict=True)) for v in values])
     return rows
