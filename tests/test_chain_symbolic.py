@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from mintorque import PlanarArm
 from mintorque.fast.chain import PRISMATIC, chain_record
 from mintorque.optimum import SymbolicArm, symbolic_arm, symbolic_chain, symbolic_model
-from mintorque.robots.pinocchio import PinocchioArm
+from mintorque.optimum.chain_model import LOG_SERIES_BELOW, error_parameters, so3_log
+from mintorque.robots.pinocchio import POSE_AXES, PinocchioArm
 from mintorque.robots.urdf import panda
 from test_chain import random_chain
 
@@ -25,12 +27,25 @@ ARMS = {
     # seed 0: a tree of eight joints, three prismatic, the task on two rows
     "tree": lambda: random_chain(0, 8, tree=True, axes=(0, 2)),
 }
+POSE_ARMS = {
+    "panda-pose": lambda: panda("pose"),
+    "prismatic-chain-pose": lambda: random_chain(2, 7, axes=POSE_AXES),
+    # the frame on one branch of the tree: the joints of the other branches turn it not at all
+    "tree-pose": lambda: random_chain(0, 8, tree=True, axes=POSE_AXES),
+}
 
 
 @pytest.fixture(scope="module")
 def models() -> dict[str, tuple[PinocchioArm, SymbolicArm]]:
     """Every arm and its symbolic model, built once."""
     arms = {name: make() for name, make in ARMS.items()}
+    return {name: (arm, symbolic_chain(arm)) for name, arm in arms.items()}
+
+
+@pytest.fixture(scope="module")
+def pose_models() -> dict[str, tuple[PinocchioArm, SymbolicArm]]:
+    """Every pose arm and its symbolic model, built once."""
+    arms = {name: make() for name, make in POSE_ARMS.items()}
     return {name: (arm, symbolic_chain(arm)) for name, arm in arms.items()}
 
 
@@ -98,9 +113,98 @@ def test_the_seed_arm_equals_the_planar_model(models: dict) -> None:
             _close(getattr(chain, name)(*args), np.array(getattr(planar, name)(*args)), name)
 
 
-def test_a_pose_task_is_refused() -> None:
-    with pytest.raises(TypeError, match="position tasks only"):
-        symbolic_chain(panda("pose"))
+# ------------------------------------------------------------------------------------ pose tasks
+def test_the_pose_tree_has_joints_off_the_frames_path(pose_models: dict) -> None:
+    record = chain_record(pose_models["tree-pose"][0])
+    path, joint = set(), int(record.frame_joint)
+    while joint >= 0:
+        path.add(joint)
+        joint = int(record.parent[joint])
+    assert len(path) < len(record.parent)
+    assert PRISMATIC in chain_record(pose_models["prismatic-chain-pose"][0]).kind
+
+
+@pytest.mark.parametrize("name", list(POSE_ARMS))
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), speed=st.sampled_from([0.0, 1.0, 10.0]))
+def test_pose_terms_equal_pinocchio(pose_models: dict, name: str, seed: int, speed: float) -> None:
+    """f is the frame's position; J (6 rows: ∂p/∂q, then the world joint axes of the frame's path)
+    and h = J̇ q̇ (the classical linear and the angular acceleration) are Pinocchio's."""
+    arm, model = pose_models[name]
+    q, qd, qdd = _state(arm.n, seed, speed)
+    _close(model.f(q), arm.f(q)[:3], "f")
+    _close(model.J(q), arm.J(q), "J")
+    _close(model.h(q, qd), arm.h(q, qd), "h")
+    _close(model.tau(q, qd, qdd), arm.tau(q, qd, qdd), "tau")
+
+
+def _rotated(r: np.ndarray, turn: np.ndarray) -> np.ndarray:
+    """The rotation vector of exp(turn) exp(r)."""
+    return (Rotation.from_rotvec(turn) * Rotation.from_rotvec(r)).as_rotvec()
+
+
+@pytest.mark.parametrize("name", list(POSE_ARMS))
+def test_pose_error_equals_the_robots_task_error(pose_models: dict, name: str) -> None:
+    """error(q, (p_d, vec R_d)) = (p_d − p, log(R_d Rᵀ)), Pinocchio's `task_error`, for desired
+    orientations from 10⁻⁹ rad to 3.1 rad away from the frame's, on both sides of the series'
+    threshold (θ = acos(1 − LOG_SERIES_BELOW))."""
+    arm, model = pose_models[name]
+    rng = np.random.default_rng(5)
+    threshold = np.arccos(1 - LOG_SERIES_BELOW)
+    angles = [1e-9, 1e-6, 1e-3, 1e-2, threshold * (1 - 1e-9), threshold * (1 + 1e-9), 0.5, 1.5, 2.5, 3.1]
+    for _ in range(4):
+        q = rng.uniform(-np.pi, np.pi, arm.n)
+        x = arm.f(q)
+        for angle in angles:
+            axis = rng.normal(size=3)
+            turn = angle * axis / np.linalg.norm(axis)
+            x_d = np.concatenate((x[:3] + 0.05 * rng.normal(size=3), _rotated(x[3:], turn)))
+            parameter = error_parameters(arm, x_d[None])[0]
+            want = arm.task_error(q, x_d)
+            _close(model.error(q, parameter), want, f"error at {angle} rad")
+            np.testing.assert_allclose(np.linalg.norm(want[3:]), angle, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", list(POSE_ARMS))
+def test_pose_error_vanishes_at_the_frame_with_finite_derivatives(pose_models: dict, name: str) -> None:
+    """At x_d = f(q) the error is zero (to the round-off of r = log R and exp(r) back) and its
+    first and second derivatives are finite: the series branch, not the exact form's 0/0."""
+    arm, model = pose_models[name]
+    q_sym = ca.SX.sym("q", arm.n)
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        q = rng.uniform(-np.pi, np.pi, arm.n)
+        parameter = ca.DM(error_parameters(arm, arm.f(q)[None])[0])
+        e = model.error(q_sym, parameter)
+        weights = ca.DM(rng.normal(size=6))
+        derivatives = ca.Function(
+            "d", [q_sym], [e, ca.jacobian(e, q_sym), ca.hessian(ca.dot(weights, e), q_sym)[0]]
+        )
+        value, jacobian, hessian = (np.array(v) for v in derivatives(q))
+        assert np.abs(value).max() < 1e-10
+        np.testing.assert_allclose(value.ravel(), arm.task_error(q, arm.f(q)), atol=1e-14)
+        assert np.all(np.isfinite(jacobian)) and np.all(np.isfinite(hessian))
+        # at e = 0, ė = −J q̇ (the frame Jacobian, both the position's and the orientation's rows)
+        np.testing.assert_allclose(jacobian, -arm.J(q), atol=1e-9)
+
+
+def test_so3_log_is_exact_with_its_derivatives_on_both_branches() -> None:
+    """log(Rot(u, θ)) = θ u, d/dθ = u, d²/dθ² = 0, from θ = 0 (E = 1 exactly, c = 1) through the
+    series' threshold to 3 rad."""
+    theta = ca.SX.sym("theta")
+    u = np.array([2.0, -1.0, 0.5]) / np.linalg.norm([2.0, -1.0, 0.5])
+    skew = ca.DM([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    E = ca.DM.eye(3) + ca.sin(theta) * skew + (1 - ca.cos(theta)) * (skew @ skew)
+    log = so3_log(E)
+    first = ca.jacobian(log, theta)
+    terms = ca.Function("log", [theta], [log, first, ca.jacobian(first, theta)])
+    threshold = np.arccos(1 - LOG_SERIES_BELOW)
+    for angle in [0.0, 1e-8, 1e-4, 0.1, threshold * (1 - 1e-12), threshold * (1 + 1e-12), 1.0, 2.0, 3.0]:
+        value, slope, curvature = (np.array(v).ravel() for v in terms(angle))
+        np.testing.assert_allclose(value, angle * u, rtol=1e-14, atol=1e-15, err_msg=f"{angle}")
+        np.testing.assert_allclose(slope, u, atol=1e-12, err_msg=f"{angle}")
+        np.testing.assert_allclose(curvature, 0.0, atol=1e-10, err_msg=f"{angle}")
+    assert np.array(terms(0.0)[0]).tolist() == [[0.0], [0.0], [0.0]]  # exactly 0 at E = 1
 
 
 def test_symbolic_model_dispatches_on_the_robot(models: dict) -> None:

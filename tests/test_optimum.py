@@ -14,6 +14,7 @@ from mintorque import LineTask, PlanarArm, cli
 from mintorque.exceptions import ConfigError
 from mintorque.optimum import (
     CONVERGED,
+    InitialGuess,
     OptimumError,
     OptimumResult,
     TrajectoryNLP,
@@ -24,11 +25,14 @@ from mintorque.optimum import (
     run_cost,
     symbolic_arm,
 )
+from mintorque.optimum.trajectory import check_model
 from mintorque.report.outputs import run_row
+from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.urdf import PANDA_Q0_DEG, panda
 from mintorque.runner import local_starts
 from mintorque.schemes import Weighting
 from mintorque.simulation import Run
+from mintorque.tasks import PoseTask
 from strategies import arm_states, speeds
 
 TS = 2e-3  # short tasks at 2 ms keep N ≈ 150–220 samples
@@ -243,12 +247,94 @@ def test_a_compensated_optimum_measures_torque_less_gravity(solved: dict, runs: 
     assert all(result.cost <= run_cost(r, Weighting.I) for r in runs["panda"])
 
 
-def test_pose_tasks_and_other_joints_have_no_optimum() -> None:
+def test_other_robots_and_joints_have_no_optimum() -> None:
+    """The optimum models planar arms and URDF chains of revolute and prismatic joints (position
+    or pose tasks); any other robot, or a joint of several degrees of freedom, is a ConfigError."""
+    import pinocchio as pin
+
+    arm = PlanarArm.seed()
+    q0 = np.radians(CASES["seed-3R"][1])
+    task = LineTask.from_start(arm.f(q0), (1.0, 1.0), 0.04, 1.0)
+    with pytest.raises(ConfigError, match="has no model for object"):
+        TrajectoryProblem(object(), task, tuple(q0))  # type: ignore[arg-type]
+    model = pin.Model()
+    ball = model.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    model.appendBodyToJoint(ball, pin.Inertia.Random(), pin.SE3.Identity())
+    tip = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.5]))
+    frame = model.addFrame(pin.Frame("tip", ball, tip, pin.FrameType.OP_FRAME))
+    with pytest.raises(ConfigError, match="one degree of freedom"):
+        check_model(PinocchioArm(model, frame))
+    check_model(panda("pose"))  # a pose task is modelled
+
+
+# ------------------------------------------------------------------------------------- pose tasks
+POSE_TS = 0.005
+
+
+def pose_problem(weighting: Weighting = Weighting.I) -> TrajectoryProblem:
+    """The Panda's pose: its position along a 2 cm line, its orientation held at the start's."""
     arm = panda("pose")
     q0 = np.radians(PANDA_Q0_DEG)
-    task = LineTask.from_start(arm.f(q0)[:3], (0.0, 1.0, 0.0), 0.05, 1.0)
-    with pytest.raises(ConfigError, match="position tasks, not 'pose'"):
-        TrajectoryProblem(arm, task, tuple(q0))
+    x0 = arm.f(q0)
+    line = LineTask.from_start(x0[:3], (0.0, 1.0, 1.0), 0.02, 1.0, name="panda-pose")
+    task = PoseTask(line, (float(x0[3]), float(x0[4]), float(x0[5])))
+    return TrajectoryProblem(arm, task, tuple(q0), weighting, ts=POSE_TS, gravity_compensation=True)
+
+
+@pytest.fixture(scope="module")
+def pose_runs() -> list[Run]:
+    """The six local schemes, undamped and with D = 10 I, on the pose line."""
+    return local_starts(pose_problem())
+
+
+@pytest.fixture(scope="module")
+def pose_solved(pose_runs: list[Run]) -> dict[Weighting, tuple[TrajectoryNLP, OptimumResult]]:
+    """The pose line's optimum for every W, from two local runs (MTN and MBSIWP, undamped)."""
+    out = {}
+    for weighting in Weighting:
+        nlp = TrajectoryNLP(pose_problem(weighting))
+        results = [nlp.solve(run) for run in pose_runs[:10:5]]
+        out[weighting] = nlp, min(results, key=lambda r: r.cost if r.success else np.inf)
+    return out
+
+
+def test_a_pose_tasks_local_runs_satisfy_the_nlps_constraints(pose_runs: list[Run]) -> None:
+    """The local runs (the compiled path's, with its own log map) are feasible to round-off, in
+    NumPy (Pinocchio's task error) and in the NLP's CasADi constraints (the symbolic pose model's
+    J, h and log(R_d Rᵀ))."""
+    p = pose_problem()
+    nlp = TrajectoryNLP(p)
+    for run in pose_runs:
+        assert not run.diverged
+        assert constraint_violation(p, run.q, run.qd, run.qdd) < 1e-10, run.origin.label
+        _, g = nlp.evaluate(nlp.pack(InitialGuess.from_run(run)))
+        assert np.abs(g).max() < 1e-10, run.origin.label
+
+
+@pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum
+@pytest.mark.parametrize("weighting", list(Weighting), ids=lambda w: w.name)
+def test_a_pose_optimum_satisfies_kkt_and_bounds_the_local_schemes(
+    pose_solved: dict, pose_runs: list[Run], weighting: Weighting
+) -> None:
+    """The Panda's pose optimum converges to a KKT point, is feasible by Pinocchio's task error
+    (log3) too, costs at most every local run, and holds the orientation."""
+    nlp, result = pose_solved[weighting]
+    assert result.success and result.status == "Solve_Succeeded"
+    run = result.run
+    found = residuals(result.problem, run.q, run.qd, run.qdd)  # the task's by Pinocchio's task error
+    assert max(found.values()) < 1e-8, found
+    f, g = nlp.evaluate(result.z)
+    assert f == pytest.approx(result.cost, rel=1e-10)
+    assert np.abs(g).max() < 1e-8
+    stationarity = nlp.stationarity(result.z, result.lam_g)
+    assert np.abs(stationarity).max() < 1e-7 * max(1.0, np.abs(nlp.objective_gradient(result.z)).max())
+    for local in pose_runs:
+        assert result.cost <= run_cost(local, weighting) * (1 + 1e-9), local.origin.label
+    # the run records the positions and the orientation error, as a local pose run does
+    K = result.problem.samples
+    assert run.x.shape == run.x_d.shape == (K, 3) and run.orientation_error is not None
+    assert run.orientation_error.shape == (K,) and run.orientation_error.max() < 1e-4
+    assert run.metrics()["peak_orientation_error"] == pytest.approx(run.orientation_error.max())
 
 
 @pytest.mark.slow  # IPOPT solves of the whole-trajectory optimum

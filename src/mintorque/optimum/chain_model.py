@@ -2,7 +2,8 @@
 
 A second implementation of what :class:`~mintorque.robots.PinocchioArm` computes with Pinocchio,
 written from the equations on the arrays of :func:`~mintorque.fast.chain.chain_record`, for a
-position task (the rows `axes` of the task frame's position). Everything is in world coordinates.
+position task (the rows `axes` of the task frame's position) or a pose task (the frame's position
+and orientation). Everything is in world coordinates.
 
 Kinematics. Joint i, with parent λ = λ(i) (the base: R_λ = 1, o_λ = 0), placement (rot_i, pos_i)
 in its parent's frame and unit axis e_i in its own frame, has the world axis a_i = R_λ rot_i e_i,
@@ -14,6 +15,37 @@ the frame
 with Rot(e, θ) = cos θ 1 + sin θ [e]× + (1 − cos θ) e eᵀ (Rodrigues), and the task point
 x = o_f + R_f p_f of the frame on joint f (p_f alone for the base). Then J = ∂x/∂q and
 h = J̇ q̇ = ∂(J q̇)/∂q · q̇ by automatic differentiation.
+
+Pose task (`robot.pose`, six rows). f is the frame's position p = o_f + R_f p_f (three rows) and
+the frame's rotation is R = R_f R_l (R_l its placement on joint f; R_l alone on the base). J has
+the rows ∂p/∂q and then J_ω, the angular velocity's: ω = J_ω q̇ = Σ_{i ∈ P} a_i q̇_i, column i the
+world axis a_i of a revolute joint i on the path P from the base to joint f (joint f and its
+ancestors through `parent`), zero for a prismatic joint and for a joint off the path; h stacks
+∂(J_p q̇)/∂q · q̇ and ∂(J_ω q̇)/∂q · q̇ = Σ_{i ∈ P} ω_λ(i) × a_i q̇_i, the angular acceleration at
+q̈ = 0 (ȧ_i = ω_λ × a_i). These are Pinocchio's LOCAL_WORLD_ALIGNED frame Jacobian and classical
+acceleration. The task error (`SymbolicArm.error`) is
+
+    e(q) = (p_d − p(q), log(R_d R(q)ᵀ)),
+
+R_d given as numbers (:func:`error_parameters`: exp(r_d) in NumPy, not a symbolic exp of r_d), and
+the log map written out (:func:`so3_log`): for E = R_d Rᵀ, the rotation by θ about the unit u,
+
+    v = ½ (E₃₂ − E₂₃, E₁₃ − E₃₁, E₂₁ − E₁₂) = sin θ u,   c = ½ (tr E − 1) = cos θ,
+    log E = θ u = k(c) v,   k(c) = θ / sin θ = acos(c) / √((1 − c)(1 + c)).
+
+k is smooth on (−1, 1] but 0/0 at c = 1 (E = 1, the start of every task): near it, for
+w = 1 − c < `LOG_SERIES_BELOW` (θ < 0.318 rad), k is its series in w,
+
+    k = Σ_j j! / (2j + 1)!! · w^j = 1 + w/3 + 2w²/15 + 2w³/35 + 8w⁴/315 + …
+
+(θ / sin θ = arcsin(s) / (s √(1 − s²)) with s = sin(θ/2) = √(w/2), which is ₂F₁(1, 1; 3/2; s²);
+so a_0 = 1, a_{j+1} = a_j (j + 1)/(2j + 3)), `LOG_SERIES_TERMS` terms of it. At the threshold the
+two forms agree to round-off, their first and second derivatives in c to about 10⁻¹⁴ relative.
+The exact form is evaluated at min(c, 1 − `LOG_SERIES_BELOW`), so that neither branch (CasADi
+evaluates both, and their derivatives) is infinite or NaN anywhere in the domain, E = 1 included.
+The domain is θ < π: at θ = π the log is not unique (and k infinite), and close to π the relative
+error of k v grows like 10⁻¹⁶/(π − θ)² (10⁻¹⁴ at θ = 3 rad), its derivatives' faster, as v and
+1 + c vanish. The orientation errors of a task are milliradians.
 
 Dynamics (:func:`chain_rnea`, the recursive Newton–Euler algorithm, O(n) in operations):
 
@@ -51,13 +83,29 @@ import numpy as np
 
 from mintorque.fast.chain import PRISMATIC, Chain, chain_record
 from mintorque.optimum.model import SymbolicArm, symbolic_arm
-from mintorque.robots.base import Robot
+from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
 
 #: constants of the record below this magnitude are taken as exact zeros (a URDF's rpy gives
 #: cos(π/2) ≈ 6e-17 for 0): the products they would enter drop out of the expression graphs
 ZERO = 1e-14
+#: the log map uses the series of θ / sin θ in w = 1 − cos θ below this w (θ < 0.318 rad)
+LOG_SERIES_BELOW = 0.05
+#: terms of that series: the first one left out is below 10⁻²⁰ at the threshold
+LOG_SERIES_TERMS = 14
+
+
+def _log_series() -> tuple[float, ...]:
+    """a_j = j! / (2j + 1)!!, j < LOG_SERIES_TERMS: θ / sin θ = Σ_j a_j (1 − cos θ)^j."""
+    coefficients = [1.0]
+    for j in range(LOG_SERIES_TERMS - 1):
+        coefficients.append(coefficients[-1] * (j + 1) / (2 * j + 3))
+    return tuple(coefficients)
+
+
+#: the coefficients a_j of that series
+LOG_SERIES = _log_series()
 
 
 @dataclass(frozen=True)
@@ -111,11 +159,62 @@ def chain_kinematics(record: Chain, q: ca.SX) -> ChainKinematics:
 
 
 def task_point(record: Chain, kin: ChainKinematics) -> ca.SX:
-    """x = f(q): the rows `axes` of the task point o_f + R_f p_f (p_f for the base, f = −1)."""
+    """x = f(q): the rows `axes` of the task point o_f + R_f p_f (p_f for the base, f = −1); of a
+    pose task's, the three of the position."""
     f = int(record.frame_joint)
     point = _constant(record.frame_pos)
     x = ca.SX(point) if f < 0 else kin.o[f] + kin.R[f] @ point
-    return ca.vertcat(*[x[int(r)] for r in record.axes])
+    return ca.vertcat(*[x[int(r)] for r in record.axes if r < 3])
+
+
+def frame_rotation(record: Chain, kin: ChainKinematics) -> ca.SX:
+    """R(q) = R_f R_l, the task frame's rotation in the world (R_l, its placement, for the base)."""
+    f = int(record.frame_joint)
+    placement = _constant(record.frame_rot)
+    return ca.SX(placement) if f < 0 else kin.R[f] @ placement
+
+
+def angular_jacobian(record: Chain, kin: ChainKinematics) -> ca.SX:
+    """J_ω (3 × n): column i the world axis a_i of a revolute joint i on the path from the base to
+    the frame's joint (that joint and its ancestors), zero for every other joint."""
+    path: set[int] = set()
+    joint = int(record.frame_joint)
+    while joint >= 0:
+        path.add(joint)
+        joint = int(record.parent[joint])
+    zero = ca.SX.zeros(3)
+    return ca.horzcat(
+        *[kin.a[i] if i in path and record.kind[i] != PRISMATIC else zero for i in range(len(record.parent))]
+    )
+
+
+def so3_log(E: ca.SX) -> ca.SX:
+    """log E, the rotation vector θ u of a rotation matrix E, θ ∈ [0, π): k(c) v with
+    v = ½ (E₃₂ − E₂₃, E₁₃ − E₃₁, E₂₁ − E₁₂) = sin θ u, c = ½ (tr E − 1) = cos θ and
+    k(c) = θ / sin θ, its series in 1 − c below `LOG_SERIES_BELOW` and acos(c) / √((1 − c)(1 + c))
+    above (see the module docstring; finite, and so are its derivatives, for every θ < π)."""
+    v = 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+    c = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1)
+    w = 1 - c
+    series = ca.SX(LOG_SERIES[-1])
+    for coefficient in reversed(LOG_SERIES[:-1]):  # Horner
+        series = series * w + coefficient
+    c_exact = ca.fmin(c, 1 - LOG_SERIES_BELOW)  # the exact form kept away from its 0/0 at c = 1
+    exact = ca.acos(c_exact) / ca.sqrt((1 - c_exact) * (1 + c_exact))
+    return ca.if_else(w < LOG_SERIES_BELOW, series, exact) * v
+
+
+def error_parameters(robot: Robot, x_d: Array) -> Array:
+    """The parameter of `SymbolicArm.error` at each sample, from x_d (K × m): x_d itself for a
+    position task; for a pose task (p_d, vec R_d), K × 12, R_d = exp(r_d) of x_d's last three
+    columns, its entries column by column (CasADi's order)."""
+    x_d = np.atleast_2d(np.asarray(x_d, dtype=float))
+    if not robot.pose:
+        return x_d
+    from scipy.spatial.transform import Rotation
+
+    R_d = Rotation.from_rotvec(x_d[:, 3:6]).as_matrix()  # K × 3 × 3
+    return np.hstack((x_d[:, :3], np.swapaxes(R_d, 1, 2).reshape(len(x_d), 9)))
 
 
 def chain_rnea(
@@ -183,10 +282,11 @@ def christoffel_factor(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
 
 
 def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
-    """The model of a URDF arm's position task as CasADi SX functions (see the module docstring).
+    """The model of a URDF arm's position or pose task as CasADi SX functions (see the module
+    docstring); for a pose task f is the frame's position, J and h have six rows (the position's,
+    then the angular velocity's) and `error` takes (p_d, vec R_d) (:func:`error_parameters`).
 
-    Raises TypeError for a pose task (the orientation's rows are not modelled) and for a joint
-    that is neither revolute nor prismatic (from `chain_record`).
+    Raises TypeError for a joint that is neither revolute nor prismatic (from `chain_record`).
 
     For the Panda (7 joints), tau has about 1,500 SX nodes and evaluates in about 5 µs (mapped
     over many samples); with the com accelerations by automatic differentiation it would have
@@ -194,11 +294,6 @@ def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
     times as many nodes. M has about 2,500 nodes; S, the O(n³) Christoffel sum, about 60,000
     (the optimum does not use it).
     """
-    if robot.pose:
-        raise TypeError(
-            f"symbolic_chain models position tasks only; {robot.describe()} has a pose task "
-            f"(axes {tuple(robot.axes)})"
-        )
     record = chain_record(robot)
     n = robot.n
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
@@ -206,6 +301,16 @@ def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
     x = task_point(record, kin)
     J = ca.jacobian(x, q)
     h = ca.jtimes(J @ qd, q, qd)
+    if robot.pose:
+        J_w = angular_jacobian(record, kin)
+        J = ca.vertcat(J, J_w)
+        h = ca.vertcat(h, ca.jtimes(J_w @ qd, q, qd))
+        target = ca.SX.sym("x_d", 12)  # (p_d, vec R_d)
+        R_d = ca.reshape(target[3:], 3, 3)
+        error = ca.vertcat(target[:3] - x, so3_log(R_d @ frame_rotation(record, kin).T))
+    else:
+        target = ca.SX.sym("x_d", x.numel())
+        error = target - x
     zeros = ca.SX.zeros(n)
     tau = chain_rnea(record, kin, qd, qdd)
     M_full = ca.jacobian(chain_rnea(record, kin, zeros, qdd), qdd)
@@ -223,6 +328,7 @@ def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
         J=ca.Function("J", [q], [J], ["q"], ["J"]),
         h=ca.Function("h", [q, qd], [h], ["q", "qd"], ["h"]),
         tau=ca.Function("tau", [q, qd, qdd], [tau], ["q", "qd", "qdd"], ["tau"]),
+        error=ca.Function("error", [q, target], [error], ["q", "x_d"], ["e"]),
     )
 
 

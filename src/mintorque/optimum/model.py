@@ -31,9 +31,17 @@ from mintorque.schemes.objectives import Weighting
 
 @dataclass(frozen=True)
 class SymbolicArm:
-    """CasADi functions of an arm: M(q), S(q, q̇), Sqd(q, q̇) = S q̇, g(q), f(q), J(q), h(q, q̇)
-    and tau(q, q̇, q̈); all SX, so they can be expanded and mapped (a planar arm's from
-    `symbolic_arm`, a URDF arm's from :func:`~mintorque.optimum.chain_model.symbolic_chain`)."""
+    """CasADi functions of an arm: M(q), S(q, q̇), Sqd(q, q̇) = S q̇, g(q), f(q), J(q), h(q, q̇),
+    tau(q, q̇, q̈) and the task error error(q, x_d); all SX, so they can be expanded and mapped (a
+    planar arm's from `symbolic_arm`, a URDF arm's from
+    :func:`~mintorque.optimum.chain_model.symbolic_chain`).
+
+    For a position task error(q, x_d) = x_d − f(q), x_d the m desired coordinates. For a pose
+    task f is the frame's position p (three rows), J and h have six rows (the position's, then the
+    angular velocity's) and error(q, (p_d, vec R_d)) = (p_d − p, log(R_d R(q)ᵀ)): its parameter is
+    12 numbers, the desired position and the desired rotation's entries column by column
+    (:func:`~mintorque.optimum.chain_model.error_parameters` makes it from x_d = (p_d, r_d)).
+    """
 
     n: int
     M: ca.Function
@@ -44,6 +52,7 @@ class SymbolicArm:
     J: ca.Function
     h: ca.Function
     tau: ca.Function
+    error: ca.Function
 
 
 def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
@@ -71,6 +80,7 @@ def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
             S[i, k] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[k][j, i]) * qd[j] for j in range(n))
     g = ca.gradient(V, q)
     Sqd = rnea(robot, q, qd, ca.SX.zeros(n)) - rnea(robot, q, ca.SX.zeros(n), ca.SX.zeros(n))
+    x_d = ca.SX.sym("x_d", 2)
     return SymbolicArm(
         n=n,
         M=ca.Function("M", [q], [M], ["q"], ["M"]),
@@ -81,6 +91,7 @@ def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
         J=ca.Function("J", [q], [J], ["q"], ["J"]),
         h=ca.Function("h", [q, qd], [h], ["q", "qd"], ["h"]),
         tau=ca.Function("tau", [q, qd, qdd], [rnea(robot, q, qd, qdd)], ["q", "qd", "qdd"], ["tau"]),
+        error=ca.Function("error", [q, x_d], [x_d - x], ["q", "x_d"], ["e"]),
     )
 
 

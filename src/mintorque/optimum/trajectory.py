@@ -6,13 +6,19 @@ Over the samples k = 0 … N of a run (t_k = k T_s, N = round(T_f / T_s)):
     subject to        q_{k+1} = q_k + q̇_k T_s + ½ q̈_k T_s²,   q̇_{k+1} = q̇_k + q̈_k T_s,
                       q_0 = q0,  q̇_0 = 0,
                       J_k q̈_k = b_k,
-                      b_k = ẍ_d(t_k) + K_D (ẋ_d(t_k) − J_k q̇_k) + K_P (x_d(t_k) − f(q_k)) − h_k,
+                      b_k = ẍ_d(t_k) + K_D (ẋ_d(t_k) − J_k q̇_k) + K_P e(q_k, x_d(t_k)) − h_k,
                       optionally |τ_k,i| ≤ τ_max,i,
 
 with W_k = I, M_k⁻¹ or M_k⁻², and γ = 0 with gravity compensation (the schemes' objective
 τ − g(q), the default of URDF arms), 1 otherwise. The task constraint is the one every local scheme satisfies
 (J_k q̈_k + h_k = ẍ_d + K_D(…) + K_P(…)), so each local run is feasible and the optimum's value is
 a lower bound on the local schemes' cost with the same W, on the same discretisation.
+
+The task error is the robot's: e = x_d − f(q) for a position task; for a pose task of a URDF arm
+(x = (p, r), r = log R, six rows) e = (p_d − p, log(R_d Rᵀ)) with R_d = exp(r_d), J the frame
+Jacobian whose last rows give the angular velocity ω, and ẋ_d, ẍ_d's last rows ω_d, ω̇_d. In the
+NLP each sample's error takes the parameter (p_d, vec R_d), R_d computed in NumPy, and the log
+map is written out in CasADi (:func:`~mintorque.optimum.chain_model.so3_log`).
 
 Variant `rest`: the self-motion has stopped at the end, q̇_N = J(q_N)ᵀ μ for some μ ∈ R^m, i.e. q̇_N
 has no component in the null space of J(q_N). This is written with μ as m extra variables rather
@@ -44,7 +50,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
-from mintorque.optimum.chain_model import symbolic_model
+from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
@@ -82,15 +88,11 @@ class OptimumError(MintorqueError):
 
 def check_model(robot: Robot) -> None:
     """Raise ConfigError unless the optimum has a symbolic model of `robot`: a planar arm, or a
-    URDF arm of revolute and prismatic joints with a position task."""
+    URDF arm of revolute and prismatic joints with a position or a pose task."""
     if isinstance(robot, PlanarArm):
         return
     if not isinstance(robot, PinocchioArm):
         raise ConfigError(f"the whole-trajectory optimum has no model for {type(robot).__name__}")
-    if robot.pose:
-        raise ConfigError(
-            "robot.space: the whole-trajectory optimum is for position tasks, not 'pose' (use 'position')"
-        )
     from mintorque.fast.chain import chain_record
 
     try:
@@ -105,10 +107,10 @@ class TrajectoryProblem:
     (k = 0 … N), optionally q̇_N = J(q_N)ᵀ μ (`rest`) and |τ_k,i| ≤ τ_max,i (`torque_limits`);
     γ = 0 with `gravity_compensation`, else 1.
 
-    The robot is a planar arm or a URDF arm with a position task (`PinocchioArm`, joints of one
-    degree of freedom each). K_P = kp I, K_D = kd I, T_s = ts and the gravity compensation are
-    those of :class:`~mintorque.schemes.Scheme`; the samples are those of a local run with the
-    same `hold`.
+    The robot is a planar arm or a URDF arm with a position or a pose task (`PinocchioArm`,
+    joints of one degree of freedom each). K_P = kp I, K_D = kd I, T_s = ts and the gravity
+    compensation are those of :class:`~mintorque.schemes.Scheme`; the samples are those of a local
+    run with the same `hold`.
     """
 
     robot: Robot
@@ -300,15 +302,22 @@ def constraint_violation(problem: TrajectoryProblem, q: Array, qd: Array, qdd: A
 
 # --------------------------------------------------------------------------- CasADi side
 def _stage_function(model: SymbolicArm, problem: TrajectoryProblem) -> ca.Function:
-    """(q_k, q̇_k, q̈_k, x_d, ẋ_d, ẍ_d) ↦ (τ_k, J_k q̈_k − b_k, ‖τ_k − γ g(q_k)‖²_W), one sample, SX."""
+    """(q_k, q̇_k, q̈_k, x_d, ẋ_d, ẍ_d) ↦ (τ_k, J_k q̈_k − b_k, ‖τ_k − γ g(q_k)‖²_W), one sample, SX,
+    with b_k = ẍ_d + K_D (ẋ_d − J_k q̇_k) + K_P e(q_k) − h_k and e = `model.error`(q_k, x_d).
+
+    ẋ_d and ẍ_d have the task's m rows; x_d is the error's parameter
+    (:func:`~mintorque.optimum.chain_model.error_parameters`): the m rows of x_d(t_k) for a
+    position task, (p_d, vec R_d), 12 rows, for a pose task.
+    """
     n = model.n
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
     m = problem.robot.m
-    x_d, xd_d, xdd_d = ca.SX.sym("x_d", m), ca.SX.sym("xd_d", m), ca.SX.sym("xdd_d", m)
+    x_d = ca.SX.sym("x_d", model.error.size1_in(1))
+    xd_d, xdd_d = ca.SX.sym("xd_d", m), ca.SX.sym("xdd_d", m)
     M, J = model.M(q), model.J(q)
     tau = model.tau(q, qd, qdd)
     objective = tau - model.g(q) if problem.gravity_compensation else tau
-    b = xdd_d + problem.kd * (xd_d - J @ qd) + problem.kp * (x_d - model.f(q)) - model.h(q, qd)
+    b = xdd_d + problem.kd * (xd_d - J @ qd) + problem.kp * model.error(q, x_d) - model.h(q, qd)
     return ca.Function(
         "stage",
         [q, qd, qdd, x_d, xd_d, xdd_d],
@@ -340,7 +349,8 @@ class TrajectoryNLP:
         mu = ca.MX.sym("mu", problem.robot.m if problem.rest else 0)
         q0 = ca.DM(problem.q0)
         Q, Qd = ca.horzcat(q0, Xq), ca.horzcat(ca.DM.zeros(n), Xqd)
-        reference = [ca.DM(r.T) for r in problem.reference()]
+        x_d, xd_d, xdd_d = problem.reference()
+        reference = [ca.DM(r.T) for r in (error_parameters(problem.robot, x_d), xd_d, xdd_d)]
         tau, task, cost = _stage_function(self.model, problem).map(K, "thread", THREADS)(Q, Qd, U, *reference)
         g = [
             ca.vec(Xq - (Q[:, :-1] + Qd[:, :-1] * ts + 0.5 * U[:, :-1] * ts**2)),
@@ -426,7 +436,14 @@ class TrajectoryNLP:
         finite = bool(np.all(np.isfinite(z)) and np.all(np.isfinite(tau)))
         violation = constraint_violation(p, q, qd, qdd) if finite else math.inf
         cost = weighted_cost(robot, q, tau, p.ts, p.weighting, p.gravity_compensation) if finite else math.inf
-        x = np.array([robot.f(q_k) for q_k in q])
+        P = robot.position_rows  # a pose task's run records the positions and the orientation error
+        x = np.array([robot.f(q_k)[:P] for q_k in q])
+        x_d = p.reference()[0]
+        orientation = (
+            np.array([np.linalg.norm(robot.task_error(q_k, r)[P:]) for q_k, r in zip(q, x_d, strict=True)])
+            if robot.pose
+            else None
+        )
         report: dict[str, object] = {
             "objective": cost,
             "constraint_violation": violation,
@@ -435,7 +452,8 @@ class TrajectoryNLP:
             "start": guess.label,
         }
         origin = Origin.optimum(p.weighting, p.rest, p.torque_limits is not None)
-        run = Run(robot, p.task, origin, p.ts, p.t, q, qd, qdd, tau, x, p.reference()[0], False, report)
+        series = (p.t, q, qd, qdd, tau, x, x_d[:, :P])
+        run = Run(robot, p.task, origin, p.ts, *series, False, report, orientation_error=orientation)
         return OptimumResult(
             problem=p,
             success=status in CONVERGED and violation <= FEASIBILITY_TOL,
