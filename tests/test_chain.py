@@ -185,7 +185,7 @@ def test_panda_batch_equals_single_runs() -> None:
     q0 = e.q0 + np.radians(3.0) * rng.standard_normal((B, arm.n))
     direction = rng.normal(size=(B, 3))
     length, accel = rng.uniform(0.05, 0.2, B), rng.uniform(0.5, 2.0, B)
-    methods = [list(METHODS)[i % 6] for i in range(B)]
+    methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
     cols = run_batch(arm, q0, direction, length, accel, methods, 10.0, 60, gravity_compensation=True)
     for i in range(B):
         from mintorque.tasks.line import LineTask

@@ -31,7 +31,17 @@ def write(tmp_path: Path, text: str, name: str = "exp.toml") -> Path:
 def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
     assert run(["methods"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split()[0] for line in lines] == ["MTN", "MTIWN", "MTSIWN", "MBP", "MBIWP", "MBSIWP"]
+    assert [line.split()[0] for line in lines] == [
+        "MTN",
+        "MTIWN",
+        "MTSIWN",
+        "MBP",
+        "MBIWP",
+        "MBSIWP",
+        "MTNB",
+        "MBPB",
+    ]
+    assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-1]
 
 
 def test_simulate_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

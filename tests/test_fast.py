@@ -69,7 +69,10 @@ def test_compiled_step_equals_reference_step(
 
 @pytest.mark.parametrize("compensate", [False, True], ids=["total torque", "gravity compensated"])
 def test_five_link_arm_with_gravity_matches_reference(compensate: bool) -> None:
-    arm = PlanarArm.uniform(5, [5.0, 4.0, 3.0, 2.0, 1.0], 0.6, gravity_vector=(0.0, -9.81))
+    limits = (200.0, 100.0, 50.0, 20.0, 10.0)  # for the torque-range weighted schemes
+    arm = PlanarArm.uniform(
+        5, [5.0, 4.0, 3.0, 2.0, 1.0], 0.6, gravity_vector=(0.0, -9.81), torque_limits=limits
+    )
     q0 = np.radians([10.0, 30.0, 30.0, 30.0, 30.0])
     task = LineTask.from_start(arm.f(q0), [-1.0, 0.2], 0.4, 1.0)
     results = {}
@@ -103,7 +106,7 @@ def test_batch_equals_single_runs() -> None:
     q0 = np.radians([-45.0, 135.0, -135.0]) + np.radians(5.0) * rng.standard_normal((B, 3))
     direction = rng.normal(size=(B, 2))
     length, accel = rng.uniform(0.1, 0.6, B), rng.uniform(0.5, 2.0, B)
-    methods = [list(METHODS)[i % 6] for i in range(B)]
+    methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
     damping = np.where(np.arange(B) % 2, 10.0, 0.0)
     preview = rng.integers(1, 150, B)
     given = direction.copy()

@@ -41,7 +41,7 @@ CASES = {
     "seed-3R": (PlanarArm.seed(), (-45.0, 135.0, -135.0), (1.0, 1.0), 0.04),
     "3R-other": (PlanarArm.seed(), (30.0, -70.0, 100.0), (-0.3, 1.0), 0.03),
     "5R-gravity": (
-        PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81)),
+        PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81), torque_limits=(150, 100, 60, 30, 10)),
         (60.0, -30.0, -30.0, -30.0, -30.0),
         (0.2, -1.0),
         0.04,
@@ -49,6 +49,8 @@ CASES = {
     # a URDF arm under gravity, its schemes and optimum measuring τ − g(q)
     "panda": (panda(), PANDA_Q0_DEG, (0.0, 1.0, 1.0), 0.04),
 }
+#: the local runs each optimum of the tests starts from
+STARTS = ("MTN", "MBSIWP", "MTSIWN D=10I", "MBPB", "MTN τ−g", "MBSIWP τ−g", "MTSIWN D=10I τ−g", "MBPB τ−g")
 #: the cases whose schemes and optimum compensate gravity
 COMPENSATED = {"panda"}
 
@@ -80,7 +82,8 @@ def solved(
             for rest in (False, True) if weighting is Weighting.I else (False,):
                 p = problem(case, weighting, rest=rest)
                 nlp = TrajectoryNLP(p)
-                results = [nlp.solve(run) for run in runs[case][::5]]  # MTN, MBSIWP, MTSIWN D=10I
+                starts = [r for r in runs[case] if r.origin.label in STARTS]
+                results = [nlp.solve(run) for run in starts]
                 out[case, weighting, rest] = nlp, min(results, key=lambda r: r.cost if r.success else np.inf)
     return out
 
@@ -361,7 +364,7 @@ def test_seed_optima_of_a_urdf_arm_from_each_weightings_own_runs() -> None:
     p = problem("panda")
     runs = local_starts(p)
     optima = seed_optima(runs, own_starts=True)
-    assert [o.problem.weighting for o in optima] == list(Weighting)
+    assert [o.problem.weighting for o in optima] == list(Weighting)  # the W of the schemes run
     for o in optima:
         assert o.success and o.problem.gravity_compensation
         assert len(o.attempts) == 2  # the instantaneous and the preview scheme of this W, undamped

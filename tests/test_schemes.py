@@ -9,7 +9,9 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from mintorque import PlanarArm, Scheme, TaskReference
+from mintorque import LineTask, PlanarArm, Scheme, TaskReference, simulate
+from mintorque.exceptions import ConfigError
+from mintorque.experiment import build, parse_config
 from mintorque.robots.base import Array
 from mintorque.schemes import METHODS, solve
 from strategies import arm_states, regular_angles, speeds
@@ -128,7 +130,7 @@ class ShiftedCoriolis(PlanarArm):
 @given(q=regular_angles(), qd=speeds(3), d=st.floats(0.5, 20.0))
 def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Array, d: float) -> None:
     arm = PlanarArm.seed()
-    shifted = ShiftedCoriolis(arm.masses, arm.lengths)
+    shifted = ShiftedCoriolis(arm.masses, arm.lengths, torque_limits=arm.torque_limits)
     object.__setattr__(shifted, "shift", d)
     ref = reference(2)
     damped = Scheme(name, damping=d).problem(arm, q, qd, ref)
@@ -137,11 +139,15 @@ def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Arr
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
 
 
+#: τmax − τmin of the paper's limits ±54, ±24, ±6 N·m
+PAPER_SPAN = 2 * np.array([54.0, 24.0, 6.0])
 #: the seed's instantaneous objectives ½ q̈ᵀ Q q̈ + rᵀ q̈ from M and e = S q̇ + g + d M q̇
 INSTANT_OBJECTIVES = {
     "MTN": lambda M, e: (M @ M, M @ e),
     "MTIWN": lambda M, e: (M, e),
     "MTSIWN": lambda M, e: (np.eye(len(e)), np.linalg.solve(M, e)),
+    # W_B = diag(1 / (2 τmax)²)
+    "MTNB": lambda M, e: (M @ np.diag(1 / PAPER_SPAN**2) @ M, M @ (e / PAPER_SPAN**2)),
 }
 
 
@@ -188,3 +194,54 @@ def test_scheme_is_a_value() -> None:
     assert s.method == "MBP"
     assert dataclasses.replace(s, damping=0).damping == 0
     assert Scheme("MTN").preview_steps == 0 and Scheme("MBP").preview_steps == 100
+
+
+# ------------------------------------------------------------------- the torque-range weighting
+@pytest.mark.parametrize(("ranged", "plain"), [("MTNB", "MTN"), ("MBPB", "MBP")])
+@pytest.mark.parametrize("d", [0.0, 10.0])
+def test_equal_torque_ranges_make_the_range_weighted_scheme_the_unweighted_one(
+    ranged: str, plain: str, d: float
+) -> None:
+    """W_B = I / (2 τmax)² when every range is the same (and τ_c = 0): the same minimiser as W = I,
+    so the same run, on both engines; unequal ranges give another run."""
+    from mintorque.fast import simulate_fast
+
+    equal = dataclasses.replace(PlanarArm.seed(), torque_limits=(20.0, 20.0, 20.0))
+    q0 = np.radians([-45.0, 135.0, -135.0])
+    task = LineTask.seed("long", equal.f(q0))
+    for engine in (simulate, simulate_fast):
+        a = engine(equal, task, Scheme(ranged, damping=d), q0).metrics()
+        b = engine(equal, task, Scheme(plain, damping=d), q0).metrics()
+        for key in ("torque_norm_sq_integral", "final_joint_speed", "peak_torque_norm", "work"):
+            assert a[key] == pytest.approx(b[key], rel=1e-9), (engine.__name__, key)
+    paper = PlanarArm.seed()
+    other = simulate(paper, task, Scheme(ranged, damping=d), q0).metrics()["torque_norm_sq_integral"]
+    assert other != pytest.approx(
+        simulate(paper, task, Scheme(plain, damping=d), q0).metrics()["torque_norm_sq_integral"]
+    )
+
+
+@pytest.mark.parametrize("name", ["MTNB", "MBPB"])
+@given(q=regular_angles(), qd=speeds(3), d=st.sampled_from([0.0, 10.0]))
+def test_range_weighted_step_is_the_constrained_minimum(name: str, q: Array, qd: Array, d: float) -> None:
+    """KKT of min ½ Σ_j ω_j ‖τ_j‖²_{W_B}: the task holds and the objective's gradient lies in the
+    row space of A (no descent direction keeps the task)."""
+    arm = PlanarArm.seed()
+    assume(np.linalg.svd(arm.J(q), compute_uv=False)[-1] >= 1e-2)
+    problem = Scheme(name, damping=d).problem(arm, q, qd, reference(2))
+    z = solve(problem)
+    np.testing.assert_allclose(problem.A @ z, problem.b, atol=1e-8 * (1 + np.abs(problem.b).max()))
+    gradient = problem.Q @ z + problem.r
+    multipliers = np.linalg.lstsq(problem.A.T, gradient, rcond=None)[0]
+    residual = gradient - problem.A.T @ multipliers
+    assert np.abs(residual).max() <= 1e-8 * (1 + np.abs(gradient).max())
+
+
+def test_range_weighting_needs_torque_limits() -> None:
+    arm = dataclasses.replace(PlanarArm.seed(), torque_limits=None)
+    with pytest.raises(
+        ConfigError, match=r"MTNB weights each torque by its range and needs robot\.torque_limits"
+    ):
+        Scheme("MTNB").step(arm, np.radians([-45.0, 135.0, -135.0]), np.zeros(3), reference(2))
+    with pytest.raises(ConfigError, match=r"^control\.method: MBPB"):
+        build(parse_config({"robot": {"torque_limits": "none"}, "control": {"method": "MBPB"}}))

@@ -20,7 +20,7 @@ import numpy as np
 
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
-from mintorque.schemes.registry import SEED_ORDER
+from mintorque.schemes.registry import ALL_ORDER
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -140,7 +140,7 @@ def _arm_bench(
 
     def rollout(name: str, limits: Any = free, logs: Any = empty) -> Callable[[], int]:
         scheme = Scheme(name, gravity_compensation=compensate)
-        gains, window = gains_record(scheme), window_record(None, scheme.preview)
+        gains, window = gains_record(scheme, robot), window_record(None, scheme.preview)
         record = logs is not empty
         return lambda: int(
             kernels.rollout(q0, line, K, scheme.ts, gains, window, arm, limits, record, logs, metrics, token)
@@ -154,7 +154,7 @@ def _arm_bench(
     logs = kernels.Logs(
         np.empty(K), q, qd, qdd, tau, np.empty((K, m)), np.empty((K, m)), np.zeros(K, dtype=int), np.empty(0)
     )
-    for name in SEED_ORDER:
+    for name in ALL_ORDER:
         rollout(name)()  # compile or load this specialisation before timing
         seconds = _median_time(rollout(name), repeat)
         schemes[name] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}

@@ -133,7 +133,7 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
 @click.option("--rest", is_flag=True, help="Require the self-motion to have stopped at the end.")
 @click.option(
     "--weight",
-    type=click.Choice(["I", "Minv", "Minv2"]),
+    type=click.Choice(["I", "Minv", "Minv2", "B"]),
     default=None,
     help="W of Σ‖τ‖²_W Ts (default: the weighting of the experiment's scheme).",
 )

@@ -461,6 +461,7 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     scheme = Scheme(
         cc.method, cc.damping, p, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts, compensate, window
     )
+    scheme.torque_span(robot)  # W_B needs the robot's torque limits
     if window is not None and (cc.bounded or cc.plant != "ideal"):
         raise ConfigError(f"control.preview: {cc.preview!r} runs on the ideal plant without torque bounds")
     samples = check_size(robot, task, scheme.ts, cc.hold)

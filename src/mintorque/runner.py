@@ -17,7 +17,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainin
 from mintorque import terminal
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.robots.planar import SEED_POSITION_LIMITS_DEG, SEED_VELOCITY_LIMITS
-from mintorque.schemes import SEED_ORDER
+from mintorque.schemes import ALL_ORDER, SEED_ORDER
 from mintorque.simulation import Run, sample_count, simulate
 
 if TYPE_CHECKING:
@@ -148,7 +148,6 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts:
     `own_starts` from the undamped runs of that W's own schemes only (a third of the solves, for
     arms whose solves are long)."""
     from mintorque.optimum import TrajectoryProblem, multistart
-    from mintorque.schemes import Weighting
 
     optima = []
     paths = list(dict.fromkeys(r.task.name for r in runs))
@@ -158,7 +157,7 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts:
             undamped = [r for r in local if r.origin.damping == 0] or local
             first = undamped[0]
             assert first.scheme is not None  # a scheme's run
-            for weighting in Weighting:
+            for weighting in dict.fromkeys(r.origin.weighting for r in undamped):
                 own = [r for r in undamped if r.origin.weighting is weighting]
                 starts = (own or undamped) if own_starts else undamped
                 status.update(
@@ -180,12 +179,15 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts:
 
 
 def local_starts(
-    problem: TrajectoryProblem, methods: Sequence[str] = SEED_ORDER, dampings: Sequence[float] = (0.0, 10.0)
+    problem: TrajectoryProblem, methods: Sequence[str] | None = None, dampings: Sequence[float] = (0.0, 10.0)
 ) -> list[Run]:
     """The local runs on an optimum's task (compiled path), one per scheme and damping d: the
-    starts of `mintorque.optimum.multistart`."""
+    starts of `mintorque.optimum.multistart`. The schemes default to the seed's six, and the
+    torque-range weighted pair too for a robot with torque limits."""
     from mintorque.fast import simulate_fast
 
+    if methods is None:
+        methods = ALL_ORDER if problem.robot.torque_limits is not None else SEED_ORDER
     q0 = np.asarray(problem.q0)
     return [
         simulate_fast(problem.robot, problem.task, problem.scheme(m, d), q0, problem.hold)

@@ -30,9 +30,12 @@ from mintorque.schemes.window import window_size
 from mintorque.simulation.loop import DIVERGENCE_SPEED
 from mintorque.tasks.line import bang_bang
 
-#: a scheme: W = M⁻ʷ (weight 0, 1, 2), a previewed step or not, damping d, weights ω_k and ω_k+1,
-#: task gains K_P, K_D, and γ, the share of gravity in the objective's torque (0 when compensated)
-Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj"])
+#: a scheme: W = M⁻ʷ (weight 0, 1, 2) or W_B = diag(wb)² (weight 3), a previewed step or not,
+#: damping d, weights ω_k and ω_k+1, task gains K_P, K_D, γ, the share of gravity in the
+#: objective's torque (0 when compensated), and wb = 1 / (τmax − τmin) per joint (ones unless W_B)
+Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj", "wb"])
+#: the weight code of the torque-range weighting W_B (`Weighting.B.value`)
+RANGE_WEIGHT = 3
 #: a fixed preview window p
 Fixed = namedtuple("Fixed", ["p"])
 #: a window that changes from step to step: the policy (θ, p_min, p_max); p is its value at rest
@@ -324,17 +327,23 @@ def back_substitute(L, size, B, c0, c1):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
-def add_stage(Q, r, Phi, e, omega, weight, M, LM, H, n, c0, c1, ecol):
-    """Q += ω Φᵀ W Φ and r += ω Φᵀ W e, with W = M⁻ʷ (w = weight ∈ {0, 1, 2}) = Gᵀ G.
+def add_stage(Q, r, Phi, e, omega, weight, M, LM, H, n, c0, c1, ecol, wb):
+    """Q += ω Φᵀ W Φ and r += ω Φᵀ W e, with W = M⁻ʷ (w = weight ∈ {0, 1, 2}) or W_B = diag(wb)²
+    (w = 3), W = Gᵀ G.
 
-    Written as Gram products of H = G Φ and G e: G = I, L⁻¹ (M = L Lᵀ) or M⁻¹. Only the columns
-    c0 … c1−1 of Φ may be non-zero; H's column `ecol` holds G e.
+    Written as Gram products of H = G Φ and G e: G = I, L⁻¹ (M = L Lᵀ), M⁻¹ or diag(wb). Only the
+    columns c0 … c1−1 of Φ may be non-zero; H's column `ecol` holds G e.
     """
     for i in range(n):
         for c in range(c0, c1):
             H[i, c] = Phi[i, c]
         H[i, ecol] = e[i]
-    if weight > 0:
+    if weight == RANGE_WEIGHT:
+        for i in range(n):
+            for c in range(c0, c1):
+                H[i, c] *= wb[i]
+            H[i, ecol] *= wb[i]
+    elif weight > 0:
         cholesky(M, LM, n)
         forward_substitute(LM, n, H, c0, c1)
         forward_substitute(LM, n, H, ecol, ecol + 1)
@@ -567,7 +576,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
             s += (S[i, c] + d * M[i, c]) * qd[c]
             Phi[i, c] = M[i, c]
         e[i] = s
-    add_stage(Q, r, Phi, e, wk, weight, M, LM, H, n, 0, n, nz)
+    add_stage(Q, r, Phi, e, wk, weight, M, LM, H, n, 0, n, nz, gains.wb)
     if preview:
         for i in range(n):
             q_plus[i] = q[i] + qd[i] * T
@@ -581,7 +590,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
                 Phi[i, c] = T * Sd
                 Phi[i, n + c] = Mp[i, c]
             e[i] = s
-        add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, nz, nz)
+        add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, nz, nz, gains.wb)
         # A = [[J, 0], [J₊ − J, J₊]], b₂ = ẍ_d(t + T) − (J₊ − J) q̇ / T
         for i in range(m):
             s = 0.0
@@ -608,8 +617,8 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def packed_gains(v):
-    """The `Gains` that `v` = (weight, preview, d, ω_k, ω_k+1, K_P, K_D, γ) holds as floats."""
-    return Gains(np.int64(v[0]), v[1] != 0.0, v[2], v[3], v[4], v[5], v[6], v[7])
+    """The `Gains` that `v` = (weight, preview, d, ω_k, ω_k+1, K_P, K_D, γ, wb_1 … wb_n) holds as floats."""
+    return Gains(np.int64(v[0]), v[1] != 0.0, v[2], v[3], v[4], v[5], v[6], v[7], v[8:])
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
@@ -833,6 +842,7 @@ def batch(Q0, lines, samples, ts, gains, window, arm, limits, out, ntok):
             gains.kp[bi],
             gains.kd[bi],
             gains.gobj[bi],
+            gains.wb[bi],
         )
         w = window_row(window, bi)
         rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, limits, False, empty, out[bi], ntok)

@@ -114,8 +114,14 @@ def window_record(window: WindowPolicy | None, p: Any) -> kernels.Fixed | kernel
     return kernels.Window(p, np.asarray(window.theta, dtype=float), window.p_min, window.p_max)
 
 
-def gains_record(scheme: Scheme) -> kernels.Gains:
-    """The kernels' `Gains` of a scheme."""
+def range_weights(scheme: Scheme, robot: Robot) -> np.ndarray:
+    """wb = 1 / (τmax − τmin) of each joint for the torque-range weighting W_B, ones otherwise."""
+    span = scheme.torque_span(robot)
+    return np.ones(robot.n) if span is None else 1.0 / span
+
+
+def gains_record(scheme: Scheme, robot: Robot) -> kernels.Gains:
+    """The kernels' `Gains` of a scheme on a robot."""
     return kernels.Gains(
         scheme.info.weighting.value,
         scheme.info.preview,
@@ -125,6 +131,7 @@ def gains_record(scheme: Scheme) -> kernels.Gains:
         scheme.kp,
         scheme.kd,
         0.0 if scheme.gravity_compensation else 1.0,
+        range_weights(scheme, robot),
     )
 
 
@@ -155,7 +162,7 @@ def simulate_fast(
         task_record(task, scheme, K),
         K,
         scheme.ts,
-        gains_record(scheme),
+        gains_record(scheme, robot),
         window,
         arm,
         limits_record(robot, bounded),
@@ -352,7 +359,11 @@ def run_batch(
     try:
         gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
         wk, wk1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
-        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj)
+        wb = np.ones((B, n))
+        ranged = weight == kernels.RANGE_WEIGHT
+        if ranged.any():
+            wb[ranged] = range_weights(Scheme(methods[int(np.argmax(ranged))]), robot)
+        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj, wb)
         lines = kernels.Line(x0, u, L, A)
         limits = limits_record(robot, bounded)
         kernels.batch(
@@ -383,7 +394,8 @@ class CompiledStep:
     def __init__(self, robot: Robot, scheme: Scheme) -> None:
         self.robot, self.scheme = robot, scheme
         record = arm_record(robot)
-        gains = np.array(gains_record(scheme), dtype=float)
+        record_gains = gains_record(scheme, robot)
+        gains = np.concatenate((np.array(record_gains[:-1], dtype=float), record_gains.wb))
         self._token = joint_token(robot)
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any

@@ -179,7 +179,7 @@ def score(
     for i, item in enumerate(tasks):
         runs: dict[tuple[str, float], Run] = {}
         optimum: dict[Weighting, float] = {}
-        for weighting in Weighting:
+        for weighting in dict.fromkeys(lookup_method(m).weighting for m in methods):
             problem = TrajectoryProblem(
                 robot,
                 item.task,

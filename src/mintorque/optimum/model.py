@@ -21,9 +21,11 @@ terms, so the two must agree, and the tests check both against PlanarArm.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting
@@ -135,8 +137,16 @@ def rnea(robot: PlanarArm, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
     return ca.vertcat(*tau)
 
 
-def weighted_norm_sq(weighting: Weighting, M: ca.SX, tau: ca.SX) -> ca.SX:
-    """‖τ‖²_W = τᵀ W τ with W = I, M⁻¹ or M⁻² (M⁻¹ τ by a symbolic solve, never an inverse)."""
+def weighted_norm_sq(
+    weighting: Weighting, M: ca.SX, tau: ca.SX, span: Sequence[float] | np.ndarray | None = None
+) -> ca.SX:
+    """‖τ‖²_W = τᵀ W τ with W = I, M⁻¹ or M⁻² (M⁻¹ τ by a symbolic solve, never an inverse), or
+    W_B = diag(1 / span²): Σ_i (τ_i / span_i)²."""
+    if weighting is Weighting.B:
+        if span is None:
+            raise ValueError("the torque-range weighting W_B needs the torque ranges")
+        scaled = tau / ca.DM([float(v) for v in span])
+        return ca.dot(scaled, scaled)
     if weighting is Weighting.I:
         return ca.dot(tau, tau)
     Minv_tau = ca.solve(M, tau)

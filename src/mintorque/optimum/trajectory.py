@@ -55,7 +55,7 @@ from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
-from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.objectives import Weighting, torque_span
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 from mintorque.simulation.loop import check_start, sample_count
 from mintorque.simulation.run import Origin, Run
@@ -139,6 +139,8 @@ class TrajectoryProblem:
         if not (math.isfinite(self.hold) and self.hold >= 0):
             raise ConfigError(f"control.hold: must be non-negative and finite, got {self.hold}")
         self.task.check_reachable(self.robot)
+        if self.weighting is Weighting.B and self.span is None:  # raises without torque limits
+            raise ConfigError("the torque-range weighting W_B needs robot.torque_limits")
         if self.torque_limits is not None:
             limits = tuple(float(v) for v in self.torque_limits)
             if len(limits) != self.robot.n or not all(v > 0 and math.isfinite(v) for v in limits):
@@ -146,6 +148,12 @@ class TrajectoryProblem:
                     f"optimum.torque_limits: needs {self.robot.n} positive finite values, got {list(limits)}"
                 )
             object.__setattr__(self, "torque_limits", limits)
+
+    @property
+    def span(self) -> Array | None:
+        """τmax − τmin of each joint for W = W_B, from the robot's torque limits (None for the
+        other W); ConfigError when the robot has none."""
+        return self.scheme("MTNB").torque_span(self.robot) if self.weighting is Weighting.B else None
 
     @property
     def samples(self) -> int:
@@ -241,11 +249,17 @@ def weighted_cost(
     robot: Robot, q: Array, tau: Array, ts: float, weighting: Weighting, gravity_compensation: bool = False
 ) -> float:
     """Σ_k e_kᵀ W(M(q_k)) e_k T_s, e_k = τ_k − γ g(q_k) (γ = 0 with `gravity_compensation`, else 1);
-    with W = I and γ = 1 it is the metric torque_norm_sq_integral."""
+    with W = I and γ = 1 it is the metric torque_norm_sq_integral; W_B is made from the robot's
+    torque limits."""
     if gravity_compensation:
         tau = tau - np.array([robot.g(q_k) for q_k in q])
     if weighting is Weighting.I:
         return float(np.sum(tau * tau) * ts)
+    if weighting is Weighting.B:
+        span = torque_span(robot.torque_limits)
+        if span is None:
+            raise ConfigError("the torque-range weighting W_B needs robot.torque_limits")
+        return float(np.sum((tau / span) ** 2) * ts)
     total = 0.0
     for q_k, tau_k in zip(q, tau, strict=True):
         total += float(tau_k @ weighting.W(robot.M(q_k)) @ tau_k)
@@ -321,7 +335,7 @@ def _stage_function(model: SymbolicArm, problem: TrajectoryProblem) -> ca.Functi
     return ca.Function(
         "stage",
         [q, qd, qdd, x_d, xd_d, xdd_d],
-        [tau, J @ qdd - b, weighted_norm_sq(problem.weighting, M, objective)],
+        [tau, J @ qdd - b, weighted_norm_sq(problem.weighting, M, objective, problem.span)],
         ["q", "qd", "qdd", "x_d", "xd_d", "xdd_d"],
         ["tau", "task", "cost"],
     )

@@ -7,7 +7,12 @@ Each previewed time step j contributes a torque that is affine in the decision v
     Q = Σ_j ω_j Φ_jᵀ W_j Φ_j,     r = Σ_j ω_j Φ_jᵀ W_j e_j.
 
 The weighting W is I (minimum torque norm), M⁻¹ (inverse-inertia weighted) or M⁻²
-(squared inverse-inertia weighted), evaluated at each step's own inertia matrix.
+(squared inverse-inertia weighted), evaluated at each step's own inertia matrix, or the
+torque-range weighting W_B = diag(1 / (τmax_i − τmin_i)²) of Hollerbach and Suh (IEEE J. Robotics
+and Automation 3(4), 1987), which measures each joint's torque in units of its range. That
+weighting measures the torque from the middle of its range, τ_c = (τmax + τmin) / 2 (the
+substitution e_j → e_j − τ_c); mintorque's torque limits are symmetric, |τ_i| ≤ τmax_i, so τ_c = 0
+and W_B = diag(1 / (2 τmax_i)²).
 """
 
 from __future__ import annotations
@@ -22,14 +27,20 @@ from mintorque.robots.base import Array
 
 
 class Weighting(Enum):
-    """W in ‖τ‖²_W = τᵀ W τ, as a power of the inertia matrix: W = M⁻ᵏ."""
+    """W in ‖τ‖²_W = τᵀ W τ: a power of the inertia matrix, W = M⁻ᵏ (k = 0, 1, 2), or the
+    torque-range weighting W_B (`B`)."""
 
     I = 0
     Minv = 1
     Minv2 = 2
+    B = 3
 
-    def W(self, M: Array) -> Array:
-        """W = I, M⁻¹ or M⁻²."""
+    def W(self, M: Array, span: Array | None = None) -> Array:
+        """W = I, M⁻¹, M⁻², or W_B = diag(1 / span²) with span_i = τmax_i − τmin_i."""
+        if self is Weighting.B:
+            if span is None:
+                raise ValueError("the torque-range weighting W_B needs the torque ranges")
+            return np.diag(1.0 / np.asarray(span, dtype=float) ** 2)
         if self is Weighting.I:
             return np.eye(M.shape[0])
         Minv = np.linalg.inv(M)
@@ -37,16 +48,26 @@ class Weighting(Enum):
 
     @property
     def label(self) -> str:
-        return {Weighting.I: "I", Weighting.Minv: "M⁻¹", Weighting.Minv2: "M⁻²"}[self]
+        return {Weighting.I: "I", Weighting.Minv: "M⁻¹", Weighting.Minv2: "M⁻²", Weighting.B: "W_B"}[self]
+
+    @property
+    def needs_torque_limits(self) -> bool:
+        """Whether W is made from the robot's torque limits (W_B)."""
+        return self is Weighting.B
 
     @classmethod
     def parse(cls, name: str) -> Weighting:
-        """'I', 'Minv' or 'Minv2'."""
+        """'I', 'Minv', 'Minv2' or 'B'."""
         try:
             return cls[name]
         except KeyError:
             known = ", ".join(w.name for w in cls)
             raise ValueError(f"unknown weighting {name!r} (known: {known})") from None
+
+
+def torque_span(limits: Sequence[float] | Array | None) -> Array | None:
+    """τmax − τmin of each joint from symmetric torque limits |τ_i| ≤ τmax_i: 2 τmax (None without)."""
+    return None if limits is None else 2.0 * np.asarray(limits, dtype=float)
 
 
 @dataclass(frozen=True)

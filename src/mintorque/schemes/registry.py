@@ -1,4 +1,5 @@
-"""The six schemes of the seed: a weighting and whether one future step is previewed."""
+"""The schemes: a weighting and whether one future step is previewed. The seed's six, and the
+torque-range weighted pair (MTNB, Hollerbach and Suh 1987, and its preview form MBPB)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,10 @@ class Method:
     @property
     def summary(self) -> str:
         cost = "ω_k ‖τ_k‖²_W + ω_k+1 ‖τ_k+1‖²_W (one step previewed)" if self.preview else "‖τ_k‖²_W"
-        return f"{self.name:<7} {self.title}: min {cost}, W = {self.weighting.label}"
+        weight = self.weighting.label
+        if self.weighting.needs_torque_limits:
+            weight += " = diag(1 / (τmax − τmin)²)"
+        return f"{self.name:<7} {self.title}: min {cost}, W = {weight}"
 
 
 METHODS: dict[str, Method] = {
@@ -31,11 +35,17 @@ METHODS: dict[str, Method] = {
         Method("MBP", Weighting.I, True, "model-based preview"),
         Method("MBIWP", Weighting.Minv, True, "model-based inverse-inertia weighted preview"),
         Method("MBSIWP", Weighting.Minv2, True, "model-based squared inverse-inertia weighted preview"),
+        Method("MTNB", Weighting.B, False, "minimum torque-range weighted torque norm"),
+        Method("MBPB", Weighting.B, True, "model-based torque-range weighted preview"),
     )
 }
 
 #: the seed's panel order: rows by weighting, instantaneous then preview
 SEED_ORDER = ("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP")
+#: the torque-range weighted schemes (they need torque limits), in the same order
+RANGE_ORDER = ("MTNB", "MBPB")
+#: every scheme
+ALL_ORDER = SEED_ORDER + RANGE_ORDER
 
 
 def method(name: str) -> Method:

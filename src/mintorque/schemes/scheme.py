@@ -34,7 +34,7 @@ import numpy as np
 from mintorque.exceptions import ConfigError
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
-from mintorque.schemes.objectives import TorqueStage, torque_objective
+from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
 from mintorque.schemes.registry import Method, method
 from mintorque.schemes.window import WindowPolicy
 from mintorque.tasks.reference import TaskReference
@@ -139,6 +139,19 @@ class Scheme:
             parts.append("τ−g")
         return " ".join(parts)
 
+    def torque_span(self, robot: Robot) -> Array | None:
+        """τmax − τmin of each joint for the torque-range weighting W_B (None for the other W);
+        ConfigError when the robot has no torque limits to make it from."""
+        if not self.info.weighting.needs_torque_limits:
+            return None
+        span = torque_span(robot.torque_limits)
+        if span is None or not np.all(np.isfinite(span)):
+            raise ConfigError(
+                f"control.method: {self.method} weights each torque by its range and needs "
+                "robot.torque_limits (a finite limit for every joint)"
+            )
+        return span
+
     def task_rhs(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Array:
         """b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P e − h, e = x_d − f(q) (`Robot.task_error`)."""
         J = robot.J(q)
@@ -150,7 +163,12 @@ class Scheme:
     ) -> LQProblem:
         """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k), with the window
         p_k = p (default: the scheme's own p); ref.xdd_preview must be ẍ_d(t_k + p_k T_s)."""
-        d, W = self.damping, self.info.weighting.W
+        d, weighting = self.damping, self.info.weighting
+        span = self.torque_span(robot)
+
+        def W(M: Array) -> Array:
+            return weighting.W(M, span)
+
         M, J = robot.M(q), robot.J(q)
         gamma = 0.0 if self.gravity_compensation else 1.0  # share of gravity in the objective
         Sd = robot.S(q, qd) + d * M
