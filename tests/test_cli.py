@@ -180,10 +180,10 @@ def test_reproduce(tmp_path: Path) -> None:
     out = tmp_path / "results"
     assert run(["reproduce", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
-    assert len(rows) == 42
+    assert len(rows) == 56  # 8 schemes × 2 paths × 2 dampings, 16 bounded, 8 optima
     optima = [r for r in rows if r["method"] == "OPT"]
     assert {(r["path"], r["weighting"]) for r in optima} == {
-        (p, w) for p in ("long", "short") for w in ("I", "Minv", "Minv2")
+        (p, w) for p in ("long", "short") for w in ("I", "Minv", "Minv2", "B")
     }
     assert all(
         r["ipopt_status"] == "Solve_Succeeded" and float(r["constraint_violation"]) < 1e-8 for r in optima
@@ -200,12 +200,15 @@ def test_reproduce(tmp_path: Path) -> None:
     )
     rows = [r for r in rows if r["method"] != "OPT"]
     bounded = [r for r in rows if r["bounded"] == "True"]
-    assert len(bounded) == 12 and all(float(r["peak_torque_j2"]) <= 24 + 1e-6 for r in bounded)
-    # the long path's bounded runs keep every limit and the line (no step relaxed)
+    assert len(bounded) == 16 and all(float(r["peak_torque_j2"]) <= 24 + 1e-6 for r in bounded)
+    # the long path's bounded runs keep every limit; the seed's six keep the line (no step relaxed),
+    # the torque-range weighted pair has driven the arm where the limits cannot hold it
     for r in bounded:
         assert float(r["peak_speed_ratio"]) <= 1 + 1e-9 and float(r["peak_torque_ratio"]) <= 1 + 1e-9
         assert float(r["min_position_margin"]) >= -1e-9
-        assert r["relaxed_steps"] == "0" and float(r["peak_tracking_error"]) < 1e-3
+        ranged = r["method"] in ("MTNB", "MBPB")
+        assert (int(r["relaxed_steps"]) > 0) == ranged
+        assert (float(r["peak_tracking_error"]) < 1e-3) != ranged
     free = [r for r in rows if r["bounded"] == "False" and r["path"] == "long"]
     assert all(
         r["peak_speed_ratio"] == r["min_position_margin"] == "" for r in free
@@ -221,13 +224,13 @@ def test_reproduce(tmp_path: Path) -> None:
         for name in ("norms", "joints", "motion", "work_impulse"):
             for suffix in ("", "_damped"):
                 assert (out / path / f"{name}{suffix}.png").stat().st_size > 10_000
-        assert (out / path / "damping.png").exists()
+        assert (out / path / "damping.png").exists() and (out / path / "range.png").exists()
     for name in ("bounded", "bounded_damped", "speeds", "speeds_damped"):
         assert (out / "long" / f"{name}.png").exists()
-    assert len(list((out / "series").glob("*.csv"))) == 42
+    assert len(list((out / "series").glob("*.csv"))) == 56
     page = (out / "index.html").read_text()
     assert (out / "long" / "motion.gif").exists() and not (out / "short" / "motion.gif").exists()
-    assert page.count("<img") == 23 and "MBSIWP" in page and "OPT M⁻¹" in page
+    assert page.count("<img") == 25 and "MBSIWP" in page and "MTNB" in page and "OPT M⁻¹" in page
     assert "<h1>mintorque: the seed reproduced</h1>" in page
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
 

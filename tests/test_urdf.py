@@ -186,7 +186,7 @@ def test_reproduce_panda(tmp_path: Path) -> None:
     out = tmp_path / "panda"
     assert cli(["reproduce", "--robot", "panda", "--no-optimum", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
-    assert len(rows) == 12 + 12  # the seed's comparison, the bounded schemes undamped and damped
+    assert len(rows) == 16 + 16  # the eight schemes undamped and damped, then bounded
     free = [r for r in rows if r["bounded"] == "False"]
     bounded = [r for r in rows if r["bounded"] == "True"]
     # without bounds the whipping schemes ask for several times the rated joint speed

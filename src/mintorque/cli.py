@@ -87,9 +87,10 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
         seed_experiments,
         seed_optima,
     )
+    from mintorque.schemes import ALL_ORDER
 
     check_results_folder(out)
-    experiments = seed_experiments(robot, plant) + bounded_experiments(robot, plant)
+    experiments = seed_experiments(robot, plant, ALL_ORDER) + bounded_experiments(robot, plant, ALL_ORDER)
     runs = run_experiments(experiments, SIMULATORS[engine])
     if robot == "panda":
         title = "mintorque: the seed's comparison on the Franka Panda"

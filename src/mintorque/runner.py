@@ -87,8 +87,11 @@ def compiled_simulator(experiment: Experiment, progress: Callable[[int], None] |
 SIMULATORS: dict[str, Simulator] = {"compiled": compiled_simulator, "reference": reference_simulator}
 
 
-def seed_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experiment]:
-    """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I.
+def seed_experiments(
+    robot: str = "planar", plant: str = "ideal", methods: Sequence[str] = SEED_ORDER
+) -> list[Experiment]:
+    """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I (or `methods`,
+    e.g. `ALL_ORDER` for the torque-range weighted pair too, after the seed's six).
 
     For robot = "panda": the same comparison (six schemes, undamped and damped) on the Panda's
     default line in space, 12 runs.
@@ -96,7 +99,7 @@ def seed_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experi
     experiments = []
     if robot == "panda":
         for damping in (0.0, SEED_DAMPING):
-            for method in SEED_ORDER:
+            for method in methods:
                 config = parse_config(
                     {
                         "robot": {"model": "panda"},
@@ -107,7 +110,7 @@ def seed_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experi
         return experiments
     for path in SEED_PATHS:
         for damping in (0.0, SEED_DAMPING):
-            for method in SEED_ORDER:
+            for method in methods:
                 config = parse_config(
                     {
                         "task": {"path": path},
@@ -118,8 +121,10 @@ def seed_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experi
     return experiments
 
 
-def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Experiment]:
-    """The six schemes, undamped and damped, keeping torque, velocity and position limits: the
+def bounded_experiments(
+    robot: str = "planar", plant: str = "ideal", methods: Sequence[str] = SEED_ORDER
+) -> list[Experiment]:
+    """The six schemes (or `methods`), undamped and damped, keeping torque, velocity and position limits: the
     seed's long path with the paper's torque limits and `SEED_VELOCITY_LIMITS`,
     `SEED_POSITION_LIMITS_DEG`, or the Panda's line with its URDF limits."""
     if robot == "panda":
@@ -135,7 +140,7 @@ def bounded_experiments(robot: str = "planar", plant: str = "ideal") -> list[Exp
         task, path = {"path": "long"}, "long"
     experiments = []
     for damping in (0.0, SEED_DAMPING):
-        for method in SEED_ORDER:
+        for method in methods:
             control = {"method": method, "damping": damping, "plant": plant, "bounded": True}
             config = parse_config({"robot": arm, "task": task, "control": control})
             experiments.append(build(config, name=f"{path}_{method}_d{damping:g}_bounded"))

@@ -262,7 +262,7 @@ def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: st
     fig = plt.figure(figsize=(13, 9), constrained_layout=True)
     grid = fig.add_gridspec(2, 1, height_ratios=[1.6, 1])
     top, bottom = fig.add_subfigure(grid[0]), fig.add_subfigure(grid[1])
-    axes = top.subplots(2, 3, sharex=True)
+    axes = top.subplots(2, -(-len(undamped) // 2), sharex=True, squeeze=False)  # a column per W
     d = damped[0].origin.damping
     for ax, u, r in zip(axes.T.flat, undamped, damped, strict=False):
         c = color(u.origin.method)
@@ -295,6 +295,34 @@ def damping_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: st
             ax.set_yscale("log")
     bars[0].legend(fontsize=7)
     return fig
+
+
+def range_comparison(undamped: Sequence[Run], damped: Sequence[Run], title: str) -> Figure:
+    """‖q̇‖ and the torque against its limits, max_i |τ_i| / τmax_i, over time for each run,
+    undamped and damped side by side; the limit (1) dotted."""
+    fig, axes = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True, constrained_layout=True)
+    for col, (runs, label) in enumerate(((undamped, "D = 0"), (damped, f"D = {_damping(damped)} I"))):
+        for run in runs:
+            m = run.origin.method
+            style = {"color": color(m), "ls": linestyle(m), "lw": 1.5, "label": m}
+            axes[0, col].plot(run.t, np.linalg.norm(run.qd, axis=1), **style)
+            limits = np.asarray(run.robot.torque_limits, dtype=float)
+            axes[1, col].plot(run.t, np.max(np.abs(run.tau) / limits, axis=1), **style)
+        axes[0, col].set_title(label)
+        axes[1, col].axhline(1.0, color="k", ls=":", lw=1.0)
+        axes[1, col].set_yscale("log")
+        axes[1, col].set_xlabel("time t [s]")
+    axes[0, 0].set_ylabel("‖q̇‖ [rad/s]")
+    axes[1, 0].set_ylabel("max_i |τ_i| / τmax_i")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=2)
+    fig.suptitle(f"{title}: torque-range weighted schemes against MTN and MBP, the torque limit dotted")
+    return fig
+
+
+def _damping(runs: Sequence[Run]) -> str:
+    return f"{runs[0].origin.damping:g}" if runs else "d"
 
 
 def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: str) -> Figure:

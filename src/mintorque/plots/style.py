@@ -13,10 +13,16 @@ COLORS = {
     "MBIWP": "#2ca02c",
     "MTSIWN": "#9467bd",
     "MBSIWP": "#8c564b",
+    "MTNB": "#e377c2",
+    "MBPB": "#17becf",
     "OPT": "#000000",
 }
 #: instantaneous schemes dashed, preview schemes solid
-LINESTYLES = {"MTN": "--", "MTIWN": "--", "MTSIWN": "--", "MBP": "-", "MBIWP": "-", "MBSIWP": "-", "OPT": ":"}
+LINESTYLES = {
+    **{m: "--" for m in ("MTN", "MTIWN", "MTSIWN", "MTNB")},
+    **{m: "-" for m in ("MBP", "MBIWP", "MBSIWP", "MBPB")},
+    "OPT": ":",
+}
 
 
 def color(method: str) -> str:

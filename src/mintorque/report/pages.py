@@ -16,7 +16,7 @@ from mintorque.files import results_folder
 from mintorque.report.html import write_index
 from mintorque.report.outputs import run_filename, run_row, write_rows
 from mintorque.report.table import print_table
-from mintorque.schemes import Weighting
+from mintorque.schemes import RANGE_ORDER, SEED_ORDER, Weighting
 from mintorque.simulation import Run
 
 
@@ -25,9 +25,10 @@ def panda_intro(e: Experiment) -> str:
     return (
         f"{e.robot.describe()}, gravity on, from q0 = {np.round(np.degrees(e.q0), 1).tolist()} deg; "
         f"tool centre point along {e.task.describe()} with a bang-bang profile (peak {e.task.accel:g} m/s²). "
-        "Six schemes, undamped and with D = 10 I; "
-        f"Ts = 1 ms, p = 100, K_P = 10 I, K_D = I; plant: {e.plant}. Then the same twelve keeping the "
-        "URDF's torque, velocity and position limits at every step (limits: yes)."
+        "The seed's six schemes and the torque-range weighted MTNB and MBPB, undamped and with D = 10 I; "
+        f"Ts = 1 ms, p = 100, K_P = 10 I, K_D = I; plant: {e.plant}. Then the same sixteen keeping the "
+        "URDF's torque, velocity and position limits at every step (limits: yes), and the "
+        "whole-trajectory optimum of each W (OPT, τ − g measured as the schemes do)."
     )
 
 
@@ -73,11 +74,12 @@ def _figure_set(
 SEED_INTRO = (
     "Planar 3R arm (m = 10 kg, l = 1 m per link, no gravity) from q0 = (−45°, 135°, −135°) along "
     "straight lines in direction (1, 1) with a bang-bang profile (peak 1 m/s² per axis): "
-    "long 1.1738 m and short 0.2828 m. Six schemes, undamped and with D = 10 I; Ts = 1 ms, p = 100, "
-    "K_P = 10 I, K_D = I. Then the same twelve runs of the long path keeping the paper's torque limits "
-    "(±54, ±24, ±6 N·m), 2.5 rad/s per joint and the ranges ±170°, ±145°, ±145° at every step "
+    "long 1.1738 m and short 0.2828 m. The seed's six schemes and the torque-range weighted MTNB and "
+    "MBPB (W_B = diag(1/(τmax − τmin)²) of the paper's limits), undamped and with D = 10 I; Ts = 1 ms, "
+    "p = 100, K_P = 10 I, K_D = I. Then the same sixteen runs of the long path keeping the paper's torque "
+    "limits (±54, ±24, ±6 N·m), 2.5 rad/s per joint and the ranges ±170°, ±145°, ±145° at every step "
     "(limits: yes), and the whole-trajectory optimum of each path for "
-    "W = I, M⁻¹ and M⁻² (OPT); cost / optimum is a run's Σ‖τ‖²_W Ts over the optimum's with the "
+    "W = I, M⁻¹, M⁻² and W_B (OPT); cost / optimum is a run's Σ‖τ‖²_W Ts over the optimum's with the "
     "scheme's own W. Time series in series/."
 )
 
@@ -117,15 +119,33 @@ def write_seed_report(
             bounded = [r for r in here if r.origin.bounded and not r.origin.optimal]
             heading = f"{path.capitalize()} path"
             opt = [r for r in optimal if r.task.name == path and r.origin.weighting is Weighting.I]
-            figures = _figure_set(undamped, folder, heading, "", opt)
+            # the seed's figures show the seed's six; the torque-range weighted pair has its own
+            seed = [r for r in undamped if r.origin.method in SEED_ORDER]
+            seed_damped = [r for r in damped if r.origin.method in SEED_ORDER]
+            figures = _figure_set(seed, folder, heading, "", opt)
             if path == animated:
-                figures += _animation(undamped, folder, heading)
-            figures += _figure_set(damped, folder, heading, "_damped", opt)
+                figures += _animation(seed, folder, heading)
+            figures += _figure_set(seed_damped, folder, heading, "_damped", opt)
             plots.save(plots.damping_comparison(undamped, damped, heading), folder / "damping.png")
             figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
+            ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
+            if ranged:
+                compared = ("MTN", "MBP", *RANGE_ORDER)
+                free_u, free_d = (
+                    [r for r in runs if r.origin.method in compared] for runs in (undamped, damped)
+                )
+                plots.save(plots.range_comparison(free_u, free_d, heading), folder / "range.png")
+                caption = (
+                    f"{heading}: the torque-range weighted schemes, their speed and torque against the limits"
+                )
+                figures.append((f"{path}/range.png", caption))
             for free, kept, suffix in (
-                (undamped, [r for r in bounded if r.origin.damping == 0], ""),
-                (damped, [r for r in bounded if r.origin.damping != 0], "_damped"),
+                (seed, [r for r in bounded if r.origin.damping == 0 and r.origin.method in SEED_ORDER], ""),
+                (
+                    seed_damped,
+                    [r for r in bounded if r.origin.damping != 0 and r.origin.method in SEED_ORDER],
+                    "_damped",
+                ),
             ):
                 if not kept or len(kept) != len(free):
                     continue
