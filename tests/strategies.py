@@ -27,8 +27,9 @@ def arms(draw: st.DrawFn, sizes: tuple[int, ...] = (2, 3, 4, 5, 6)) -> PlanarArm
     com = [draw(st.floats(0.05, 1.0, **finite)) * l for l in lengths]
     inertias = [draw(st.floats(0.001, 2.0, **finite)) for _ in range(n)]
     gravity = draw(st.sampled_from([(0.0, 0.0), (0.0, -9.81)]))
-    # unequal torque limits, so that the torque-range weighting W_B is not a multiple of I
-    limits = tuple(draw(st.lists(st.floats(1.0, 100.0, **finite), min_size=n, max_size=n)))
+    # unequal torque limits, so that the torque-range weighting W_B is not a multiple of I (up to
+    # 10 apart: its conditioning, 100, is that of M⁻² on these arms)
+    limits = tuple(draw(st.lists(st.floats(5.0, 50.0, **finite), min_size=n, max_size=n)))
     return PlanarArm(tuple(masses), tuple(lengths), tuple(com), tuple(inertias), gravity, limits)
 
 
