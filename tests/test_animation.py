@@ -42,6 +42,7 @@ def short_run() -> Run:
     return compiled_simulator(build(parse_config({"task": {"path": "short"}, "control": {"method": "MBP"}})))
 
 
+@pytest.mark.slow  # a second or more
 def test_simulate_shows_the_motion(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert cli(["simulate", str(short_example(tmp_path)), "--out", str(out)]) == 0
@@ -53,6 +54,7 @@ def test_simulate_shows_the_motion(tmp_path: Path) -> None:
     assert "motion.gif" in (out / "mintorque.json").read_text()  # in the manifest's files
 
 
+@pytest.mark.slow  # a second or more
 def test_no_animation_writes_none_and_says_none(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert cli(["simulate", str(short_example(tmp_path)), "--out", str(out), "--no-animation"]) == 0
@@ -61,6 +63,7 @@ def test_no_animation_writes_none_and_says_none(tmp_path: Path) -> None:
     assert "gif" not in page and "animated" not in page and page.count("<img") == 3
 
 
+@pytest.mark.slow  # a second or more
 def test_an_arm_in_space_moves_in_a_3d_view(tmp_path: Path) -> None:
     (tmp_path / "panda.toml").write_text(PANDA)
     out = tmp_path / "out"
@@ -70,6 +73,7 @@ def test_an_arm_in_space_moves_in_a_3d_view(tmp_path: Path) -> None:
     assert "<img src='motion.gif'" in (out / "index.html").read_text()
 
 
+@pytest.mark.slow  # a second or more
 def test_a_run_that_diverged_at_once_is_a_page_with_its_gif(tmp_path: Path) -> None:
     (tmp_path / "exp.toml").write_text('[robot]\nmass = 1e-300\n[task]\npath = "short"\n')
     out = tmp_path / "out"
@@ -79,6 +83,7 @@ def test_a_run_that_diverged_at_once_is_a_page_with_its_gif(tmp_path: Path) -> N
     assert frames_of(out / "motion.gif") >= 1  # one frame that says there is nothing to draw
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("kept", [0, 1, 5, 300])
 def test_a_run_that_diverged_beside_one_that_did_not(kept: int, short_run: Run, tmp_path: Path) -> None:
     """A diverged run stops where its samples stop; its panel draws what there is."""
@@ -108,6 +113,7 @@ def test_frames_play_in_real_time(short_run: Run) -> None:
     assert np.all(np.diff(frame_times([few])[0]) > 0)
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("animation", [True, False])
 def test_the_seed_page_shows_mtn_and_mbp_moving(animation: bool, tmp_path: Path) -> None:
     """On the seed's report the first path (the long one if there is one) gets one GIF with the

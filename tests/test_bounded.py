@@ -25,6 +25,7 @@ def bounded_run(
     return simulate(arm, task, scheme, Q0, stepper=lambda q, qd, ref: bounded.step(arm, q, qd, ref))
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("method", ["MTN", "MBP"])
 def test_long_path_keeps_the_paper_limits_and_the_line(method: str) -> None:
     run = bounded_run(method, "long")
@@ -71,6 +72,7 @@ def test_qp_step_is_the_constrained_optimum() -> None:
     assert np.all(multipliers * np.sign(step.tau[active]) >= -1e-9)
 
 
+@pytest.mark.slow  # a second or more
 def test_impossible_limits_relax_the_task_and_keep_the_limits() -> None:
     tight = (5.0, 3.0, 1.0)
     run = bounded_run("MBP", "long", tight)
@@ -79,6 +81,7 @@ def test_impossible_limits_relax_the_task_and_keep_the_limits() -> None:
     assert run.metrics()["peak_tracking_error"] > 1e-3  # the line could not be kept
 
 
+@pytest.mark.slow  # a second or more
 def test_cli_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     exp = tmp_path / "b.toml"
     exp.write_text('[robot]\ntorque_limits = "paper"\n[control]\nmethod = "MBP"\nbounded = true\n')

@@ -44,6 +44,7 @@ def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
     assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-1]
 
 
+@pytest.mark.slow  # a second or more
 def test_simulate_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "out"
     assert run(["simulate", str(write(tmp_path, GOOD)), "--out", str(out)]) == 0
@@ -76,6 +77,7 @@ def test_simulate_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "MTIWN" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # a second or more
 def test_simulate_a_line_with_a_five_link_arm(tmp_path: Path) -> None:
     text = """
 [robot]
@@ -153,6 +155,7 @@ def test_usage_errors_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert len(lines) == 3 and all(line.startswith("mintorque: error:") for line in lines)
 
 
+@pytest.mark.slow  # a second or more
 def test_bad_input_keeps_previous_results(tmp_path: Path) -> None:
     out = tmp_path / "out"
     assert run(["simulate", str(write(tmp_path, GOOD)), "--out", str(out)]) == 0
@@ -162,6 +165,7 @@ def test_bad_input_keeps_previous_results(tmp_path: Path) -> None:
     assert sorted(p.name for p in out.iterdir()) == before
 
 
+@pytest.mark.slow  # a second or more
 def test_installed_entry_point(tmp_path: Path) -> None:
     """The real executable: exit status 2 and a single line, no traceback."""
     exe = Path(sys.executable).parent / "mintorque"
@@ -235,6 +239,7 @@ def test_reproduce(tmp_path: Path) -> None:
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
 
 
+@pytest.mark.slow  # a second or more
 def test_optimal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     exp = write(tmp_path, '[task]\npath = "short"\n[control]\nmethod = "MTIWN"\nts = 0.005\n')
     out = tmp_path / "opt"
@@ -246,6 +251,7 @@ def test_optimal(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "Solve_Succeeded" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a second or more
 def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     exp = write(tmp_path, '[task]\npath = "short"\n[control]\nts = 0.005\n')
     out = tmp_path / "opt"

@@ -13,12 +13,14 @@ from mintorque.cli import run
 EXAMPLES = Path(__file__).parent.parent / "examples"
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
 def test_example_experiment(path: Path, tmp_path: Path) -> None:
     assert run(["simulate", str(path), "--out", str(tmp_path / path.stem)]) == 0
     assert (tmp_path / path.stem / "index.html").exists()
 
 
+@pytest.mark.slow  # a second or more
 def test_own_loop_example() -> None:
     result = subprocess.run(
         [sys.executable, str(EXAMPLES / "own_loop.py")], capture_output=True, text=True, check=True

@@ -67,6 +67,7 @@ def test_compiled_step_equals_reference_step(
     np.testing.assert_allclose(got.tau, want.tau, rtol=1e-7, atol=1e-7 * (1.0 + np.abs(want.tau).max()))
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("compensate", [False, True], ids=["total torque", "gravity compensated"])
 def test_five_link_arm_with_gravity_matches_reference(compensate: bool) -> None:
     limits = (200.0, 100.0, 50.0, 20.0, 10.0)  # for the torque-range weighted schemes

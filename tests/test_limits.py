@@ -177,6 +177,7 @@ def test_compiled_limit_metrics_equal_the_reference() -> None:
     assert fast.metrics()["peak_speed_ratio"] > 1  # unbounded MBP breaks the 2 rad/s limit
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("method", ["MTN", "MBP"])
 def test_compiled_bounded_run_equals_the_reference(method: str) -> None:
     from mintorque.fast import simulate_fast

@@ -217,6 +217,7 @@ def test_iteration_limit_is_a_failure(runs: dict[str, list[Run]]) -> None:
     assert "\n" not in str(error.value) and "none of 2 starts converged" in str(error.value)
 
 
+@pytest.mark.slow  # a second or more
 def test_infeasible_torque_bound_is_a_failure(runs: dict[str, list[Run]]) -> None:
     p = problem("seed-3R", torque_limits=(1e-3, 1e-3, 1e-3))
     result = TrajectoryNLP(p, max_iter=200).solve(runs["seed-3R"][0])

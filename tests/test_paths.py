@@ -100,6 +100,7 @@ def _long_path_file(tmp_path: Path, derivatives: bool = True, step: int = 1) -> 
     return file
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("engine", ["compiled", "reference"])
 def test_a_file_of_the_long_path_gives_the_long_path(tmp_path: Path, engine: str) -> None:
     from mintorque.runner import SIMULATORS
@@ -144,6 +145,7 @@ def test_bad_trajectory_files_are_one_line(tmp_path: Path, text: str, message: s
         build(parse_config({"task": {"path": "file", "file": str(file)}}))
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("path", ["circle", "waypoints"])
 @pytest.mark.parametrize("method", ["MTIWN", "MBP"])
 def test_compiled_paths_equal_the_reference(path: str, method: str) -> None:
@@ -216,6 +218,7 @@ def test_bad_tasks_are_one_line(task: dict[str, object], message: str) -> None:
         build(parse_config({"task": task}))
 
 
+@pytest.mark.slow  # a second or more
 def test_cli_runs_a_circle_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     exp = tmp_path / "c.toml"
     exp.write_text('[task]\npath = "circle"\ncenter = [1.1, -0.1]\nangle = -2.0\n')

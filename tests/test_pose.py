@@ -204,6 +204,7 @@ def _same_metrics(a: dict, b: dict, tolerance: float = 1e-9) -> None:
         assert a[key] == pytest.approx(value, rel=tolerance, abs=0, nan_ok=True), key
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("d", [0.0, 10.0], ids=["undamped", "damped"])
 @pytest.mark.parametrize("method", ["MBP", "MTIWN"])
 @pytest.mark.parametrize("path", ["line", "circle"])
@@ -388,6 +389,7 @@ def test_turning_waypoints_reference_is_consistent() -> None:
     assert np.all(late[1][:, 3:] == 0) and np.all(late[2][:, 3:] == 0)
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("method", ["MBIWP", "MTSIWN"])
 def test_panda_follows_turning_orientations_to_a_millimetre_and_a_milliradian(method: str) -> None:
     e = _experiment(method, 10.0, TURNS)

@@ -28,6 +28,7 @@ class _Constant(WindowPolicy):
         return False
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("method", ["MBP", "MBIWP", "MBSIWP"])
 def test_constant_window_is_the_fixed_scheme(method: str, seed_short: tuple) -> None:
     arm, task, q0 = seed_short
@@ -73,6 +74,7 @@ def test_bad_preview_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type
     assert "\n" not in err and "control.preview" in err
 
 
+@pytest.mark.slow  # a second or more
 def test_adaptive_experiment_reports_the_window(tmp_path) -> None:  # type: ignore[no-untyped-def]
     good = tmp_path / "adaptive.toml"
     good.write_text('[task]\npath = "short"\n[control]\npreview = "adaptive"\n')

@@ -682,6 +682,7 @@ def _repeat(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, times):
     return status
 
 
+@pytest.mark.slow  # a second or more
 def test_a_solve_allocates_nothing(work) -> None:
     """The runtime's allocation count over compiled solves does not grow with their number."""
     nrt = pytest.importorskip("numba.core.runtime._nrt_python")

@@ -150,6 +150,7 @@ def experiment_files(draw: st.DrawFn) -> str:
     return "\n".join(lines) + "\n"
 
 
+@pytest.mark.slow  # a second or more
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=experiment_files())
 @example(text=SHORT)  # files that run, so that the successful path is always taken too
@@ -237,6 +238,7 @@ def test_a_direction_is_its_own_scale(scale: float) -> None:
     assert np.allclose(e.task.direction, [2**-0.5, 2**-0.5], rtol=0, atol=1e-15)
 
 
+@pytest.mark.slow  # a second or more
 def test_a_huge_gain_diverges_without_a_warning(tmp_path: Path) -> None:
     file, out = write(tmp_path, SHORT + "[control]\nkp = 1e150\n"), tmp_path / "out"
     with warnings.catch_warnings():
@@ -258,6 +260,7 @@ def test_a_run_that_diverges_at_its_first_sample_is_a_row(simulator: Any) -> Non
     assert r.metrics()["diverged"] is True and math.isnan(float(r.metrics()["peak_torque_norm"]))
 
 
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("engine", ["compiled", "reference"])
 def test_a_report_of_a_run_that_diverges_at_once(engine: str, tmp_path: Path) -> None:
     file, out = write(tmp_path, SHORT + "[robot]\nmass = 1e-300\n"), tmp_path / "out"
@@ -311,6 +314,7 @@ def test_out_never_touches_what_mintorque_did_not_write(case: str, command: str,
     assert snapshot(project.parent) == before  # byte for byte, and no temporary folder
 
 
+@pytest.mark.slow  # a second or more
 def test_out_on_a_sweeps_folder_keeps_its_results(project: Path) -> None:
     sweep = write(project, SHORT + '[grid]\ncontrol.method = ["MTN", "MBP"]\n', "sweep.toml")
     assert cli(["sweep", str(sweep), "--out", "swept", "--workers", "1"])[0] == 0
@@ -335,6 +339,7 @@ def test_a_folder_holding_the_input_is_refused(tmp_path: Path) -> None:
     assert status == 2 and "holds the input" in said, said
 
 
+@pytest.mark.slow  # a second or more
 def test_results_replace_only_results(project: Path) -> None:
     """A results folder (empty, missing, or carrying the mark) is replaced whole; its mode
     follows the umask."""
@@ -356,6 +361,7 @@ def _umask() -> int:
     return mask
 
 
+@pytest.mark.slow  # a second or more
 def test_file_outputs_never_replace_a_users_file(project: Path) -> None:
     (project / "plot.png").write_bytes(b"\x89PNG\r\n\x1a\nnot mine to replace")
     before = snapshot(project)
@@ -429,6 +435,7 @@ def test_a_continuous_joint_is_a_revolute_joint_without_a_range(tmp_path: Path) 
     assert np.allclose(cont.S(q, qd), rev.S(q, qd), atol=1e-12)
 
 
+@pytest.mark.slow  # a second or more
 def test_an_experiment_on_a_continuous_joint_runs_and_its_urdf_is_found_from_the_file(tmp_path: Path) -> None:
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "cont.urdf").write_text(continuous_urdf())
@@ -588,6 +595,7 @@ SPATIAL = (
 )
 
 
+@pytest.mark.slow  # a second or more
 def test_an_arm_in_space_that_diverges_at_once_is_a_row_and_figures(tmp_path: Path) -> None:
     (tmp_path / "arm.urdf").write_text(spatial_urdf(None))  # no inertia: M is singular
     file, out = write(tmp_path, SPATIAL), tmp_path / "out"
@@ -605,6 +613,7 @@ def test_a_urdf_number_that_is_not_one_is_refused(mass: str, tmp_path: Path) -> 
     assert status == 2 and len(said.strip().splitlines()) == 1 and "<mass value=" in said, said
 
 
+@pytest.mark.slow  # a second or more
 def test_mujoco_says_nothing_of_an_unstable_run_and_its_load_errors_are_one_line(tmp_path: Path) -> None:
     file = write(tmp_path, SHORT + '[control]\nplant = "mujoco"\nkp = 1e150\nkd = 1e150\n')
     status, said = cli(["simulate", str(file), "--out", str(tmp_path / "out")])
@@ -617,6 +626,7 @@ def test_mujoco_says_nothing_of_an_unstable_run_and_its_load_errors_are_one_line
     assert status == 2 and len(said.strip().splitlines()) == 1 and "MuJoCo cannot load" in said, said
 
 
+@pytest.mark.slow  # a second or more
 def test_stderr_of_a_run_is_its_one_line(tmp_path: Path) -> None:
     file, out = write(tmp_path, SHORT), tmp_path / "out"
     err = io.StringIO()
@@ -625,6 +635,7 @@ def test_stderr_of_a_run_is_its_one_line(tmp_path: Path) -> None:
     assert err.getvalue() == f"wrote {out}/index.html\n"
 
 
+@pytest.mark.slow  # a second or more
 def test_odd_out_names_are_refused_up_front_in_one_line(tmp_path: Path) -> None:
     file = write(tmp_path, SHORT)
     assert cli(["simulate", str(file), "--out", str(tmp_path / ("L" * 250))])[0] == 0  # fits 255 bytes
@@ -638,6 +649,7 @@ def test_odd_out_names_are_refused_up_front_in_one_line(tmp_path: Path) -> None:
     assert status == 2 and len(said.strip().splitlines()) == 1 and "bad\\nname" in said, said
 
 
+@pytest.mark.slow  # a second or more
 def test_a_damaged_dataset_is_one_line_and_status_2(tmp_path: Path) -> None:
     sweep = write(tmp_path, SHORT + '[grid]\ncontrol.method = ["MTN", "MBP"]\n', "sweep.toml")
     out = tmp_path / "swept"

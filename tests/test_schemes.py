@@ -197,6 +197,7 @@ def test_scheme_is_a_value() -> None:
 
 
 # ------------------------------------------------------------------- the torque-range weighting
+@pytest.mark.slow  # a second or more
 @pytest.mark.parametrize(("ranged", "plain"), [("MTNB", "MTN"), ("MBPB", "MBP")])
 @pytest.mark.parametrize("d", [0.0, 10.0])
 def test_equal_torque_ranges_make_the_range_weighted_scheme_the_unweighted_one(

@@ -89,6 +89,7 @@ def test_every_run_tracks_the_line(seed_rows: list[dict]) -> None:
     assert max(r["peak_tracking_error"] for r in seed_rows) < 1e-3
 
 
+@pytest.mark.slow  # a second or more
 def test_perturbed_start_changes_nothing_but_round_off() -> None:
     """The runs are not chaotic: perturbing q0 by 1e-9 rad moves every metric by less than 1e-6 relative."""
     from dataclasses import replace

@@ -202,6 +202,7 @@ def test_an_address_dask_cannot_reach_is_refused_before_connecting(address: str)
         connect(address, timeout=0.1)
 
 
+@pytest.mark.slow  # a second or more
 def test_unreachable_scheduler_is_one_line_and_nothing_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -536,6 +537,7 @@ def _ctrl_c_and_a_killed_client(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------- the figure
 
 
+@pytest.mark.slow  # a second or more
 def test_plot_sweep_writes_heat_maps_and_lines(tmp_path: Path, small: tuple[Sweep, Path, pa.Table]) -> None:
     grid = load_sweep(write(tmp_path, LONG.replace("num = 20", "num = 4")))
     out = tmp_path / "grid"

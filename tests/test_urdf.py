@@ -108,6 +108,7 @@ def test_mujoco_deviation_is_the_zero_order_hold() -> None:
     assert gaps[1] < 0.7 * gaps[0]
 
 
+@pytest.mark.slow  # a second or more
 def test_panda_runs_every_scheme_on_a_line_in_space() -> None:
     for damping in (0.0, 10.0):
         for method in SEED_ORDER:
@@ -120,6 +121,7 @@ def test_panda_runs_every_scheme_on_a_line_in_space() -> None:
             assert metrics["peak_tracking_error"] < 1e-3, (method, damping)
 
 
+@pytest.mark.slow  # a second or more
 def test_panda_under_mujoco_tracks_the_line(tmp_path: Path) -> None:
     example = Path(__file__).parent.parent / "examples" / "panda_line.toml"
     out = tmp_path / "panda"
