@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -309,14 +310,37 @@ def test_the_pandas_harder_tasks_start_inside_its_ranges_and_stay_in_reach() -> 
 
 @pytest.mark.slow  # IPOPT: three optima per task
 def test_the_pandas_harder_tasks_are_scored_with_gravity_compensated(tmp_path: Path) -> None:
-    from mintorque.learning.harder import harder_tasks, score, write
+    from mintorque.fast import simulate_fast
+    from mintorque.learning.harder import PANDA, harder_tasks, score, write
+    from mintorque.optimum import TrajectoryProblem, multistart, run_cost
     from mintorque.robots.urdf import panda
+    from mintorque.schemes import Weighting
 
     arm = panda()
     tasks = harder_tasks(2, seed=0, robot=arm)
     scores = score(tasks, arm, ts=0.02)
     assert len(scores) == 2 * 12
     assert all(math.isfinite(s.ratio) and s.ratio >= 1 - 1e-6 for s in scores)
+    # the first task's MBP ratio is the one of τ − g, its scheme and its optimum compensating gravity
+    item = tasks[0]
+    problem = TrajectoryProblem(
+        arm, item.task, tuple(item.q0), Weighting.I, ts=0.02, gravity_compensation=True
+    )
+    assert problem.scheme("MBP").gravity_compensation and PANDA.gravity_compensation
+    starts = [
+        simulate_fast(
+            arm, item.task, dataclasses.replace(problem.scheme(m, d), preview=PANDA.preview), item.q0
+        )
+        for d in (0.0, 10.0)
+        for m in ("MTN", "MBP")
+    ]
+    mbp = next(s for s in scores if (s.task, s.method, s.damping) == (0, "MBP", 0.0))
+    compensated = run_cost(starts[1], Weighting.I) / multistart(problem, starts).cost
+    assert mbp.ratio == pytest.approx(compensated, rel=1e-9)
+    total = TrajectoryProblem(arm, item.task, tuple(item.q0), Weighting.I, ts=0.02)
+    assert mbp.ratio != pytest.approx(
+        starts[1].metrics()["torque_norm_sq_integral"] / multistart(total, starts).cost
+    )
     rows = write(tmp_path / "harder", scores, "panda")
     assert len(rows) == 12
     assert json.loads((tmp_path / "harder" / "mintorque.json").read_text())["robot"] == "panda"

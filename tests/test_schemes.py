@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from mintorque import LineTask, PlanarArm, Scheme, TaskReference, simulate
 from mintorque.exceptions import ConfigError
@@ -141,13 +142,14 @@ def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Arr
 
 #: τmax − τmin of the paper's limits ±54, ±24, ±6 N·m
 PAPER_SPAN = 2 * np.array([54.0, 24.0, 6.0])
+PAPER_WB = (PAPER_SPAN.min() / PAPER_SPAN) ** 2
 #: the seed's instantaneous objectives ½ q̈ᵀ Q q̈ + rᵀ q̈ from M and e = S q̇ + g + d M q̇
 INSTANT_OBJECTIVES = {
     "MTN": lambda M, e: (M @ M, M @ e),
     "MTIWN": lambda M, e: (M, e),
     "MTSIWN": lambda M, e: (np.eye(len(e)), np.linalg.solve(M, e)),
-    # W_B = diag(1 / (2 τmax)²)
-    "MTNB": lambda M, e: (M @ np.diag(1 / PAPER_SPAN**2) @ M, M @ (e / PAPER_SPAN**2)),
+    # W_B = diag((s_min / s_i)²), s = 2 τmax
+    "MTNB": lambda M, e: (M @ np.diag(PAPER_WB) @ M, M @ (PAPER_WB * e)),
 }
 
 
@@ -203,18 +205,25 @@ def test_scheme_is_a_value() -> None:
 def test_equal_torque_ranges_make_the_range_weighted_scheme_the_unweighted_one(
     ranged: str, plain: str, d: float
 ) -> None:
-    """W_B = I / (2 τmax)² when every range is the same (and τ_c = 0): the same minimiser as W = I,
-    so the same run, on both engines; unequal ranges give another run."""
-    from mintorque.fast import simulate_fast
+    """W_B = I when every range is the same (and τ_c = 0): the same run as W = I, on both engines,
+    also bounded (where the task is relaxed: the limits are tight); unequal ranges give another."""
+    from mintorque.runner import compiled_simulator, reference_simulator
 
-    equal = dataclasses.replace(PlanarArm.seed(), torque_limits=(20.0, 20.0, 20.0))
+    keys = ("torque_norm_sq_integral", "final_joint_speed", "peak_torque_norm", "work", "peak_tracking_error")
+    for bounded in (False, True):
+        control = {"damping": d, "bounded": bounded}
+        ranged_run, plain_run = (
+            build(parse_config({"robot": {"torque_limits": [20.0] * 3}, "control": {**control, "method": m}}))
+            for m in (ranged, plain)
+        )
+        for engine in (reference_simulator, compiled_simulator):
+            a, b = engine(ranged_run).results(), engine(plain_run).results()
+            for key in keys:
+                assert a[key] == pytest.approx(b[key], rel=1e-9), (bounded, engine.__name__, key)
+            assert a.get("relaxed_steps") == b.get("relaxed_steps")
+    assert b["relaxed_steps"] > 0  # the bounded comparison reaches the relaxed stages
     q0 = np.radians([-45.0, 135.0, -135.0])
-    task = LineTask.seed("long", equal.f(q0))
-    for engine in (simulate, simulate_fast):
-        a = engine(equal, task, Scheme(ranged, damping=d), q0).metrics()
-        b = engine(equal, task, Scheme(plain, damping=d), q0).metrics()
-        for key in ("torque_norm_sq_integral", "final_joint_speed", "peak_torque_norm", "work"):
-            assert a[key] == pytest.approx(b[key], rel=1e-9), (engine.__name__, key)
+    task = LineTask.seed("long", PlanarArm.seed().f(q0))
     paper = PlanarArm.seed()
     other = simulate(paper, task, Scheme(ranged, damping=d), q0).metrics()["torque_norm_sq_integral"]
     assert other != pytest.approx(
@@ -223,19 +232,44 @@ def test_equal_torque_ranges_make_the_range_weighted_scheme_the_unweighted_one(
 
 
 @pytest.mark.parametrize("name", ["MTNB", "MBPB"])
-@given(q=regular_angles(), qd=speeds(3), d=st.sampled_from([0.0, 10.0]))
-def test_range_weighted_step_is_the_constrained_minimum(name: str, q: Array, qd: Array, d: float) -> None:
-    """KKT of min ½ Σ_j ω_j ‖τ_j‖²_{W_B}: the task holds and the objective's gradient lies in the
-    row space of A (no descent direction keeps the task)."""
+@given(
+    q=regular_angles(),
+    qd=speeds(3),
+    d=st.sampled_from([0.0, 10.0]),
+    z=arrays(np.float64, 12, elements=st.floats(-5, 5)),
+)
+def test_range_weighted_objective_is_the_weighted_torque_norm(
+    name: str, q: Array, qd: Array, d: float, z: Array
+) -> None:
+    """½ zᵀ Q z + rᵀ z is ½ Σ_j ω_j ‖τ_j(z)‖²_{W_B} up to a constant, τ_j from the model itself: τ_k =
+    M q̈_k + S q̇ + g + d M q̇ and, previewed at q₊ = q + q̇ T with S₊ at q̇, τ_k+1 = M₊ q̈_k+1 +
+    (S₊ + d M₊)(q̇ + T q̈_k) + g₊; W_B = diag((s_min / s_i)²). And the step is its constrained
+    minimum: the task holds and the gradient lies in the row space of A."""
     arm = PlanarArm.seed()
     assume(np.linalg.svd(arm.J(q), compute_uv=False)[-1] >= 1e-2)
-    problem = Scheme(name, damping=d).problem(arm, q, qd, reference(2))
-    z = solve(problem)
-    np.testing.assert_allclose(problem.A @ z, problem.b, atol=1e-8 * (1 + np.abs(problem.b).max()))
-    gradient = problem.Q @ z + problem.r
+    scheme = Scheme(name, damping=d, preview=50, weights=(0.7, 1.3))
+    problem = scheme.problem(arm, q, qd, reference(2))
+    n, T = arm.n, scheme.horizon
+
+    def value(v: Array) -> float:
+        tau = [arm.M(q) @ v[:n] + (arm.S(q, qd) + d * arm.M(q)) @ qd + arm.g(q)]
+        if scheme.info.preview:
+            qp = q + qd * T
+            Sd = arm.S(qp, qd) + d * arm.M(qp)
+            tau.append(arm.M(qp) @ v[n:] + Sd @ (qd + T * v[:n]) + arm.g(qp))
+        return 0.5 * sum(w * float(t @ (PAPER_WB * t)) for w, t in zip(scheme.weights, tau, strict=False))
+
+    def model(v: Array) -> float:
+        return float(0.5 * v @ problem.Q @ v + problem.r @ v)
+
+    size = problem.Q.shape[0]
+    a, zero = z[:size], np.zeros(size)
+    assert model(a) - model(zero) == pytest.approx(value(a) - value(zero), rel=1e-9, abs=1e-9)
+    step = solve(problem)
+    np.testing.assert_allclose(problem.A @ step, problem.b, atol=1e-8 * (1 + np.abs(problem.b).max()))
+    gradient = problem.Q @ step + problem.r
     multipliers = np.linalg.lstsq(problem.A.T, gradient, rcond=None)[0]
-    residual = gradient - problem.A.T @ multipliers
-    assert np.abs(residual).max() <= 1e-8 * (1 + np.abs(gradient).max())
+    assert np.abs(gradient - problem.A.T @ multipliers).max() <= 1e-8 * (1 + np.abs(gradient).max())
 
 
 def test_range_weighting_needs_torque_limits() -> None:

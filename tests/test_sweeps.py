@@ -298,13 +298,19 @@ def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPat
     assert (bounded["status"], bounded["error"]) == ("failed", "RuntimeError: solver exploded")
 
 
-def test_a_changing_window_in_a_sweep_is_the_window_of_a_single_run() -> None:
-    """An adaptive or learned window is not a fixed window of its largest p: each such row is
-    the single run's, and the windows differ from one another."""
+def test_a_changing_window_in_a_sweep_is_the_window_of_a_single_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """An adaptive or learned window is not a fixed window of its largest p: such rows run one by
+    one (the batch takes one fixed window), each the single run's, and the windows differ."""
     from mintorque.runner import compiled_simulator
 
+    batched: list[int] = []
+    run_batch = sweep_chunks._run_batch
+    monkeypatch.setattr(
+        sweep_chunks, "_run_batch", lambda group, j: (batched.append(len(group)), run_batch(group, j))[1]
+    )
     sweep = parse_sweep({"task": {"path": "short"}, "grid": {"control.preview": ["adaptive", "learned"]}})
     rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    assert batched == []
     for row in rows:
         e = build(parse_config({"task": {"path": "short"}, "control": {"preview": row["control.preview"]}}))
         single = compiled_simulator(e).results()

@@ -26,7 +26,7 @@ from mintorque.terminal import progress, status
     "--debug", is_flag=True, help="Print the traceback of an internal error (also after the command)."
 )
 def main(debug: bool) -> None:
-    """Torque-optimal redundancy resolution: the six local schemes of the seed and their runs."""
+    """Torque-optimal redundancy resolution: the seed's six local schemes (and more) and their runs."""
 
 
 ENGINE = click.option(
@@ -71,14 +71,15 @@ ANIMATION = click.option(
     "--optimum/--no-optimum",
     default=True,
     show_default=True,
-    help="Solve the whole-trajectory optimum of each path (W = I, M⁻¹, M⁻²) and add cost_ratio "
+    help="Solve the whole-trajectory optimum of each path (W = I, M⁻¹, M⁻², W_B) and add cost_ratio "
     "(the Panda: a few minutes).",
 )
 @ENGINE
 @ANIMATION
 def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, animation: bool) -> None:
-    """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths), and the six
-    schemes with the paper's torque limits enforced on the long path."""
+    """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths) with the
+    torque-range weighted MTNB and MBPB beside them, the whole-trajectory optima, and the schemes
+    keeping the paper's torque limits on the long path."""
     from mintorque.report.pages import panda_intro, write_seed_report
     from mintorque.runner import (
         SIMULATORS,
@@ -136,7 +137,7 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
     "--weight",
     type=click.Choice(["I", "Minv", "Minv2", "B"]),
     default=None,
-    help="W of Σ‖τ‖²_W Ts (default: the weighting of the experiment's scheme).",
+    help="W of Σ‖τ‖²_W Ts (τ − g where the scheme compensates gravity; default: the scheme's W).",
 )
 @click.option("--bounded", is_flag=True, help="Keep |τ_i| within the robot's torque limits too.")
 @click.option(
@@ -181,27 +182,31 @@ def optimal(
     inputs = _inputs(experiment, setup)
     check_results_folder(out, inputs)
     s = setup.scheme
-    problem = TrajectoryProblem(
-        setup.robot,
-        setup.task,
-        tuple(float(v) for v in setup.q0),
-        weighting,
-        rest,
-        limits,
-        s.kp,
-        s.kd,
-        s.ts,
-        setup.hold,
-        s.gravity_compensation,
-    )
+    try:
+        problem = TrajectoryProblem(
+            setup.robot,
+            setup.task,
+            tuple(float(v) for v in setup.q0),
+            weighting,
+            rest,
+            limits,
+            s.kp,
+            s.kd,
+            s.ts,
+            setup.hold,
+            s.gravity_compensation,
+        )
+    except ConfigError as error:
+        raise ConfigError(f"{experiment}: {error}") from None
     with status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
     write_run_report(out, result.run, name, inputs=inputs)
     converged = sum(a.success for a in result.attempts)
     starts = f"{converged} of {len(result.attempts)} starts converged"
+    measured = "τ − g" if s.gravity_compensation else "τ"
     click.echo(
         f"IPOPT {result.status} from {result.start} ({starts}), "
-        f"{result.iterations} iterations, cost Σ‖τ‖²_W Ts = {result.cost:.6g}, "
+        f"{result.iterations} iterations, cost Σ‖{measured}‖²_W Ts = {result.cost:.6g}, "
         f"constraint violation {result.violation:.1e}; wrote {out}/index.html",
         err=True,
     )

@@ -8,7 +8,8 @@
               joint, rad/s and rad), acceleration_limits ("auto", "none" or one per joint, rad/s²)
     [task]    path = "long" | "short" | "line" | "circle" | "waypoints" | "file"; for "line": direction,
               length, accel; "circle": center, angle, normal (3-D), accel; "waypoints": points,
-              accel or duration; "file": file (CSV of t, x, y (, z) and optional derivatives)
+              accel or duration, orientation (pose tasks: a rotation vector per waypoint, from the
+              start orientation, rad); "file": file (CSV of t, x, y (, z) and optional derivatives)
     [control] method, preview, damping, weights, kp, kd, ts, hold, plant ("ideal" | "mujoco"), substeps,
               gravity_compensation, bounded
 

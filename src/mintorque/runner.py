@@ -17,7 +17,7 @@ from rich.progress import BarColumn, TextColumn, TimeElapsedColumn, TimeRemainin
 from mintorque import terminal
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.robots.planar import SEED_POSITION_LIMITS_DEG, SEED_VELOCITY_LIMITS
-from mintorque.schemes import ALL_ORDER, SEED_ORDER
+from mintorque.schemes import ALL_ORDER, SEED_ORDER, torque_span
 from mintorque.simulation import Run, sample_count, simulate
 
 if TYPE_CHECKING:
@@ -93,7 +93,7 @@ def seed_experiments(
     """The seed's 24 runs: both paths × the six schemes × D = 0 and D = 10 I (or `methods`,
     e.g. `ALL_ORDER` for the torque-range weighted pair too, after the seed's six).
 
-    For robot = "panda": the same comparison (six schemes, undamped and damped) on the Panda's
+    For robot = "panda": the same comparison (the schemes, undamped and damped) on the Panda's
     default line in space, 12 runs.
     """
     experiments = []
@@ -124,8 +124,8 @@ def seed_experiments(
 def bounded_experiments(
     robot: str = "planar", plant: str = "ideal", methods: Sequence[str] = SEED_ORDER
 ) -> list[Experiment]:
-    """The six schemes (or `methods`), undamped and damped, keeping torque, velocity and position limits: the
-    seed's long path with the paper's torque limits and `SEED_VELOCITY_LIMITS`,
+    """The six schemes (or `methods`), undamped and damped, keeping torque, velocity and position
+    limits: the seed's long path with the paper's torque limits and `SEED_VELOCITY_LIMITS`,
     `SEED_POSITION_LIMITS_DEG`, or the Panda's line with its URDF limits."""
     if robot == "panda":
         arm: dict[str, Any] = {"model": "panda"}
@@ -148,7 +148,7 @@ def bounded_experiments(
 
 
 def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts: bool = False) -> list[Any]:
-    """The whole-trajectory optimum of each path for W = I, M⁻¹ and M⁻², started from that
+    """The whole-trajectory optimum of each path for each W of its runs (I, M⁻¹, M⁻², W_B), started from that
     path's undamped local runs (their best converged solution; see `mintorque.optimum`), or with
     `own_starts` from the undamped runs of that W's own schemes only (a third of the solves, for
     arms whose solves are long)."""
@@ -192,7 +192,8 @@ def local_starts(
     from mintorque.fast import simulate_fast
 
     if methods is None:
-        methods = ALL_ORDER if problem.robot.torque_limits is not None else SEED_ORDER
+        span = torque_span(problem.robot.torque_limits)
+        methods = ALL_ORDER if span is not None and np.all(np.isfinite(span)) else SEED_ORDER
     q0 = np.asarray(problem.q0)
     return [
         simulate_fast(problem.robot, problem.task, problem.scheme(m, d), q0, problem.hold)

@@ -32,7 +32,7 @@ from mintorque.tasks.line import bang_bang
 
 #: a scheme: W = M⁻ʷ (weight 0, 1, 2) or W_B = diag(wb)² (weight 3), a previewed step or not,
 #: damping d, weights ω_k and ω_k+1, task gains K_P, K_D, γ, the share of gravity in the
-#: objective's torque (0 when compensated), and wb = 1 / (τmax − τmin) per joint (ones unless W_B)
+#: objective's torque (0 when compensated), and wb = s_min / s_i per joint, s = τmax − τmin (ones unless W_B)
 Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj", "wb"])
 #: the weight code of the torque-range weighting W_B (`Weighting.B.value`)
 RANGE_WEIGHT = 3

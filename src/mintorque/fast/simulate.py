@@ -18,6 +18,7 @@ from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
+from mintorque.schemes import objectives
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
 from mintorque.schemes.window import WindowPolicy
@@ -115,9 +116,10 @@ def window_record(window: WindowPolicy | None, p: Any) -> kernels.Fixed | kernel
 
 
 def range_weights(scheme: Scheme, robot: Robot) -> np.ndarray:
-    """wb = 1 / (τmax − τmin) of each joint for the torque-range weighting W_B, ones otherwise."""
+    """wb = s_min / s_i of each joint (s = τmax − τmin) for the torque-range weighting W_B = diag(wb²),
+    ones otherwise (`mintorque.schemes.objectives.range_weights`)."""
     span = scheme.torque_span(robot)
-    return np.ones(robot.n) if span is None else 1.0 / span
+    return np.ones(robot.n) if span is None else objectives.range_weights(span)
 
 
 def gains_record(scheme: Scheme, robot: Robot) -> kernels.Gains:

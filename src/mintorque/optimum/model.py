@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from mintorque.robots.planar import PlanarArm
-from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.objectives import Weighting, range_weights
 
 
 @dataclass(frozen=True)
@@ -141,11 +141,11 @@ def weighted_norm_sq(
     weighting: Weighting, M: ca.SX, tau: ca.SX, span: Sequence[float] | np.ndarray | None = None
 ) -> ca.SX:
     """‖τ‖²_W = τᵀ W τ with W = I, M⁻¹ or M⁻² (M⁻¹ τ by a symbolic solve, never an inverse), or
-    W_B = diag(1 / span²): Σ_i (τ_i / span_i)²."""
+    W_B = diag((s_min / s_i)²), s = span: Σ_i (τ_i s_min / s_i)²."""
     if weighting is Weighting.B:
         if span is None:
             raise ValueError("the torque-range weighting W_B needs the torque ranges")
-        scaled = tau / ca.DM([float(v) for v in span])
+        scaled = tau * ca.DM([float(v) for v in range_weights(span)])
         return ca.dot(scaled, scaled)
     if weighting is Weighting.I:
         return ca.dot(tau, tau)

@@ -9,10 +9,11 @@ Over the samples k = 0 … N of a run (t_k = k T_s, N = round(T_f / T_s)):
                       b_k = ẍ_d(t_k) + K_D (ẋ_d(t_k) − J_k q̇_k) + K_P e(q_k, x_d(t_k)) − h_k,
                       optionally |τ_k,i| ≤ τ_max,i,
 
-with W_k = I, M_k⁻¹ or M_k⁻², and γ = 0 with gravity compensation (the schemes' objective
-τ − g(q), the default of URDF arms), 1 otherwise. The task constraint is the one every local scheme satisfies
-(J_k q̈_k + h_k = ẍ_d + K_D(…) + K_P(…)), so each local run is feasible and the optimum's value is
-a lower bound on the local schemes' cost with the same W, on the same discretisation.
+with W_k = I, M_k⁻¹, M_k⁻² or the torque-range weighting W_B, and γ = 0 with gravity
+compensation (the schemes' objective τ − g(q), the default of URDF arms), 1 otherwise. The task
+constraint is the one every local scheme satisfies (J_k q̈_k + h_k = ẍ_d + K_D(…) + K_P(…)), so
+each local run is feasible and the optimum's value is a lower bound on the local schemes' cost
+with the same W, on the same discretisation.
 
 The task error is the robot's: e = x_d − f(q) for a position task; for a pose task of a URDF arm
 (x = (p, r), r = log R, six rows) e = (p_d − p, log(R_d Rᵀ)) with R_d = exp(r_d), J the frame
@@ -55,7 +56,7 @@ from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
-from mintorque.schemes.objectives import Weighting, torque_span
+from mintorque.schemes.objectives import Weighting, range_weights, torque_span
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 from mintorque.simulation.loop import check_start, sample_count
 from mintorque.simulation.run import Origin, Run
@@ -139,8 +140,7 @@ class TrajectoryProblem:
         if not (math.isfinite(self.hold) and self.hold >= 0):
             raise ConfigError(f"control.hold: must be non-negative and finite, got {self.hold}")
         self.task.check_reachable(self.robot)
-        if self.weighting is Weighting.B and self.span is None:  # raises without torque limits
-            raise ConfigError("the torque-range weighting W_B needs robot.torque_limits")
+        self.span  # noqa: B018  (W = W_B: raises without torque limits)
         if self.torque_limits is not None:
             limits = tuple(float(v) for v in self.torque_limits)
             if len(limits) != self.robot.n or not all(v > 0 and math.isfinite(v) for v in limits):
@@ -153,7 +153,14 @@ class TrajectoryProblem:
     def span(self) -> Array | None:
         """τmax − τmin of each joint for W = W_B, from the robot's torque limits (None for the
         other W); ConfigError when the robot has none."""
-        return self.scheme("MTNB").torque_span(self.robot) if self.weighting is Weighting.B else None
+        if self.weighting is not Weighting.B:
+            return None
+        span = torque_span(self.robot.torque_limits)
+        if span is None or not np.all(np.isfinite(span)):
+            raise ConfigError(
+                "the optimum of W = W_B (--weight B) needs robot.torque_limits, a finite limit per joint"
+            )
+        return span
 
     @property
     def samples(self) -> int:
@@ -257,9 +264,11 @@ def weighted_cost(
         return float(np.sum(tau * tau) * ts)
     if weighting is Weighting.B:
         span = torque_span(robot.torque_limits)
-        if span is None:
-            raise ConfigError("the torque-range weighting W_B needs robot.torque_limits")
-        return float(np.sum((tau / span) ** 2) * ts)
+        if span is None or not np.all(np.isfinite(span)):
+            raise ConfigError(
+                "the torque-range weighting W_B needs robot.torque_limits (finite, every joint)"
+            )
+        return float(np.sum((tau * range_weights(span)) ** 2) * ts)
     total = 0.0
     for q_k, tau_k in zip(q, tau, strict=True):
         total += float(tau_k @ weighting.W(robot.M(q_k)) @ tau_k)

@@ -8,11 +8,16 @@ Each previewed time step j contributes a torque that is affine in the decision v
 
 The weighting W is I (minimum torque norm), M⁻¹ (inverse-inertia weighted) or M⁻²
 (squared inverse-inertia weighted), evaluated at each step's own inertia matrix, or the
-torque-range weighting W_B = diag(1 / (τmax_i − τmin_i)²) of Hollerbach and Suh (IEEE J. Robotics
-and Automation 3(4), 1987), which measures each joint's torque in units of its range. That
-weighting measures the torque from the middle of its range, τ_c = (τmax + τmin) / 2 (the
-substitution e_j → e_j − τ_c); mintorque's torque limits are symmetric, |τ_i| ≤ τmax_i, so τ_c = 0
-and W_B = diag(1 / (2 τmax_i)²).
+torque-range weighting of Hollerbach and Suh (IEEE J. Robotics and Automation 3(4), 1987), which
+measures each joint's torque in units of its range s_i = τmax_i − τmin_i: diag(1 / s_i²), here
+scaled by s_min² so that its largest entry is 1,
+
+    W_B = diag((s_min / s_i)²),
+
+the same minimiser, W_B = I exactly when every range is the same, and cost values on the scale of
+W = I. That weighting measures the torque from the middle of its range, τ_c = (τmax + τmin) / 2
+(the substitution e_j → e_j − τ_c); mintorque's torque limits are symmetric, |τ_i| ≤ τmax_i, so
+τ_c = 0 and s_i = 2 τmax_i. Like every W it weighs τ − g(q) when gravity is compensated.
 """
 
 from __future__ import annotations
@@ -36,11 +41,11 @@ class Weighting(Enum):
     B = 3
 
     def W(self, M: Array, span: Array | None = None) -> Array:
-        """W = I, M⁻¹, M⁻², or W_B = diag(1 / span²) with span_i = τmax_i − τmin_i."""
+        """W = I, M⁻¹, M⁻², or W_B = diag((s_min / s_i)²) with s = span = τmax − τmin."""
         if self is Weighting.B:
             if span is None:
                 raise ValueError("the torque-range weighting W_B needs the torque ranges")
-            return np.diag(1.0 / np.asarray(span, dtype=float) ** 2)
+            return np.diag(range_weights(span) ** 2)
         if self is Weighting.I:
             return np.eye(M.shape[0])
         Minv = np.linalg.inv(M)
@@ -63,6 +68,12 @@ class Weighting(Enum):
         except KeyError:
             known = ", ".join(w.name for w in cls)
             raise ValueError(f"unknown weighting {name!r} (known: {known})") from None
+
+
+def range_weights(span: Sequence[float] | Array) -> Array:
+    """s_min / s_i of each joint: W_B = diag(w²), the torque in units of its range scaled to the smallest."""
+    s = np.asarray(span, dtype=float)
+    return s.min() / s
 
 
 def torque_span(limits: Sequence[float] | Array | None) -> Array | None:

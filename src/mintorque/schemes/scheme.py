@@ -57,7 +57,7 @@ class Step:
 
 @dataclass(frozen=True)
 class Scheme:
-    """One of the six schemes with its damping d, preview window p, weights (ω_k, ω_{k+1}),
+    """A scheme of `mintorque.schemes.METHODS` with its damping d, preview window p, weights (ω_k, ω_{k+1}),
     task gains K_P = kp I, K_D = kd I and sample time T_s = ts; with `gravity_compensation`
     the objective measures τ − g(q) instead of τ. With a `window` policy the preview window
     changes from step to step (p_k, see :mod:`mintorque.schemes.window`); `preview` is then its p_max."""

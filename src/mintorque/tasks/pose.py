@@ -117,5 +117,5 @@ class PoseTask(Task):
         return np.hstack((x, R.as_rotvec())), np.hstack((xd, omega)), np.hstack((xdd, omega_d))
 
     def check_reachable(self, robot: Robot) -> None:
-        """The position task's check (the orientation is the start's)."""
+        """The position task's check (any orientation is taken as reachable)."""
         self.position.check_reachable(robot)
