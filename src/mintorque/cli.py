@@ -10,7 +10,9 @@ results left as they were. `--out` never replaces what mintorque did not write
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar
 
 import click
 
@@ -27,6 +29,16 @@ from mintorque.terminal import progress, status
 )
 def main(debug: bool) -> None:
     """Torque-optimal redundancy resolution: the seed's six local schemes (and more) and their runs."""
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def robot_option(help: str) -> Callable[[F], F]:
+    """--robot planar | panda: the seed's 3R or the Franka Panda."""
+    return click.option(
+        "--robot", type=click.Choice(["planar", "panda"]), default="planar", show_default=True, help=help
+    )
 
 
 ENGINE = click.option(
@@ -53,13 +65,7 @@ ANIMATION = click.option(
     show_default=True,
     help="Folder for metrics.csv, figures, time series and index.html (replaced whole).",
 )
-@click.option(
-    "--robot",
-    type=click.Choice(["planar", "panda"]),
-    default="planar",
-    show_default=True,
-    help="planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.",
-)
+@robot_option("planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.")
 @click.option(
     "--plant",
     type=click.Choice(["ideal", "mujoco"]),
@@ -396,13 +402,7 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
     show_default=True,
     help="Folder for summary.csv and tasks.csv.",
 )
-@click.option(
-    "--robot",
-    type=click.Choice(["planar", "panda"]),
-    default="planar",
-    show_default=True,
-    help="planar: the seed's 3R (Ts = 1 ms); panda: the Franka Panda in space (Ts = 5 ms, p = 20).",
-)
+@robot_option("planar: the seed's 3R (Ts = 1 ms); panda: the Franka Panda in space (Ts = 5 ms, p = 20).")
 def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
     """Every scheme against the whole-trajectory optimum on random circles and waypoint paths."""
     from rich.console import Console

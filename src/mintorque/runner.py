@@ -192,8 +192,7 @@ def local_starts(
     from mintorque.fast import simulate_fast
 
     if methods is None:
-        span = torque_span(problem.robot.torque_limits)
-        methods = ALL_ORDER if span is not None and np.all(np.isfinite(span)) else SEED_ORDER
+        methods = ALL_ORDER if torque_span(problem.robot.torque_limits) is not None else SEED_ORDER
     q0 = np.asarray(problem.q0)
     return [
         simulate_fast(problem.robot, problem.task, problem.scheme(m, d), q0, problem.hold)

@@ -204,18 +204,8 @@ def task_error(arm, xr, x, err, W):
     if m == POSE_ROWS:
         R = _frame_rotation(arm, W)
         D = exp3(xr[3], xr[4], xr[5])
-        E = (  # R_d Rᵀ
-            D[0] * R[0] + D[1] * R[1] + D[2] * R[2],
-            D[0] * R[3] + D[1] * R[4] + D[2] * R[5],
-            D[0] * R[6] + D[1] * R[7] + D[2] * R[8],
-            D[3] * R[0] + D[4] * R[1] + D[5] * R[2],
-            D[3] * R[3] + D[4] * R[4] + D[5] * R[5],
-            D[3] * R[6] + D[4] * R[7] + D[5] * R[8],
-            D[6] * R[0] + D[7] * R[1] + D[8] * R[2],
-            D[6] * R[3] + D[7] * R[4] + D[8] * R[5],
-            D[6] * R[6] + D[7] * R[7] + D[8] * R[8],
-        )
-        err[3], err[4], err[5] = log3(E)
+        Rt = (R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8])
+        err[3], err[4], err[5] = log3(_mm(D, Rt))  # log(R_d Rᵀ)
 
 
 @njit(**OPTIONS)

@@ -82,7 +82,7 @@ import casadi as ca
 import numpy as np
 
 from mintorque.fast.chain import PRISMATIC, Chain, chain_record
-from mintorque.optimum.model import SymbolicArm, symbolic_arm
+from mintorque.optimum.model import SymbolicArm, christoffel_factor, symbolic_arm
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
@@ -270,17 +270,6 @@ def chain_rnea(
     return ca.vertcat(*tau)
 
 
-def christoffel_factor(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
-    """S_ik = Σ_j Γ_ijk q̇_j, Γ_ijk = ½ (∂M_ik/∂q_j + ∂M_ij/∂q_k − ∂M_jk/∂q_i)."""
-    n = q.numel()
-    dM = [ca.jacobian(M[:, k], q) for k in range(n)]  # dM[k][i, j] = ∂M_ik/∂q_j
-    S = ca.SX.zeros(n, n)
-    for i in range(n):
-        for k in range(n):
-            S[i, k] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[k][j, i]) * qd[j] for j in range(n))
-    return S
-
-
 def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
     """The model of a URDF arm's position or pose task as CasADi SX functions (see the module
     docstring); for a pose task f is the frame's position, J and h have six rows (the position's,
@@ -318,18 +307,8 @@ def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
     g = chain_rnea(record, kin, zeros, zeros)
     Sqd = chain_rnea(record, kin, qd, zeros, np.zeros(3))
     S = christoffel_factor(M, q, qd)
-    return SymbolicArm(
-        n=n,
-        M=ca.Function("M", [q], [M], ["q"], ["M"]),
-        S=ca.Function("S", [q, qd], [S], ["q", "qd"], ["S"]),
-        Sqd=ca.Function("Sqd", [q, qd], [Sqd], ["q", "qd"], ["Sqd"]),
-        g=ca.Function("g", [q], [g], ["q"], ["g"]),
-        f=ca.Function("f", [q], [x], ["q"], ["x"]),
-        J=ca.Function("J", [q], [J], ["q"], ["J"]),
-        h=ca.Function("h", [q, qd], [h], ["q", "qd"], ["h"]),
-        tau=ca.Function("tau", [q, qd, qdd], [tau], ["q", "qd", "qdd"], ["tau"]),
-        error=ca.Function("error", [q, target], [error], ["q", "x_d"], ["e"]),
-    )
+    terms = {"M": M, "S": S, "Sqd": Sqd, "g": g, "f": x, "J": J, "h": h, "tau": tau, "error": error}
+    return SymbolicArm.of(q, qd, qdd, target, **terms)
 
 
 def symbolic_model(robot: Robot) -> SymbolicArm:

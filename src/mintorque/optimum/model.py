@@ -56,6 +56,34 @@ class SymbolicArm:
     tau: ca.Function
     error: ca.Function
 
+    @classmethod
+    def of(cls, q: ca.SX, qd: ca.SX, qdd: ca.SX, target: ca.SX, **terms: ca.SX) -> SymbolicArm:
+        """The functions of the SX expressions `terms` (M, S, Sqd, g, f, J, h, tau, error) of the
+        symbols q, q̇, q̈ and the error's parameter `target`, each taking the symbols it needs."""
+        symbols = {"q": q, "qd": qd, "qdd": qdd, "x_d": target}
+        inputs = {
+            **dict.fromkeys(("M", "g", "f", "J"), ("q",)),
+            **dict.fromkeys(("S", "Sqd", "h"), ("q", "qd")),
+            "tau": ("q", "qd", "qdd"),
+            "error": ("q", "x_d"),
+        }
+        functions = {
+            name: ca.Function(name, [symbols[a] for a in args], [terms[name]], list(args), [name])
+            for name, args in inputs.items()
+        }
+        return cls(n=q.numel(), **functions)
+
+
+def christoffel_factor(M: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """S_ik = Σ_j Γ_ijk q̇_j, Γ_ijk = ½ (∂M_ik/∂q_j + ∂M_ij/∂q_k − ∂M_jk/∂q_i)."""
+    n = q.numel()
+    dM = [ca.jacobian(M[:, k], q) for k in range(n)]  # dM[k][i, j] = ∂M_ik/∂q_j
+    S = ca.SX.zeros(n, n)
+    for i in range(n):
+        for k in range(n):
+            S[i, k] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[k][j, i]) * qd[j] for j in range(n))
+    return S
+
 
 def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
     """The model of `robot` as CasADi SX functions (see the module docstring)."""
@@ -75,26 +103,12 @@ def symbolic_arm(robot: PlanarArm) -> SymbolicArm:
         ones = ca.DM([1.0] * (i + 1) + [0.0] * (n - i - 1))
         M += robot.masses[i] * (Jc.T @ Jc) + robot.inertias[i] * (ones @ ones.T)
         V -= robot.masses[i] * ca.dot(g0, p)
-    dM = [ca.jacobian(M[:, k], q) for k in range(n)]  # dM[k][i, j] = ∂M_ik/∂q_j
-    S = ca.SX.zeros(n, n)
-    for i in range(n):
-        for k in range(n):
-            S[i, k] = sum(0.5 * (dM[k][i, j] + dM[j][i, k] - dM[k][j, i]) * qd[j] for j in range(n))
     g = ca.gradient(V, q)
     Sqd = rnea(robot, q, qd, ca.SX.zeros(n)) - rnea(robot, q, ca.SX.zeros(n), ca.SX.zeros(n))
     x_d = ca.SX.sym("x_d", 2)
-    return SymbolicArm(
-        n=n,
-        M=ca.Function("M", [q], [M], ["q"], ["M"]),
-        S=ca.Function("S", [q, qd], [S], ["q", "qd"], ["S"]),
-        Sqd=ca.Function("Sqd", [q, qd], [Sqd], ["q", "qd"], ["Sqd"]),
-        g=ca.Function("g", [q], [g], ["q"], ["g"]),
-        f=ca.Function("f", [q], [x], ["q"], ["x"]),
-        J=ca.Function("J", [q], [J], ["q"], ["J"]),
-        h=ca.Function("h", [q, qd], [h], ["q", "qd"], ["h"]),
-        tau=ca.Function("tau", [q, qd, qdd], [rnea(robot, q, qd, qdd)], ["q", "qd", "qdd"], ["tau"]),
-        error=ca.Function("error", [q, x_d], [x_d - x], ["q", "x_d"], ["e"]),
-    )
+    S = christoffel_factor(M, q, qd)
+    tau = rnea(robot, q, qd, qdd)
+    return SymbolicArm.of(q, qd, qdd, x_d, M=M, S=S, Sqd=Sqd, g=g, f=x, J=J, h=h, tau=tau, error=x_d - x)
 
 
 def _cross(a: ca.SX, b: ca.SX) -> ca.SX:

@@ -125,6 +125,8 @@ class TrajectoryProblem:
     ts: float = SEED_TS
     hold: float = 0.0
     gravity_compensation: bool = False
+    #: τmax − τmin of each joint for W = W_B (None for the other W), from the robot's torque limits
+    span: Array | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_model(self.robot)
@@ -140,7 +142,12 @@ class TrajectoryProblem:
         if not (math.isfinite(self.hold) and self.hold >= 0):
             raise ConfigError(f"control.hold: must be non-negative and finite, got {self.hold}")
         self.task.check_reachable(self.robot)
-        self.span  # noqa: B018  (W = W_B: raises without torque limits)
+        span = torque_span(self.robot.torque_limits) if self.weighting is Weighting.B else None
+        if self.weighting is Weighting.B and span is None:
+            raise ConfigError(
+                "the optimum of W = W_B (--weight B) needs robot.torque_limits, a finite limit per joint"
+            )
+        object.__setattr__(self, "span", span)
         if self.torque_limits is not None:
             limits = tuple(float(v) for v in self.torque_limits)
             if len(limits) != self.robot.n or not all(v > 0 and math.isfinite(v) for v in limits):
@@ -148,19 +155,6 @@ class TrajectoryProblem:
                     f"optimum.torque_limits: needs {self.robot.n} positive finite values, got {list(limits)}"
                 )
             object.__setattr__(self, "torque_limits", limits)
-
-    @property
-    def span(self) -> Array | None:
-        """τmax − τmin of each joint for W = W_B, from the robot's torque limits (None for the
-        other W); ConfigError when the robot has none."""
-        if self.weighting is not Weighting.B:
-            return None
-        span = torque_span(self.robot.torque_limits)
-        if span is None or not np.all(np.isfinite(span)):
-            raise ConfigError(
-                "the optimum of W = W_B (--weight B) needs robot.torque_limits, a finite limit per joint"
-            )
-        return span
 
     @property
     def samples(self) -> int:
@@ -264,7 +258,7 @@ def weighted_cost(
         return float(np.sum(tau * tau) * ts)
     if weighting is Weighting.B:
         span = torque_span(robot.torque_limits)
-        if span is None or not np.all(np.isfinite(span)):
+        if span is None:
             raise ConfigError(
                 "the torque-range weighting W_B needs robot.torque_limits (finite, every joint)"
             )

@@ -77,8 +77,12 @@ def range_weights(span: Sequence[float] | Array) -> Array:
 
 
 def torque_span(limits: Sequence[float] | Array | None) -> Array | None:
-    """τmax − τmin of each joint from symmetric torque limits |τ_i| ≤ τmax_i: 2 τmax (None without)."""
-    return None if limits is None else 2.0 * np.asarray(limits, dtype=float)
+    """τmax − τmin of each joint from symmetric torque limits |τ_i| ≤ τmax_i: 2 τmax; None unless
+    every joint has a finite limit (W_B is made from it)."""
+    if limits is None:
+        return None
+    span = 2.0 * np.asarray(limits, dtype=float)
+    return span if np.all(np.isfinite(span)) else None
 
 
 @dataclass(frozen=True)

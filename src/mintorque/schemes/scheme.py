@@ -145,7 +145,7 @@ class Scheme:
         if not self.info.weighting.needs_torque_limits:
             return None
         span = torque_span(robot.torque_limits)
-        if span is None or not np.all(np.isfinite(span)):
+        if span is None:
             raise ConfigError(
                 f"control.method: {self.method} weights each torque by its range and needs "
                 "robot.torque_limits (a finite limit for every joint)"

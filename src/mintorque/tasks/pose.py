@@ -23,7 +23,7 @@ and R_d stays at the last waypoint's orientation after the end.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -44,6 +44,9 @@ class PoseTask(Task):
     position: Task
     rotation: tuple[float, float, float]
     turns: tuple[tuple[float, float, float], ...] = ()
+    #: R_0 … R_n and φ_1 … φ_n (`orientations`, `legs`), made once
+    _orientations: Rotation = field(init=False, repr=False, compare=False)
+    _legs: Array = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if len(self.rotation) != 3 or not all(math.isfinite(v) for v in self.rotation):
@@ -51,8 +54,16 @@ class PoseTask(Task):
                 f"task: an orientation needs a finite rotation vector, got {list(self.rotation)}"
             )
         object.__setattr__(self, "rotation", tuple(float(v) for v in self.rotation))
-        if not self.turns:
-            return
+        if self.turns:
+            self._check_turns()
+        object.__setattr__(self, "turns", tuple(tuple(float(v) for v in turn) for turn in self.turns))
+        start = Rotation.from_rotvec(self.rotation)
+        R = Rotation.concatenate([start, *(Rotation.from_rotvec(turn) * start for turn in self.turns)])
+        object.__setattr__(self, "_orientations", R)
+        object.__setattr__(self, "_legs", (R[1:] * R[:-1].inv()).as_rotvec())
+
+    def _check_turns(self) -> None:
+        """The turns are for waypoints, one finite rotation vector per waypoint."""
         if not isinstance(self.position, WaypointsTask):
             raise ConfigError("task.orientation: only for path = 'waypoints'")
         if len(self.turns) != len(self.position.points):
@@ -66,17 +77,14 @@ class PoseTask(Task):
                     f"task.orientation: waypoint {i + 1} needs a finite rotation vector [rx, ry, rz] (rad), "
                     f"got {list(turn)}"
                 )
-        object.__setattr__(self, "turns", tuple(tuple(float(v) for v in turn) for turn in self.turns))
 
     def orientations(self) -> Rotation:
         """R_0, R_1, … R_n: the start orientation and the orientation at each waypoint."""
-        start = Rotation.from_rotvec(self.rotation)
-        return Rotation.concatenate([start, *(Rotation.from_rotvec(turn) * start for turn in self.turns)])
+        return self._orientations
 
     def legs(self) -> Array:
         """φ_i = log(R_i R_{i−1}ᵀ) of each leg (n × 3, world axes, ‖φ_i‖ ≤ π)."""
-        R = self.orientations()
-        return (R[1:] * R[:-1].inv()).as_rotvec()
+        return self._legs
 
     @property
     def name(self) -> str:  # type: ignore[override]
