@@ -31,7 +31,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.files import read_text
-from mintorque.input_limits import MAX_JOINTS, MAX_MAGNITUDE, MAX_PREVIEW, MAX_SUBSTEPS, check_plant_steps
+from mintorque.input_limits import (
+    MAX_JOINTS,
+    MAX_MAGNITUDE,
+    MAX_PREVIEW,
+    MAX_SUBSTEPS,
+    check_plant_steps,
+    check_weights,
+)
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.robots.limits import auto_braking, check_pairs, check_values, defined, start_within
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
@@ -452,15 +459,14 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
         task = PoseTask(task, (float(rotation[0]), float(rotation[1]), float(rotation[2])), tuple(turns))
     elif config.task.orientation is not None:
         raise ConfigError("task.orientation: needs a pose task ([robot] space = 'pose')")
-    if len(cc.weights) != 2:
-        raise ConfigError(f"control.weights: needs two values (ω_k, ω_k+1), got {len(cc.weights)}")
+    wk, wk1 = check_weights(cc.weights)
     compensate = (
         cc.gravity_compensation if cc.gravity_compensation is not None else config.robot.model != "planar"
     )
     window = None if isinstance(cc.preview, int) else named_policy(cc.preview)
     p = cc.preview if isinstance(cc.preview, int) else named_policy(cc.preview).p_max
     scheme = Scheme(
-        cc.method, cc.damping, p, (cc.weights[0], cc.weights[1]), cc.kp, cc.kd, cc.ts, compensate, window
+        cc.method, cc.damping, p, (float(wk), float(wk1)), cc.kp, cc.kd, cc.ts, compensate, window
     )
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
     if window is not None and (cc.bounded or cc.plant != "ideal"):

@@ -18,6 +18,9 @@ Each is far above every real use and far below what would exhaust a machine:
 from __future__ import annotations
 
 import math
+from typing import Any
+
+import numpy as np
 
 from mintorque.exceptions import ConfigError
 
@@ -61,6 +64,35 @@ def check_hold(hold: float) -> None:
     """Refuse a hold time (s at rest after the path) that is negative or not finite."""
     if not (math.isfinite(hold) and hold >= 0):
         raise ConfigError(f"control.hold: must be non-negative and finite, got {hold}")
+
+
+def check_weights(weights: Any, key: str = "control.weights") -> np.ndarray:
+    """The weights (ω_k, ω_k+1) of the torques at k and k+1 as floats: one pair (shape 2), or one
+    pair per rollout (B × 2); refused unless every pair is two positive finite numbers."""
+    wanted = "must be two positive finite numbers (ω_k, ω_k+1)"
+    try:
+        w = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}: {wanted}, got {weights!r}") from None
+    if w.ndim == 1 and w.shape != (2,):
+        raise ConfigError(f"{key}: {wanted}, got {w.tolist()}")
+    if w.ndim not in (1, 2) or w.shape[-1] != 2:
+        raise ConfigError(f"{key}: {wanted}, got shape {w.shape}")
+    bad = ~(np.isfinite(w) & (w > 0)).all(axis=-1)
+    if bad.any():
+        if w.ndim == 1:
+            raise ConfigError(f"{key}: {wanted}, got {w.tolist()}")
+        i = int(np.argmax(bad))
+        raise ConfigError(f"{key}: {wanted}, got {w[i].tolist()} in rollout {i}")
+    return w
+
+
+def check_substeps(substeps: int) -> None:
+    """Refuse physics-engine steps per control sample below 1 or above MAX_SUBSTEPS."""
+    if substeps < 1:
+        raise ConfigError(f"control.substeps: must be ≥ 1, got {substeps}")
+    if substeps > MAX_SUBSTEPS:
+        raise ConfigError(f"control.substeps: must be ≤ {MAX_SUBSTEPS:,}, got {substeps}")
 
 
 def check_series(samples: int, joints: int, task_dim: int) -> None:

@@ -12,7 +12,7 @@ from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import bounds, chain, kernels, planar
 from mintorque.fast.chain import Chain, chain_record
 from mintorque.fast.planar import Planar
-from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES
+from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES, check_weights
 from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
@@ -314,8 +314,10 @@ def run_batch(
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
     p = _column("preview", preview, B, np.int64)
-    w = np.asarray(weights, dtype=float)
+    w = check_weights(weights, "weights")
     w = np.broadcast_to(w, (B, 2)) if w.ndim == 1 else w
+    if w.shape != (B, 2):
+        raise ConfigError(f"weights: needs one pair or {B}, got shape {w.shape}")
     kp_, kd_, ts_, hold_ = (
         _column(k, v, B, float) for k, v in (("kp", kp), ("kd", kd), ("ts", ts), ("hold", hold))
     )
@@ -328,9 +330,8 @@ def run_batch(
         "kd": kd_ >= 0,
         "ts": ts_ > 0,
         "hold": hold_ >= 0,
-        "weights": (w > 0).all(axis=1),
     }
-    numeric = np.concatenate([q0.ravel(), L, A, d, kp_, kd_, ts_, hold_, w.ravel()])
+    numeric = np.concatenate([q0.ravel(), L, A, d, kp_, kd_, ts_, hold_])
     if not np.all(np.isfinite(numeric)):
         raise ConfigError("batch: every number must be finite")
     for name, ok in checks.items():

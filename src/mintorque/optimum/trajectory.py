@@ -50,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from mintorque.exceptions import ConfigError, MintorqueError
-from mintorque.input_limits import MAX_OPTIMUM_SAMPLES
+from mintorque.input_limits import MAX_OPTIMUM_SAMPLES, check_hold
 from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
 from mintorque.robots.base import Array, Robot
@@ -134,13 +134,12 @@ class TrajectoryProblem:
         check_start(self.robot, q0)
         object.__setattr__(self, "q0", tuple(float(v) for v in q0))
         self.scheme("MTN")  # validates kp, kd and ts
+        check_hold(self.hold)
         if self.samples > MAX_OPTIMUM_SAMPLES:
             raise ConfigError(
                 f"control.ts: the whole-trajectory optimum of {self.samples:,} samples is too large an NLP; "
                 f"the limit is {MAX_OPTIMUM_SAMPLES:,} samples"
             )
-        if not (math.isfinite(self.hold) and self.hold >= 0):
-            raise ConfigError(f"control.hold: must be non-negative and finite, got {self.hold}")
         self.task.check_reachable(self.robot)
         span = torque_span(self.robot.torque_limits) if self.weighting is Weighting.B else None
         if self.weighting is Weighting.B and span is None:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintorque.exceptions import ConfigError
+from mintorque.input_limits import check_weights
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
@@ -97,12 +98,8 @@ class Scheme:
                 object.__setattr__(self, "window", None)
             else:
                 object.__setattr__(self, "preview", self.window.p_max)
-        weights = tuple(float(w) for w in self.weights)
-        if len(weights) != 2 or not all(math.isfinite(w) and w > 0 for w in weights):
-            raise ConfigError(
-                f"control.weights: must be two positive finite numbers (ω_k, ω_k+1), got {list(self.weights)}"
-            )
-        object.__setattr__(self, "weights", weights)
+        wk, wk1 = check_weights(self.weights)
+        object.__setattr__(self, "weights", (float(wk), float(wk1)))
 
     @property
     def preview_steps(self) -> int:

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from mintorque.exceptions import ConfigError
+from mintorque.input_limits import check_substeps
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
@@ -104,8 +105,7 @@ class MujocoPlant:
         # the working folder; a run that goes unstable is reported as diverged instead
         mujoco.set_mju_user_warning(_ignore_warning)
         self._mj = mujoco
-        if substeps < 1:
-            raise ConfigError(f"control.substeps: must be ≥ 1, got {substeps}")
+        check_substeps(substeps)
         self.substeps = substeps
         dt = ts / substeps
         if isinstance(robot, PlanarArm):
