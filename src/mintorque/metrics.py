@@ -58,6 +58,7 @@ LABELS: dict[str, tuple[str, str]] = {
     "samples": ("samples run", ""),
     "peak_deviation_from_ideal": ("peak deviation from the ideal plant", "m"),
     "relaxed_steps": ("steps with the task relaxed", ""),
+    "cost_ratio": ("cost / optimum", ""),
 }
 
 

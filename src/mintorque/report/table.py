@@ -32,11 +32,11 @@ COLUMNS = (
     ("peak_joint_speed", _header("peak_joint_speed"), "{:.3f}"),
     ("final_joint_speed", _header("final_joint_speed"), "{:.4f}"),
     ("peak_tracking_error", _header("peak_tracking_error", "mm"), "{:.3f}"),
-    ("peak_orientation_error", "orient err\n[mrad]", "{:.3f}"),
-    ("peak_speed_ratio", "peak\n|q̇|/q̇max", "{:.3f}"),
-    ("peak_torque_ratio", "peak\n|τ|/τmax", "{:.3f}"),
-    ("min_position_margin", "q limit\nmargin [rad]", "{:.3f}"),
-    ("cost_ratio", "cost /\noptimum", "{:.3f}"),
+    ("peak_orientation_error", _header("peak_orientation_error", "mrad"), "{:.3f}"),
+    ("peak_speed_ratio", _header("peak_speed_ratio"), "{:.3f}"),
+    ("peak_torque_ratio", _header("peak_torque_ratio"), "{:.3f}"),
+    ("min_position_margin", _header("min_position_margin"), "{:.3f}"),
+    ("cost_ratio", _header("cost_ratio"), "{:.3f}"),
     ("diverged", "diverged", "{}"),
 )
 
