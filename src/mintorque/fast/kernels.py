@@ -26,6 +26,7 @@ from mintorque.fast.chain import unpack as unpack_chain
 from mintorque.fast.planar import SCRATCH_ROWS, Planar, planar_terms
 from mintorque.fast.planar import unpack as unpack_planar
 from mintorque.metrics import METRIC_NAMES
+from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.window import window_size
 from mintorque.simulation.loop import DIVERGENCE_SPEED
 from mintorque.tasks.line import bang_bang
@@ -35,7 +36,7 @@ from mintorque.tasks.line import bang_bang
 #: objective's torque (0 when compensated), and wb = s_min / s_i per joint, s = τmax − τmin (ones unless W_B)
 Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj", "wb"])
 #: the weight code of the torque-range weighting W_B (`Weighting.B.value`)
-RANGE_WEIGHT = 3
+RANGE_WEIGHT = Weighting.B.value
 #: a fixed preview window p
 Fixed = namedtuple("Fixed", ["p"])
 #: a window that changes from step to step: the policy (θ, p_min, p_max); p is its value at rest
