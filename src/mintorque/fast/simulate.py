@@ -17,7 +17,7 @@ from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
-from mintorque.robots.planar import PlanarArm
+from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
@@ -243,7 +243,7 @@ def check_lines(robot: Robot, x0: Array, u: Array, L: Array) -> None:
     outer = np.maximum(np.linalg.norm(x0, axis=1), np.linalg.norm(end, axis=1))
     s_star = np.clip(-(x0 * u).sum(axis=1), 0.0, L)
     inner = np.linalg.norm(x0 + s_star[:, None] * u, axis=1)
-    tol = 1e-9 * r_max
+    tol = REACH_TOLERANCE * r_max
     bad = (outer >= r_max - tol) | ((r_min > 0) & (inner <= r_min + tol))
     if bad.any():
         i = int(np.argmax(bad))

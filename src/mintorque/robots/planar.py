@@ -31,6 +31,8 @@ PAPER_TORQUE_LIMITS = (54.0, 24.0, 6.0)
 #: gives torque limits only; these are mintorque's, chosen to be active on the long path
 SEED_VELOCITY_LIMITS = (2.5, 2.5, 2.5)
 SEED_POSITION_LIMITS_DEG = ((-170.0, 170.0), (-145.0, 145.0), (-145.0, 145.0))
+#: a point within this share of the outer radius of the annulus's edge counts as out of reach
+REACH_TOLERANCE = 1e-9
 
 
 def _per_link(name: str, value: float | Sequence[float], links: int) -> tuple[float, ...]:
@@ -209,7 +211,7 @@ class PlanarArm(Robot):
     def unreachable(self, points: Array) -> int | None:
         r_min, r_max = self.reach
         radius = np.linalg.norm(np.atleast_2d(points), axis=1)
-        tol = 1e-9 * r_max
+        tol = REACH_TOLERANCE * r_max
         bad = (radius >= r_max - tol) | ((r_min > 0) & (radius <= r_min + tol))
         return int(np.argmax(bad)) if bad.any() else None
 

@@ -19,7 +19,7 @@ from numba import njit
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.robots.base import Array, Robot
-from mintorque.tasks.base import Task
+from mintorque.tasks.base import REACH_SAMPLES, Task
 from mintorque.tasks.reference import TaskReference
 
 #: the seed's paths: direction (1, 1)/√2, 1 m/s² per axis, and their lengths
@@ -154,7 +154,7 @@ class LineTask(Task):
         x, xd, xdd = self.desired(t)
         return TaskReference(x, xd, xdd, self.desired(t + T)[2])
 
-    def check_reachable(self, robot: Robot, samples: int = 2001) -> None:
+    def check_reachable(self, robot: Robot, samples: int = REACH_SAMPLES) -> None:
         """Raise WorkspaceError, saying where, if the line leaves the reachable workspace."""
         s = np.linspace(0.0, self.length, samples)
         u = np.asarray(self.direction)
