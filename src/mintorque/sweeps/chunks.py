@@ -202,9 +202,14 @@ def evaluate_chunk(sweep: Sweep, index: int) -> ChunkResult:
         else:
             singles.append(i)
     for members in groups.values():
+        # Every rollout here is built (its inputs checked) and in the batch's reach, so run_batch's
+        # own checks pass but for one: it checks the line again from its own x0 (its start
+        # kinematics, not f(q0)) and its own renormalised u, which can differ from the task's in
+        # the last bit, so a line ending at the workspace's edge can pass `_in_batch_reach` and be
+        # refused there. Its refusal is the whole batch's: run them one by one instead.
         try:
             metrics = _run_batch([built[i] for i in members], sweep.joints)
-        except MintorqueError:  # one rollout the batch refuses: run them one by one instead
+        except MintorqueError:
             singles.extend(members)
             continue
         for i, m in zip(members, metrics, strict=True):
