@@ -1,13 +1,18 @@
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import settings
 
 from mintorque import PlanarArm
 
-settings.register_profile("ci", max_examples=40, deadline=None)
-settings.load_profile("ci")
+# the suite draws the same examples on every run, so that a result is reproducible;
+# HYPOTHESIS_PROFILE=explore draws new ones (and more) to search for failures
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True)
+settings.register_profile("explore", max_examples=200, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 @pytest.fixture(scope="session")

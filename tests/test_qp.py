@@ -675,10 +675,10 @@ def test_the_symmetric_part_of_q_is_used(work) -> None:
 
 
 @njit
-def _repeat(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, times):
+def _repeat(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, times, limit):
     status = 0
-    for _ in range(times):
-        status += solve_qp(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, 1e-12, 200)
+    for _ in range(times):  # the limit an argument: a literal would compile another solve_qp
+        status += solve_qp(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, 1e-12, limit)
     return status
 
 
@@ -691,14 +691,14 @@ def test_a_solve_allocates_nothing(work) -> None:
     rng = np.random.default_rng(16)
     p = random_problem(rng, 14, 6, 14, 1e3, 3.0)
     z = np.zeros(14)
-    assert _repeat(*p, 14, 6, 14, work, z, 1) == SOLVED
+    assert _repeat(*p, 14, 6, 14, work, z, 1, 200) == SOLVED
     assert work.info[N_ACTIVE] >= 2
     nrt.memsys_enable_stats()
     try:
         before = rtsys.get_allocation_stats()
-        _repeat(*p, 14, 6, 14, work, z, 1)
+        _repeat(*p, 14, 6, 14, work, z, 1, 200)
         once = rtsys.get_allocation_stats()
-        _repeat(*p, 14, 6, 14, work, z, 100)
+        _repeat(*p, 14, 6, 14, work, z, 100, 200)
         many = rtsys.get_allocation_stats()
     finally:
         nrt.memsys_disable_stats()

@@ -120,6 +120,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
             rows += 1
             nb += 1
     stage = QP
+    none = mz - mz  # no equality rows, as a variable: a literal 0 would compile solve_qp again
     status = solve_qp(Q, r, A, b, C, cl, cu, nz, mz, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
     if status != SOLVED:
         # relaxed: ½ zᵀ (Q + ρ AᵀA) z + (r − ρ Aᵀ b)ᵀ z, the bounds kept
@@ -139,7 +140,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
                 s += A[i, a] * b[i]
             gv[a] = r[a] - rho * s
         stage = RELAXED
-        status = solve_qp(H, gv, A, b, C, cl, cu, nz, 0, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
+        status = solve_qp(H, gv, A, b, C, cl, cu, nz, none, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
         if status != SOLVED:
             stage = RELAXED_BOUNDS
             status = _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z)
@@ -184,4 +185,4 @@ def _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z):
         C[up, i], C[up, nz + j], cl[up], cu[up] = 1.0, 1.0, lo[i], math.inf
         C[down, i], C[down, nz + j], cl[down], cu[down] = 1.0, -1.0, -math.inf, hi[i]
     rows = nt + 2 * nb
-    return solve_qp(H, gv, C, cl, C, cl, cu, nx, 0, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))
+    return solve_qp(H, gv, C, cl, C, cl, cu, nx, nx - nx, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))

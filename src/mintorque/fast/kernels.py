@@ -832,6 +832,8 @@ def batch(Q0, lines, samples, ts, gains, window, arm, limits, out, ntok):
         np.empty(0, dtype=np.int64),
         np.empty(0),
     )
+    # a literal `False` would compile a rollout of its own: the single runs' `record` is a bool
+    record = Q0.shape[0] < 0
     for bi in prange(B):
         line = Line(lines.x0[bi], lines.u[bi], lines.L[bi], lines.A[bi])
         g = Gains(
@@ -846,4 +848,4 @@ def batch(Q0, lines, samples, ts, gains, window, arm, limits, out, ntok):
             gains.wb[bi],
         )
         w = window_row(window, bi)
-        rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, limits, False, empty, out[bi], ntok)
+        rollout(Q0[bi], line, samples[bi], ts[bi], g, w, arm, limits, record, empty, out[bi], ntok)

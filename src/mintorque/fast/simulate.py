@@ -286,7 +286,7 @@ def run_batch(
     if n != robot.n:
         raise ConfigError(f"q0: needs {robot.n} angles per rollout, got {n}")
     try:
-        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, m)))  # a copy: normalised below
+        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, m)), order="C")  # a copy
     except ValueError:
         raise ConfigError(
             f"direction: needs one {m}-vector or {B}, got shape {np.shape(direction)}"
