@@ -162,6 +162,26 @@ class ExperimentConfig(BaseModel):
 URDF_LINE = {"direction": [0.0, 1.0, 0.0], "length": 0.3, "accel": 1.0}
 
 
+def default_q0_deg(model: str) -> list[float] | None:
+    """The start angles (degrees) of a robot without robot.q0_deg: the seed's, the Panda's, or none (a
+    URDF arm needs its own)."""
+    if model == "planar":
+        return list(SEED_Q0_DEG)
+    if model == "panda":
+        from mintorque.robots.urdf import PANDA_Q0_DEG
+
+        return list(PANDA_Q0_DEG)
+    return None
+
+
+def default_line(planar: bool) -> dict[str, Any]:
+    """The direction, length and accel of a task without them: the seed's line for a task in the
+    plane (planar arms, URDF arms with space = "planar"), `URDF_LINE` else."""
+    if planar:
+        return {"direction": list(SEED_DIRECTION), "length": SEED_LENGTHS["long"], "accel": SEED_ACCEL}
+    return copy.deepcopy(URDF_LINE)
+
+
 @dataclass(frozen=True)
 class Experiment:
     """Everything one run needs: the robot, its start configuration, the task and the scheme."""
@@ -197,7 +217,12 @@ def _location(loc: tuple[Any, ...], model: type[BaseModel]) -> tuple[list[str], 
     return keys, holder
 
 
-def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> str:
+def format_validation_error(error: ValidationError, model: type[BaseModel], where: str | None = None) -> str:
+    """One line for a pydantic error: `key: what is wrong, got value`.
+
+    The key is the error's location in `model` (`control.damping`), or `where` if given: the key
+    of a value validated on its own, which is shown even if it is a table.
+    """
     errors = error.errors()
     first = errors[0]
     if isinstance(first.get("input"), str):
@@ -209,17 +234,21 @@ def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> 
         valued = [e for e in errors if not e["type"].endswith("_type") and e["type"] != "literal_error"]
         first = valued[0] if valued else first
     keys, holder = _location(tuple(first["loc"]), model)
-    where = ".".join(keys) or "the file"
+    own, where = where is not None, where or ".".join(keys) or "the file"
+    if first["type"] == "missing":
+        return f"{where}: needed"
     if first["type"] == "extra_forbidden":
         top = " at the top level" if len(keys) == 1 else ""
         return f"{where}: unknown key {keys[-1]!r}{top} (known: {', '.join(holder.model_fields)})"
     value = first.get("input")
-    shown = f", got {_short(value)}" if not isinstance(value, dict) else ""
+    shown = f", got {_short(value)}" if own or not isinstance(value, dict) else ""
     bounds = {
         "less_than_equal": ("le", "≤"),
         "greater_than_equal": ("ge", "≥"),
         "too_long": ("max_length", ""),
     }
+    if first["type"] == "too_short" and not value:
+        return f"{where}: empty list; give at least one value"
     zero = first.get("ctx", {}).get("gt" if first["type"] == "greater_than" else "ge")
     if first["type"] in ("greater_than", "greater_than_equal") and zero == 0:
         sign = "positive" if first["type"] == "greater_than" else "non-negative"
@@ -228,7 +257,7 @@ def _format_validation_error(error: ValidationError, model: type[BaseModel]) -> 
         name, sign = bounds[first["type"]]
         limit = first.get("ctx", {}).get(name)
         if first["type"] == "too_long":
-            return f"{where}: at most {limit} values, got {_short(value)}"
+            return f"{where}: at most {limit:,} values, got {_short(value)}"
         shown_limit = f"{limit:g}" if isinstance(limit, float) else f"{limit:,}"
         return f"{where}: must be {sign} {shown_limit}{shown}"
     return f"{where}: {first['msg'].lower()}{shown}"
@@ -244,7 +273,7 @@ def parse_config(data: dict[str, Any]) -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as error:
-        raise ConfigError(_format_validation_error(error, ExperimentConfig)) from None
+        raise ConfigError(format_validation_error(error, ExperimentConfig)) from None
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -367,19 +396,10 @@ def resolve(file: str | Path, root: Path | None) -> Path:
 
 def build_robot(rc: RobotConfig, root: Path | None = None) -> tuple[Robot, np.ndarray]:
     """The robot and its start configuration (rad); a relative URDF path is from `root`."""
-    if rc.model == "planar":
-        robot: Robot = _planar_robot(rc)
-        q0_deg = rc.q0_deg if rc.q0_deg is not None else list(SEED_Q0_DEG)
-    else:
-        robot = _urdf_robot(rc, root)
-        if rc.q0_deg is not None:
-            q0_deg = rc.q0_deg
-        elif rc.model == "panda":
-            from mintorque.robots.urdf import PANDA_Q0_DEG
-
-            q0_deg = list(PANDA_Q0_DEG)
-        else:
-            raise ConfigError("robot.q0_deg: needed for model = 'urdf' (one angle per joint, degrees)")
+    robot: Robot = _planar_robot(rc) if rc.model == "planar" else _urdf_robot(rc, root)
+    q0_deg = rc.q0_deg if rc.q0_deg is not None else default_q0_deg(rc.model)
+    if q0_deg is None:
+        raise ConfigError("robot.q0_deg: needed for model = 'urdf' (one angle per joint, degrees)")
     q0 = np.radians(np.asarray(q0_deg, dtype=float))
     check_start(robot, q0)
     return _with_braking(robot, rc.acceleration_limits, q0), q0
@@ -414,11 +434,12 @@ def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray, root: Path | None =
         if not planar:
             raise ConfigError(f"task.path: {path!r} is one of the seed's planar paths; use path = 'line'")
         return LineTask.seed(path, x0)
-    accel = tc.accel if tc.accel is not None else (SEED_ACCEL if planar else URDF_LINE["accel"])
+    defaults = default_line(planar)
+    accel = tc.accel if tc.accel is not None else defaults["accel"]
     if path == "circle":
         if tc.center is None or tc.angle is None:
             raise ConfigError("task.center and task.angle: both are needed for path = 'circle'")
-        return CircleTask.from_start(x0, tc.center, tc.angle, float(accel), tc.normal)  # type: ignore[arg-type]
+        return CircleTask.from_start(x0, tc.center, tc.angle, float(accel), tc.normal)
     if path == "waypoints":
         if tc.points is None:
             raise ConfigError(
@@ -428,19 +449,14 @@ def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray, root: Path | None =
             if tc.accel is not None:
                 raise ConfigError("task.accel or task.duration: give one of them for waypoints")
             return WaypointsTask.from_start(x0, tc.points, None, tc.duration)
-        return WaypointsTask.from_start(x0, tc.points, float(accel))  # type: ignore[arg-type]
+        return WaypointsTask.from_start(x0, tc.points, float(accel))
     if path == "file":
         if tc.file is None:
             raise ConfigError("task.file: needed for path = 'file' (a CSV of t, x, y (, z) …)")
         return read_trajectory(resolve(tc.file, root), robot.position_rows, x0)
-    if planar:
-        defaults = {"direction": list(SEED_DIRECTION), "length": SEED_LENGTHS["long"], "accel": SEED_ACCEL}
-    else:
-        defaults = URDF_LINE
     direction = tc.direction if tc.direction is not None else defaults["direction"]
     length = tc.length if tc.length is not None else defaults["length"]
-    accel = tc.accel if tc.accel is not None else defaults["accel"]
-    return LineTask.from_start(x0, direction, float(length), float(accel))  # type: ignore[arg-type]
+    return LineTask.from_start(x0, direction, float(length), float(accel))
 
 
 def build(config: ExperimentConfig, name: str = "experiment", root: Path | None = None) -> Experiment:
