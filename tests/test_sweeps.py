@@ -4,6 +4,7 @@ row for row, dead workers, interrupted and resumed sweeps, bad input, and the fi
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -272,6 +273,122 @@ def test_values_the_schema_refuses_are_refused_before_the_sweep() -> None:
             parse_sweep({"grid": grid})
     with pytest.raises(ConfigError, match=r"control\.damping: must be non-negative"):
         parse_sweep({"random": {"samples": 3, "control.damping": {"low": -2.0, "high": 1.0}}})
+
+
+HOSTILE = {
+    "nan": ({"grid": {"control.kp": [math.nan]}}, r"^\[grid\] control\.kp: input should be a finite number"),
+    "inf end": (
+        {"random": {"samples": 2, "control.kp": {"low": 0.0, "high": math.inf}}},
+        r"^\[random\] control\.kp: input should be a finite number, got inf",
+    ),
+    "1e308": (
+        {"grid": {"control.kp": {"start": 0.0, "stop": 1e308, "num": 2}}},
+        r"^\[grid\] control\.kp: must be ≤ 1e\+150, got 1e\+308",
+    ),
+    "huge count": (
+        {"random": {"samples": 10**30, "control.kp": [1.0]}},
+        r"^random\.samples: must be ≤ 1,000,000,000",
+    ),
+    "huge num": (
+        {"grid": {"control.kp": {"start": 0.0, "stop": 1.0, "num": 10**9}}},
+        r"^\[grid\] control\.kp: num must be an integer from 1 to 100,000, got 1000000000$",
+    ),
+    "too many values": (
+        {"grid": {"control.kp": [1.0] * 100_001}},
+        r"^\[grid\] control\.kp: at most 100,000 values",
+    ),
+    "bool value": (
+        {"grid": {"control.kp": [True]}},
+        r"^\[grid\] control\.kp: input should be a valid number, got True",
+    ),
+    "bool num": (
+        {"grid": {"control.kp": {"start": 0.0, "stop": 1.0, "num": True}}},
+        r"^\[grid\] control\.kp: num must be an integer",
+    ),
+    "bool samples": (
+        {"random": {"samples": True, "control.kp": [1.0]}},
+        r"^random\.samples: .*integer, got True",
+    ),
+    "bool range": (
+        {"random": {"samples": 2, "control.bounded": {"low": False, "high": True}}},
+        r"^\[random\] control\.bounded: a range needs numbers",
+    ),
+    "lengths": (
+        {"random": {"samples": 2, "robot.q0_deg": {"low": [0.0, 0.0, 0.0], "high": [1.0, 1.0]}}},
+        r"^\[random\] robot\.q0_deg: low and high need as many components, got \{'low'",
+    ),
+    "kinds": (
+        {"random": {"samples": 2, "control.preview": {"low": 1, "high": "adaptive"}}},
+        r"^\[random\] control\.preview: low and high must be of one kind",
+    ),
+    "mixed values": (
+        {"grid": {"control.preview": [1, "adaptive"]}},
+        r"^\[grid\] control\.preview: the values must all be of one kind, got \[1, 'adaptive'\]",
+    ),
+    "empty integer range": (
+        {"random": {"samples": 2, "control.preview": {"low": 3, "high": 2}}},
+        r"^\[random\] control\.preview: empty range, got \{'low': 3, 'high': 2\}",
+    ),
+    "a table for a value": (
+        {"grid": {"control.kp": [{"a": 1}]}},
+        r"^\[grid\] control\.kp: input should be a valid",
+    ),
+    "no value": (
+        {"task": {"path": "line"}, "grid": {"task.length": [None]}},
+        r"^\[grid\] task\.length: input should be a valid number, got None",
+    ),
+    "a range in a grid": (
+        {"grid": {"control.kp": {"low": 0.0, "high": 1.0}}},
+        r"^\[grid\] control\.kp: needs a list of values or \{start, stop, num\}; \{low, high\} ranges",
+    ),
+    "a number for a list": (
+        {"random": {"samples": 2, "control.kp": 3.0}},
+        r"^\[random\] control\.kp: needs \{low, high\} or a list of values to choose from, got 3\.0",
+    ),
+    "a range of integers for a real key": (
+        {"grid": {"control.preview": {"start": 1, "stop": 9, "num": 3}}},
+        r"^\[grid\] control\.preview: start/stop/num is for real-valued keys",
+    ),
+    "a vector end": (
+        {"grid": {"robot.mass": {"start": 1.0, "stop": [1.0, 2.0, 3.0], "num": 3}}},
+        r"^\[grid\] robot\.mass: start/stop/num is for real-valued keys",
+    ),
+    "chunk": ({"sweep": {"chunk": 0}, "grid": {"control.kp": [1.0]}}, r"^sweep\.chunk: must be ≥ 1, got 0"),
+    "base": (
+        {"sweep": {"base": 3}, "grid": {"control.kp": [1.0]}},
+        r"^sweep\.base: input should be a valid string",
+    ),
+    "sweep key": (
+        {"sweep": {"chunks": 3}, "grid": {"control.kp": [1.0]}},
+        r"^sweep\.chunks: unknown key 'chunks'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", HOSTILE, ids=list(HOSTILE))
+def test_hostile_values_are_one_line_naming_the_key(case: str) -> None:
+    data, expected = HOSTILE[case]
+    with pytest.raises(ConfigError, match=expected) as error:
+        parse_sweep(data)
+    assert "\n" not in str(error.value)
+
+
+def test_a_component_starts_from_the_default_the_builder_uses() -> None:
+    """A swept component of an unset vector fills in the builder's own default, for each robot."""
+    from mintorque.experiment import default_line, default_q0_deg
+
+    for robot in ({}, {"model": "panda"}):
+        sweep = parse_sweep({"robot": robot, "grid": {"robot.q0_deg.2": [10.0]}})
+        q0_deg = default_q0_deg(robot.get("model", "planar"))
+        assert q0_deg is not None and sweep.base["robot"]["q0_deg"] == q0_deg
+        assert sweep.config(sweep.rows(0, 1)[0])["robot"]["q0_deg"] == [q0_deg[0], 10.0, *q0_deg[2:]]
+    # a URDF arm's task in the plane: the seed's line in the plane, not the 3-D line of URDF arms
+    robot = {"model": "panda", "space": "planar"}
+    sweep = parse_sweep({"robot": robot, "task": {"path": "line"}, "grid": {"task.direction.1": [0.5]}})
+    assert (
+        sweep.base["task"]["direction"] == default_line(True)["direction"] != default_line(False)["direction"]
+    )
+    assert len(sweep.config(sweep.rows(0, 1)[0])["task"]["direction"]) == 2
 
 
 def test_rows_the_batch_cannot_take_run_one_by_one(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -29,11 +29,10 @@ u[sD], …, u[sD + D − 1] of one PCG64 stream (D = one per key, or per compone
 range), so any chunk is expanded without the others.
 
 Checked before anything runs, each failure one line: unknown tables and keys, empty lists and
-ranges, and every value (each grid value, each choice, both ends of each range) validated by
-the experiment schema (`mintorque.experiment.parse_config`) in the base; since the schema checks
-each key on its own, that is every rollout's configuration validated. What only a built
-experiment can tell (a line out of reach from that start, a singular start, a divergence) is a
-row of the results saying so.
+ranges, and every value (each grid value, each choice, both ends of each range) validated as the
+experiment schema (`mintorque.experiment`) validates its key; since the schema checks each key on
+its own, that is every rollout's configuration validated. What only a built experiment can tell
+(a line out of reach from that start, a singular start, a divergence) is a row of the results.
 
     # examples/sweeps/stability_map.toml: final joint speed over start configurations
     [task]
@@ -48,41 +47,46 @@ row of the results saying so.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
+import operator
 import types
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union, get_args, get_origin
+from typing import Annotated, Any, Generic, Literal, TypeVar, Union, cast, get_args, get_origin
 
 import numpy as np
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, TypeAdapter, ValidationError
+from pydantic.functional_validators import AfterValidator, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from mintorque.exceptions import ConfigError
 from mintorque.experiment import (
     TASK_KEYS,
-    URDF_LINE,
     ControlConfig,
     ExperimentConfig,
     RobotConfig,
     TaskConfig,
+    default_line,
+    default_q0_deg,
+    format_validation_error,
     parse_config,
     read_toml,
     resolve,
 )
 from mintorque.input_limits import MAX_AXIS_VALUES, MAX_CHUNK, MAX_ROLLOUTS, MAX_SEED
-from mintorque.robots import SEED_Q0_DEG
 from mintorque.schemes.registry import method as lookup_method
-from mintorque.tasks import SEED_DIRECTION
 
 #: version of the normalised document stored with the results
 FORMAT = 1
 DEFAULT_CHUNK = 256
 SECTIONS: dict[str, type[BaseModel]] = {"robot": RobotConfig, "task": TaskConfig, "control": ControlConfig}
 TABLES = (*SECTIONS, "sweep", "grid", "random")
-SWEEP_OPTIONS = ("chunk", "base")
 RANDOM_OPTIONS = ("samples", "seed")
+_SCALARS: dict[type, Kind] = {bool: "bool", int: "int", float: "float", str: "str"}
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 #: what one value of a key is: a column type of the results
 Kind = Literal["float", "int", "str", "bool", "floats", "strs"]
@@ -255,67 +259,51 @@ def _assign(doc: dict[str, dict[str, Any]], key: str, value: Any) -> None:
         table[field] = list(value) if isinstance(value, tuple | list) else value
 
 
-def _origins(annotation: Any) -> set[Any]:
-    """The types a field's annotation admits (list for list[...], Literal for literals)."""
-    if get_origin(annotation) in (Union, types.UnionType):
-        return set().union(*(_origins(a) for a in get_args(annotation)))
-    if get_origin(annotation) is Annotated:
-        return _origins(get_args(annotation)[0])
-    return {get_origin(annotation) or annotation}
+def _element(annotation: Any) -> Any:
+    """The type of one component of a list-valued annotation (None: the key takes no list)."""
+    if get_origin(annotation) in (Union, types.UnionType, Annotated):  # the list among its members
+        return next((e for e in map(_element, get_args(annotation)) if e is not None), None)
+    return get_args(annotation)[0] if get_origin(annotation) is list else None
 
 
-def _kind(value: Any) -> Kind | None:
-    if isinstance(value, bool):
-        return "bool"
-    if isinstance(value, int):
-        return "int"
-    if isinstance(value, float):
-        return "float"
-    if isinstance(value, str):
-        return "str"
-    if isinstance(value, list | tuple) and value:
-        kinds = {_kind(v) for v in value}
-        if kinds <= {"float", "int"}:
-            return "floats"
-        if kinds == {"str"}:
-            return "strs"
-    return None
+def _value_type(key: str) -> Any:
+    """What one value of a swept key is in the experiment schema (a component's, for `table.key.i`)."""
+    section, field, *component = key.split(".")
+    info = SECTIONS[section].model_fields[field]
+    given: Any = info.annotation
+    if get_origin(given) in (Union, types.UnionType):  # None is the schema's "not given": not a value
+        given = functools.reduce(operator.or_, (a for a in get_args(given) if a is not type(None)))
+    whole = Annotated[(given, *info.metadata)] if info.metadata else given
+    return _element(whole) if component else whole
 
 
 def _swept_keys(table: dict[str, Any], where: str) -> list[tuple[str, Any]]:
-    """The (dotted key, specification) pairs of a [grid] or [random] table, keys checked."""
+    """The (dotted key, specification) pairs of a [grid] or [random] table (nested as TOML nests
+    dotted keys), keys checked."""
     found: list[tuple[str, Any]] = []
 
     def visit(parts: list[str], value: Any) -> None:
-        dotted = ".".join(parts)
-        section = parts[0]
+        dotted, section = ".".join(parts), parts[0]
         if section not in SECTIONS:
-            raise ConfigError(
-                f"[{where}] {dotted}: unknown key; a swept key is robot.KEY, task.KEY or control.KEY"
-            )
-        if len(parts) == 1:
+            raise ConfigError(f"[{where}] {dotted}: unknown key; swept keys are robot.*, task.*, control.*")
+        fields = SECTIONS[section].model_fields
+        components = len(parts) == 2 and isinstance(value, dict) and value and all(map(str.isdigit, value))
+        if len(parts) == 1 or components:
             if not isinstance(value, dict):
-                example = next(iter(SECTIONS[section].model_fields))
-                raise ConfigError(f"[{where}] {section}: needs a key, e.g. {section}.{example}")
+                raise ConfigError(f"[{where}] {section}: needs a key, e.g. {section}.{next(iter(fields))}")
             for name, inner in value.items():
                 visit([*parts, *name.split(".")], inner)
             return
-        field = parts[1]
-        model = SECTIONS[section]
-        if field not in model.model_fields:
-            known = ", ".join(model.model_fields)
-            raise ConfigError(f"[{where}] {section}.{field}: unknown key {field!r} (known: {known})")
-        if len(parts) == 2 and isinstance(value, dict) and value and all(k.isdigit() for k in value):
-            for name, inner in value.items():
-                visit([*parts, name], inner)
-            return
+        if parts[1] not in fields:
+            known = ", ".join(fields)
+            raise ConfigError(f"[{where}] {section}.{parts[1]}: unknown key {parts[1]!r} (known: {known})")
+        if len(parts) > 3:
+            raise ConfigError(f"[{where}] {dotted}: unknown key; a swept key is table.key or table.key.i")
         if len(parts) == 3:
-            if list not in _origins(model.model_fields[field].annotation):
-                raise ConfigError(f"[{where}] {dotted}: {section}.{field} is not a list; sweep it whole")
+            if _element(fields[parts[1]].annotation) is None:
+                raise ConfigError(f"[{where}] {dotted}: {section}.{parts[1]} is not a list; sweep it whole")
             if not parts[2].isdigit() or int(parts[2]) < 1:
                 raise ConfigError(f"[{where}] {dotted}: a component is numbered 1, 2, …, got {parts[2]!r}")
-        elif len(parts) > 3:
-            raise ConfigError(f"[{where}] {dotted}: unknown key; a swept key is table.key or table.key.i")
         found.append((dotted, value))
 
     for name, value in table.items():
@@ -323,118 +311,141 @@ def _swept_keys(table: dict[str, Any], where: str) -> list[tuple[str, Any]]:
     return found
 
 
-class _Validator:
-    """Checks values of swept keys by the experiment schema, in the base experiment."""
+def _kind(value: Any) -> Kind | None:
+    """The column type of a validated value (None: not one, as a list of lists or of mixed values)."""
+    if isinstance(value, list | tuple) and value:
+        kinds = {_kind(v) for v in value}
+        return "floats" if kinds <= {"float", "int"} else "strs" if kinds == {"str"} else None
+    return _SCALARS.get(type(value))
 
-    def __init__(self, base: dict[str, dict[str, Any]]) -> None:
-        self.base = base
 
-    def value(self, key: str, value: Any, where: str) -> Any:
-        """The value as the schema validated it (in the base with only this key changed)."""
-        doc = {section: dict(table) for section, table in self.base.items()}
-        if isinstance(value, dict):
-            raise ConfigError(
-                f"[{where}] {key}: a value must be a number, string, boolean or list, got a table"
-            )
-        _assign(doc, key, value)
-        try:
-            config = parse_config(doc)
-        except ConfigError as error:
-            message = str(error)
-            section, field, *_ = key.split(".")
-            message = message.removeprefix(f"{section}.{field}: ")
-            raise ConfigError(f"[{where}] {key}: {message}") from None
-        section, field, *component = key.split(".")
-        out = getattr(getattr(config, section), field)
-        if component:
-            out = out[int(component[0]) - 1]
-        if key == "control.method":
+def _one_kind(values: list[Any]) -> list[Any]:
+    """The values of an axis, all of one column type."""
+    if len({_kind(v) for v in values}) != 1 or _kind(values[0]) is None:
+        raise PydanticCustomError("sweep", "the values must all be of one kind")
+    return values
+
+
+T = TypeVar("T")
+#: the values of a grid axis, or the values a sample chooses from
+Values = Annotated[list[T], Field(min_length=1, max_length=MAX_AXIS_VALUES), AfterValidator(_one_kind)]
+
+
+class Linspace(BaseModel, Generic[T]):
+    """`{start, stop, num}` of a grid: num evenly spaced values from start to stop, both included."""
+
+    model_config = _STRICT
+    start: T
+    stop: T
+    num: int
+
+    @field_validator("num", mode="before")
+    @classmethod
+    def _count(cls, num: Any) -> int:
+        if type(num) is not int or not 1 <= num <= MAX_AXIS_VALUES:
+            raise PydanticCustomError("sweep", f"num must be an integer from 1 to {MAX_AXIS_VALUES:,}")
+        return num
+
+    @model_validator(mode="after")
+    def _real(self) -> Linspace[T]:
+        if {_kind(self.start), _kind(self.stop)} != {"float"}:
+            raise PydanticCustomError("sweep", "start/stop/num is for real-valued keys; list the values")
+        return self
+
+
+class Range(BaseModel, Generic[T]):
+    """`{low, high}` of [random]: uniform on [low, high) (integers: low … high), per component for lists."""
+
+    model_config = _STRICT
+    low: T
+    high: T
+
+    @model_validator(mode="after")
+    def _nonempty(self) -> Range[T]:
+        kind, low, high = _kind(self.low), _plain(self.low), _plain(self.high)
+        if _kind(high) != kind:
+            raise PydanticCustomError("sweep", "low and high must be of one kind")
+        if kind not in ("float", "int", "floats"):
+            raise PydanticCustomError("sweep", "a range needs numbers; else list the values to choose from")
+        if kind == "floats" and len(low) != len(high):
+            raise PydanticCustomError("sweep", "low and high need as many components")
+        pairs = list(zip(low, high, strict=True)) if kind == "floats" else [(low, high)]
+        if any(b < a if kind == "int" else b <= a for a, b in pairs):
+            raise PydanticCustomError("sweep", "empty range")
+        return self
+
+
+def _shape(raw: Any) -> str | None:
+    """The tag of a swept key's specification: a list, or the keys of its table."""
+    return "values" if isinstance(raw, list) else ",".join(sorted(raw)) if isinstance(raw, dict) else None
+
+
+@functools.lru_cache(maxsize=256)
+def _spec(where: str, key: str) -> TypeAdapter[Any]:
+    """The specifications a key of [grid] or [random] takes, its values of the experiment schema's type."""
+    value = _value_type(key)
+    if where == "grid":
+        table: Any = Annotated[Linspace[value], Tag("num,start,stop")]  # type: ignore[valid-type]
+        message = "needs a list of values or {start, stop, num}; {low, high} ranges are for [random]"
+    else:
+        table = Annotated[Range[value], Tag("high,low")]  # type: ignore[valid-type]
+        message = "needs {low, high} or a list of values to choose from"
+    values: Any = Annotated[Values[value], Tag("values")]  # type: ignore[valid-type]
+    shape = Discriminator(_shape, custom_error_type="shape", custom_error_message=message)
+    return TypeAdapter(Annotated[values | table, shape], config=_STRICT)
+
+
+def _axis(where: str, key: str, raw: Any) -> Axis:
+    """The axis of one key of [grid] or [random]; each value checked by the experiment schema."""
+    try:
+        spec = _spec(where, key).validate_python(raw)
+    except ValidationError as error:
+        raise ConfigError(f"[{where}] {format_validation_error(error, ExperimentConfig, key)}") from None
+    if isinstance(spec, Range):
+        return Axis(key, cast(Kind, _kind(spec.low)), low=_tuple(spec.low), high=_tuple(spec.high))
+    if isinstance(spec, Linspace):
+        return Axis(key, "float", tuple(np.linspace(spec.start, spec.stop, spec.num).tolist()))
+    if key == "control.method":
+        for name in spec:
             try:
-                lookup_method(out)
+                lookup_method(name)
             except KeyError as error:
                 raise ConfigError(f"[{where}] {key}: {error.args[0]}") from None
-        return tuple(out) if isinstance(out, list) else out
-
-    def values(self, key: str, raw: list[Any], where: str) -> tuple[tuple[Any, ...], Kind]:
-        if len(raw) > MAX_AXIS_VALUES:
-            raise ConfigError(f"[{where}] {key}: {len(raw):,} values; the limit is {MAX_AXIS_VALUES:,}")
-        out = tuple(self.value(key, v, where) for v in raw)
-        if not out:
-            raise ConfigError(f"[{where}] {key}: empty list; give at least one value")
-        kinds = {_kind(v) for v in out}
-        kind = kinds.pop() if len(kinds) == 1 else None
-        if kind is None:
-            raise ConfigError(f"[{where}] {key}: the values must all be of one kind, got {list(out)!r}")
-        return out, kind
+    return Axis(key, cast(Kind, _kind(spec[0])), tuple(_tuple(v) for v in spec))
 
 
-def _grid_axis(check: _Validator, key: str, raw: Any) -> Axis:
-    if isinstance(raw, list):
-        values, kind = check.values(key, raw, "grid")
-        return Axis(key, kind, values)
-    if isinstance(raw, dict) and set(raw) == {"start", "stop", "num"}:
-        num = raw["num"]
-        if type(num) is not int or not 1 <= num <= MAX_AXIS_VALUES:
-            raise ConfigError(
-                f"[grid] {key}: num must be an integer from 1 to {MAX_AXIS_VALUES:,}, got {num!r}"
-            )
-        ends, kind = check.values(key, [raw["start"], raw["stop"]], "grid")
-        if kind != "float":
-            raise ConfigError(
-                f"[grid] {key}: start/stop/num is for real-valued keys; list the values instead"
-            )
-        values, _ = check.values(key, np.linspace(ends[0], ends[1], num).tolist(), "grid")
-        return Axis(key, "float", values)
-    if isinstance(raw, dict) and set(raw) == {"low", "high"}:
-        raise ConfigError(
-            f"[grid] {key}: {{low, high}} ranges are for [random]; "
-            "a grid takes a list or {start, stop, num}"
-        )
-    raise ConfigError(f"[grid] {key}: needs a list of values or {{start, stop, num}}, got {raw!r}")
+def _tuple(value: Any) -> Any:
+    return tuple(value) if isinstance(value, list) else value
 
 
-def _random_axis(check: _Validator, key: str, raw: Any) -> Axis:
-    if isinstance(raw, list):
-        values, kind = check.values(key, raw, "random")
-        return Axis(key, kind, values)
-    if not (isinstance(raw, dict) and set(raw) == {"low", "high"}):
-        raise ConfigError(
-            f"[random] {key}: needs {{low, high}} or a list of values to choose from, got {raw!r}"
-        )
-    (low, high), kind = check.values(key, [raw["low"], raw["high"]], "random")
-    if kind not in ("float", "int", "floats"):
-        raise ConfigError(f"[random] {key}: a range needs numbers; list the values to choose from instead")
-    if kind == "floats" and len(low) != len(high):
-        raise ConfigError(
-            f"[random] {key}: low and high need as many components, got {len(low)} and {len(high)}"
-        )
-    pairs = list(zip(low, high, strict=True)) if kind == "floats" else [(low, high)]
-    empty = [(a, b) for a, b in pairs if (b < a if kind == "int" else b <= a)]
-    if empty:
-        raise ConfigError(f"[random] {key}: empty range: low = {_plain(low)!r}, high = {_plain(high)!r}")
-    return Axis(key, kind, low=low, high=high)
+class _Options(BaseModel):
+    model_config = _STRICT
+    chunk: int = Field(DEFAULT_CHUNK, ge=1, le=MAX_CHUNK)
+    base: str | None = None
+
+
+class _Sampling(BaseModel):
+    model_config = _STRICT
+    samples: int = Field(ge=1, le=MAX_ROLLOUTS)
+    seed: int = Field(0, ge=0, le=MAX_SEED)
+
+
+class _Settings(BaseModel):
+    """The [sweep] table, and [random]'s own keys (when it has keys to sample)."""
+
+    model_config = _STRICT
+    sweep: _Options = Field(default_factory=_Options)
+    random: _Sampling = Field(default_factory=lambda: _Sampling(samples=1))
 
 
 def _base_vector(config: ExperimentConfig, section: str, field: str) -> list[Any] | None:
     """The value of a list-valued key in the base, or the default the experiment builder uses."""
     value = getattr(getattr(config, section), field)
-    planar = config.robot.model == "planar"
     if value is None and (section, field) == ("robot", "q0_deg"):
-        from mintorque.robots.urdf import PANDA_Q0_DEG
-
-        value = list(SEED_Q0_DEG) if planar else list(PANDA_Q0_DEG) if config.robot.model == "panda" else None
+        value = default_q0_deg(config.robot.model)
     if value is None and (section, field) == ("task", "direction"):
-        value = list(SEED_DIRECTION) if planar else list(URDF_LINE["direction"])  # type: ignore[call-overload]
+        value = default_line(config.robot.model == "planar" or config.robot.space == "planar")["direction"]
     return list(value) if isinstance(value, list) else None
-
-
-def _option(table: dict[str, Any], where: str, name: str, default: int | None, least: int, most: int) -> int:
-    value = table.get(name, default)
-    if value is None:
-        raise ConfigError(f"[{where}] {name}: needed")
-    if type(value) is not int or not least <= value <= most:
-        raise ConfigError(f"[{where}] {name}: must be an integer from {least} to {most:,}, got {value!r}")
-    return value
 
 
 def _resolve_urdf(doc: dict[str, Any], root: Path | None) -> None:
@@ -461,20 +472,23 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     for table in TABLES:
         if table in data and not isinstance(data[table], dict):
             raise ConfigError(f"{table}: must be a table ([{table}])")
-    options = data.get("sweep", {})
-    extra = [k for k in options if k not in SWEEP_OPTIONS]
-    if extra:
-        raise ConfigError(f"[sweep] unknown key {extra[0]!r} (known: {', '.join(SWEEP_OPTIONS)})")
-    chunk = _option(options, "sweep", "chunk", DEFAULT_CHUNK, 1, MAX_CHUNK)
+    grid_keys = _swept_keys(data.get("grid", {}), "grid")
+    random_table = dict(data.get("random", {}))
+    random_options = {k: random_table.pop(k) for k in RANDOM_OPTIONS if k in random_table}
+    random_keys = _swept_keys(random_table, "random")
+    if random_options and not random_keys:
+        raise ConfigError(f"[random] {next(iter(random_options))}: there are no keys to sample")
+    try:
+        settings = _Settings.model_validate(
+            {"sweep": data.get("sweep", {}), **({"random": random_options} if random_keys else {})}
+        )
+    except ValidationError as error:
+        raise ConfigError(format_validation_error(error, _Settings)) from None
 
     base: dict[str, dict[str, Any]] = {}
     sources: tuple[str, ...] = ()
-    if "base" in options:
-        if not isinstance(options["base"], str):
-            raise ConfigError(
-                f"[sweep] base: must be the path of an experiment file, got {options['base']!r}"
-            )
-        path = resolve(options["base"], root)
+    if settings.sweep.base is not None:
+        path = resolve(settings.sweep.base, root)
         base = {k: dict(v) if isinstance(v, dict) else v for k, v in read_toml(path).items()}
         _resolve_urdf(base, path.parent)
         sources = (str(path),)
@@ -484,20 +498,8 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
             _resolve_urdf(own, root)
             base[section] = {**base.get(section, {}), **own[section]}
     config = parse_config(base)
-
-    grid_keys = _swept_keys(data.get("grid", {}), "grid")
-    random_table = dict(data.get("random", {}))
-    random_options = {k: random_table.pop(k) for k in RANDOM_OPTIONS if k in random_table}
-    random_keys = _swept_keys(random_table, "random")
     if not grid_keys and not random_keys:
         raise ConfigError("nothing to sweep: give keys to vary in [grid] or [random]")
-    if random_keys:
-        samples = _option(random_options, "random", "samples", None, 1, MAX_ROLLOUTS)
-        seed = _option(random_options, "random", "seed", 0, 0, MAX_SEED)
-    elif random_options:
-        raise ConfigError(f"[random] {next(iter(random_options))}: there are no keys to sample")
-    else:
-        samples, seed = 1, 0
 
     keys = [key for key, _ in grid_keys + random_keys]
     table_of = {key: "random" for key, _ in random_keys} | {key: "grid" for key, _ in grid_keys}
@@ -534,11 +536,13 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     if root is not None:  # swept URDF files, like the base's, are relative to this file's folder
         grid_keys = [(k, _resolved_files(k, raw, root)) for k, raw in grid_keys]
         random_keys = [(k, _resolved_files(k, raw, root)) for k, raw in random_keys]
-    check = _Validator(base)
-    grid = tuple(_grid_axis(check, key, raw) for key, raw in grid_keys)
-    random = tuple(_random_axis(check, key, raw) for key, raw in random_keys)
+    grid = tuple(_axis("grid", key, raw) for key, raw in grid_keys)
+    random = tuple(_axis("random", key, raw) for key, raw in random_keys)
     parse_config(base)  # the base with the filled-in vectors
-    sweep = Sweep(name, base, grid, random, samples, seed, chunk, _joints(config, grid + random), sources)
+    sampling, joints = settings.random, _joints(config, grid + random)
+    sweep = Sweep(
+        name, base, grid, random, sampling.samples, sampling.seed, settings.sweep.chunk, joints, sources
+    )
     if sweep.size > MAX_ROLLOUTS:
         raise ConfigError(f"the sweep has {sweep.size:,} rollouts; the limit is {MAX_ROLLOUTS:,}")
     return sweep
@@ -551,15 +555,7 @@ def _joints(config: ExperimentConfig, axes: tuple[Axis, ...]) -> int:
         axis = swept["robot.q0_deg"]
         return len(axis.low) if axis.is_range else max(len(v) for v in axis.values)
     models = swept["robot.model"].values if "robot.model" in swept else (config.robot.model,)
-    lengths = []
-    for model in models:
-        vector = _base_vector(
-            config.model_copy(update={"robot": config.robot.model_copy(update={"model": model})}),
-            "robot",
-            "q0_deg",
-        )
-        lengths.append(len(vector) if vector is not None else 0)
-    return max(lengths)
+    return max(len(config.robot.q0_deg or default_q0_deg(model) or ()) for model in models)
 
 
 def load_sweep(path: str | Path) -> Sweep:
