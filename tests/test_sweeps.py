@@ -139,6 +139,18 @@ def test_the_digest_is_of_the_normalised_sweep(tmp_path: Path) -> None:
     assert grid.digest == same.digest and grid.grid[0].values == (0.0, 10.0)
 
 
+def test_an_open_joint_range_has_a_digest_and_a_json_document() -> None:
+    """JSON has no infinity: an open end of a joint range is written as TOML writes it."""
+    limits = [[-math.inf, math.inf], [-3.0, 3.0], [-3.0, 3.0]]
+    a = parse_sweep({"robot": {"position_limits": limits}, "grid": {"control.damping": [0.0, 10.0]}})
+    b = parse_sweep(
+        {"robot": {"position_limits": [[-3.0, 3.0]] * 3}, "grid": {"control.damping": [0.0, 10.0]}}
+    )
+    assert a.digest != b.digest
+    assert json.loads(json.dumps(a.document()))["base"]["robot"]["position_limits"][0] == ["-inf", "inf"]
+    assert a.config(a.rows(0, 1)[0])["robot"]["position_limits"][0] == [-math.inf, math.inf]
+
+
 def test_a_base_experiment_file_under_the_sweep_keys(tmp_path: Path) -> None:
     base = Path(__file__).parent.parent / "examples" / "seed_long_mbp.toml"
     text = f'[sweep]\nbase = "{base}"\n[control]\ndamping = 0.0\n[grid]\ncontrol.method = ["MTN", "MBP"]\n'

@@ -224,23 +224,37 @@ class Sweep:
         return doc
 
     def document(self) -> dict[str, Any]:
-        """The normalised sweep, as JSON: what identifies it (not its name)."""
+        """The normalised sweep, as JSON: what identifies it (not its name); an infinite number (a
+        joint range's open end) as the string TOML writes it, "inf" or "-inf"."""
         random = None
         if self.random:
             random = {"samples": self.samples, "seed": self.seed, "keys": [a.document() for a in self.random]}
-        return {
-            "format": FORMAT,
-            "base": self.base,
-            "grid": [axis.document() for axis in self.grid],
-            "random": random,
-            "chunk": self.chunk,
-        }
+        return _json_numbers(
+            {
+                "format": FORMAT,
+                "base": self.base,
+                "grid": [axis.document() for axis in self.grid],
+                "random": random,
+                "chunk": self.chunk,
+            }
+        )
 
     @property
     def digest(self) -> str:
         """SHA-256 of the normalised document: equal for the same rollouts in the same chunks."""
         text = json.dumps(self.document(), sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _json_numbers(value: Any) -> Any:
+    """`value` with every non-finite float as the string TOML writes it (JSON has no infinity)."""
+    if isinstance(value, dict):
+        return {k: _json_numbers(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_numbers(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
 
 
 def _plain(value: Any) -> Any:
