@@ -195,7 +195,9 @@ def test_scheme_is_a_value() -> None:
     s = Scheme("mbp", damping=10)
     assert s.method == "MBP"
     assert dataclasses.replace(s, damping=0).damping == 0
-    assert Scheme("MTN").preview_steps == 0 and Scheme("MBP").preview_steps == 100
+    assert Scheme("MTN").window_steps == 0 and Scheme("MBP").window_steps == 100
+    assert Scheme("MTN").previewed == 0 and Scheme("MBP").previewed == 1 == Scheme("MBP").preview_steps
+    assert Scheme("MBP", preview_steps=4).previewed == 4 and Scheme("MTN", preview_steps=4).previewed == 0
 
 
 # ------------------------------------------------------------------- the torque-range weighting

@@ -449,6 +449,26 @@ def test_a_changing_window_in_a_sweep_is_the_window_of_a_single_run(monkeypatch:
     assert rows[0]["preview_min"] < rows[0]["preview_max"]
 
 
+def test_previewed_steps_in_a_sweep_are_batched_as_single_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mintorque.runner import compiled_simulator
+
+    batched: list[int] = []
+    run_batch = sweep_chunks._run_batch
+    monkeypatch.setattr(
+        sweep_chunks, "_run_batch", lambda group, j: (batched.append(len(group)), run_batch(group, j))[1]
+    )
+    grid = {"control.preview_steps": [1, 3], "control.preview": [30]}
+    rows = evaluate_chunk(parse_sweep({"task": {"path": "short"}, "grid": grid}), 0).table.to_pylist()
+    assert batched == [2]
+    for row in rows:
+        control = {"preview": 30, "preview_steps": row["control.preview_steps"]}
+        single = compiled_simulator(
+            build(parse_config({"task": {"path": "short"}, "control": control}))
+        ).results()
+        assert row["torque_norm_sq_integral"] == pytest.approx(single["torque_norm_sq_integral"], rel=1e-10)
+    assert rows[0]["torque_norm_sq_integral"] != rows[1]["torque_norm_sq_integral"]
+
+
 # ---------------------------------------------------------------------------- local, Dask, dead workers
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
-from mintorque.schemes.registry import ALL_ORDER
+from mintorque.schemes.registry import ALL_ORDER, MULTI_STEP
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -138,8 +138,10 @@ def _arm_bench(
     token = joint_token(robot)
     free, kept = limits_record(robot), limits_record(limited, bounded=True)
 
-    def rollout(name: str, limits: Any = free, logs: Any = empty) -> Callable[[], int]:
-        scheme = Scheme(name, gravity_compensation=compensate)
+    def rollout(
+        name: str, limits: Any = free, logs: Any = empty, p: int = 100, N: int = 1
+    ) -> Callable[[], int]:
+        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=compensate)
         gains, window = gains_record(scheme, robot), window_record(None, scheme.preview)
         record = logs is not empty
         return lambda: int(
@@ -165,6 +167,10 @@ def _arm_bench(
             "qp_fraction": float(np.mean(logs.stage[:steps] >= QP)) if steps else float("nan"),
             "ratio": per_step / (seconds / K),
         }
+    for label, name, p, N in MULTI_STEP:  # the multi-step previews, N steps of p samples
+        rollout(name, p=p, N=N)()
+        seconds = _median_time(rollout(name, p=p, N=N), repeat)
+        schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
 
     scheme = Scheme("MBP", gravity_compensation=compensate)
     run = simulate_fast(robot, task, scheme, q0)

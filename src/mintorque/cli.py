@@ -1,5 +1,5 @@
 """The command line: `mintorque reproduce | simulate | optimal | bench | methods | train-preview |
-evaluate-preview | evaluate-tasks | sweep | plot-sweep`.
+evaluate-preview | evaluate-tasks | frontier | sweep | plot-sweep`.
 
 Exit statuses: 0 done; 2 bad input, one line on stderr, before anything is written; 1 an
 internal error, one line (the traceback with --debug); 130 interrupted (Ctrl-C), earlier
@@ -437,6 +437,47 @@ def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
         table.add_row(*(str(c) for c in cells))
     Console().print(table)
     click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv", err=True)
+
+
+@main.command()
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=Path("results/frontier"),
+    show_default=True,
+    help="Folder for frontier.csv and frontier.png.",
+)
+@click.option(
+    "--repeat", type=click.IntRange(1, 1000), default=5, show_default=True, help="Timed runs per scheme."
+)
+def frontier(out: Path, repeat: int) -> None:
+    """Cost ratio to the optimum against µs per step, every scheme on the seed's long path."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from mintorque.frontier import frontier as measure
+    from mintorque.frontier import write
+
+    check_results_folder(out, [])
+    with status("") as line:
+        points = measure(repeat=repeat, progress=line.update)
+    write(out, points)
+    table = Table(title="the seed's long path: cost / optimum of the same W, and µs per control step")
+    for header in ("scheme", "d", "end", "cost / optimum", "final ‖q̇‖", "µs / step"):
+        table.add_column(header, justify="right")
+    for p in points:
+        row = p.row()
+        cells = (
+            row["scheme"],
+            f"{row['damping']:g}",
+            row["end"],
+            f"{p.ratio:.3f}",
+            f"{p.final_speed:.4f}",
+            f"{p.us_per_step:.2f}",
+        )
+        table.add_row(*cells)
+    Console().print(table)
+    click.echo(f"wrote {out}/frontier.csv, {out}/frontier.png", err=True)
 
 
 @main.command()

@@ -10,8 +10,8 @@
               length, accel; "circle": center, angle, normal (3-D), accel; "waypoints": points,
               accel or duration, orientation (pose tasks: a rotation vector per waypoint, from the
               start orientation, rad); "file": file (CSV of t, x, y (, z) and optional derivatives)
-    [control] method, preview, damping, weights, kp, kd, ts, hold, plant ("ideal" | "mujoco"), substeps,
-              gravity_compensation, bounded
+    [control] method, preview, preview_steps, damping, weights, kp, kd, ts, hold,
+              plant ("ideal" | "mujoco"), substeps, gravity_compensation, bounded
 
 Types and key names are checked here; values (signs, sizes, reach) by the objects built.
 """
@@ -35,6 +35,7 @@ from mintorque.input_limits import (
     MAX_JOINTS,
     MAX_MAGNITUDE,
     MAX_PREVIEW,
+    MAX_PREVIEW_STEPS,
     MAX_SUBSTEPS,
     check_plant_steps,
     check_weights,
@@ -137,6 +138,8 @@ class ControlConfig(BaseModel):
     method: str = Field("MBP", max_length=64)
     #: the window p (samples), or a policy that changes it each step: "adaptive" or "learned"
     preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned"] = SEED_PREVIEW
+    #: N, the previewed steps of a preview scheme, each of length T = p T_s (1: the seed's preview)
+    preview_steps: int = Field(1, ge=1, le=MAX_PREVIEW_STEPS)
     damping: NonNegative = 0.0
     weights: Annotated[list[Positive], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
     kp: NonNegative = SEED_KP
@@ -482,7 +485,16 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     window = None if isinstance(cc.preview, int) else named_policy(cc.preview)
     p = cc.preview if isinstance(cc.preview, int) else named_policy(cc.preview).p_max
     scheme = Scheme(
-        cc.method, cc.damping, p, (float(wk), float(wk1)), cc.kp, cc.kd, cc.ts, compensate, window
+        cc.method,
+        cc.damping,
+        p,
+        (float(wk), float(wk1)),
+        cc.kp,
+        cc.kd,
+        cc.ts,
+        compensate,
+        window,
+        cc.preview_steps,
     )
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
     if window is not None and (cc.bounded or cc.plant != "ideal"):

@@ -7,7 +7,8 @@ Each is far above every real use and far below what would exhaust a machine:
     MAX_SERIES_BYTES    1 GiB     the time series of one run (samples × (4 n + 2 m) × 8 bytes)
     MAX_OPTIMUM_SAMPLES 2e4       samples of a whole-trajectory optimum (its NLP grows with them)
     MAX_JOINTS          100       joints of an arm (planar links, URDF joints)
-    MAX_PREVIEW         1e6       the preview window p, in samples
+    MAX_PREVIEW         1e6       the preview window p, in samples, and the whole preview N p
+    MAX_PREVIEW_STEPS   32        previewed steps N of a multi-step preview (z has (N + 1) n entries)
     MAX_SUBSTEPS        1000      physics-engine steps per control sample
     MAX_PLANT_STEPS     1e8       physics-engine steps of one run (samples × substeps)
     MAX_ROLLOUTS        1e9       rollouts of one sweep
@@ -30,6 +31,7 @@ MAX_SERIES_BYTES = 2**30
 MAX_OPTIMUM_SAMPLES = 20_000
 MAX_JOINTS = 100
 MAX_PREVIEW = 1_000_000
+MAX_PREVIEW_STEPS = 32
 MAX_SUBSTEPS = 1000
 MAX_PLANT_STEPS = 100_000_000
 MAX_ROLLOUTS = 1_000_000_000

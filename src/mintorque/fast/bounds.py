@@ -36,9 +36,9 @@ QP_TOL = 1e-12
 
 
 @njit(cache=True, error_model="numpy")
-def bound_workspace(n, m):
-    """A `BoundWork` for an n-joint arm and an m-dimensional task (sized for a preview step)."""
-    nz, mz = 2 * n, 2 * m
+def bound_workspace(n, m, N):
+    """A `BoundWork` for an n-joint arm, an m-dimensional task and N previewed steps."""
+    nz, mz = (N + 1) * n, (N + 1) * m
     nx = nz + n  # the decision of stage 4: z and one slack per joint
     return BoundWork(
         np.empty(n),

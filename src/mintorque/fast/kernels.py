@@ -33,8 +33,9 @@ from mintorque.tasks.line import bang_bang
 
 #: a scheme: W = M⁻ʷ (weight 0, 1, 2) or W_B = diag(wb)² (weight 3), a previewed step or not,
 #: damping d, weights ω_k and ω_k+1, task gains K_P, K_D, γ, the share of gravity in the
-#: objective's torque (0 when compensated), and wb = s_min / s_i per joint, s = τmax − τmin (ones unless W_B)
-Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj", "wb"])
+#: objective's torque (0 when compensated), N previewed steps (`steps`, 1 for the seed's preview)
+#: and wb = s_min / s_i per joint, s = τmax − τmin (ones unless W_B)
+Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", "gobj", "steps", "wb"])
 #: the weight code of the torque-range weighting W_B (`Weighting.B.value`)
 RANGE_WEIGHT = Weighting.B.value
 #: a fixed preview window p
@@ -49,8 +50,9 @@ Sampled = namedtuple("Sampled", ["x", "xd", "xdd", "Tf", "A"])
 #: what a rollout records at each sample (empty arrays when it records nothing); for a pose task
 #: x and xd hold (p, r) and `orient` the orientation error ‖log(R_d Rᵀ)‖
 Logs = namedtuple("Logs", ["t", "q", "qd", "qdd", "tau", "x", "xd", "stage", "orient"])
-#: the arrays of one control step, allocated once: the terms at k and at k+ (the previewed
-#: state), the planar scratch, the LQ problem (Q, r, A, b) and the solver's factors
+#: the arrays of one control step, allocated once: the terms at k and at k+ (a previewed
+#: state), the planar scratch, the LQ problem (Q, r, A, b), the solver's factors, and J of the
+#: previous previewed state (`Jprev`)
 Workspace = namedtuple(
     "Workspace",
     [
@@ -83,6 +85,7 @@ Workspace = namedtuple(
         "q_plus",
         "phi",
         "err",
+        "Jprev",
     ],
 )
 
@@ -203,7 +206,8 @@ def task_timing(task):
 
 
 def task_reference(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
-    """Fill x_d, ẋ_d, ẍ_d at t_k = t and ẍ_d at t_k + T (= t_{k + pk}) from a task record."""
+    """Fill x_d, ẋ_d, ẍ_d at t_k = t and row j − 1 of xdd_prev with ẍ_d at t_k + j T (= t_{k + j pk}),
+    j = 1 … N (its rows), from a task record."""
     raise NotImplementedError("compiled only")
 
 
@@ -224,12 +228,14 @@ def _task_reference(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
 
         def line(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
             s, sd, sdd = bang_bang(t, task.L, task.A)
-            sdd_prev = bang_bang(t + T, task.L, task.A)[2]
             for i in range(xr.shape[0]):
                 xr[i] = task.x0[i] + s * task.u[i]
                 xdr[i] = sd * task.u[i]
                 xddr[i] = sdd * task.u[i]
-                xdd_prev[i] = sdd_prev * task.u[i]
+            for j in range(xdd_prev.shape[0]):
+                sdd_prev = bang_bang(t + (j + 1) * T, task.L, task.A)[2]
+                for i in range(xr.shape[0]):
+                    xdd_prev[j, i] = sdd_prev * task.u[i]
 
         return line
     if kind is Sampled:
@@ -237,12 +243,14 @@ def _task_reference(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
         def sampled(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
             last = task.x.shape[0] - 1
             row = min(k, last)
-            ahead = k + pk
             for i in range(xr.shape[0]):
                 xr[i] = task.x[row, i]
                 xdr[i] = task.xd[row, i] if k <= last else 0.0
                 xddr[i] = task.xdd[row, i] if k <= last else 0.0
-                xdd_prev[i] = task.xdd[ahead, i] if ahead <= last else 0.0
+            for j in range(xdd_prev.shape[0]):
+                ahead = k + (j + 1) * pk
+                for i in range(xr.shape[0]):
+                    xdd_prev[j, i] = task.xdd[ahead, i] if ahead <= last else 0.0
 
         return sampled
     return None
@@ -410,11 +418,11 @@ def solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def workspace_shapes(arm, n):
+def workspace_shapes(arm, n, N):
     """The shapes of the `Workspace` fields of an n-joint arm record (vectors as k × 1), sized
-    for a preview step: z = (q̈_k, q̈_k+1) and 2m rows of A."""
+    for a preview of N steps: z = (q̈_k, q̈_k+1, …, q̈_k+N) and (N + 1) m rows of A."""
     m = task_size(arm)
-    nz, mz = 2 * n, 2 * m
+    nz, mz = (N + 1) * n, (N + 1) * m
     return (
         (n, n),
         (n, n),
@@ -445,23 +453,24 @@ def workspace_shapes(arm, n):
         (n, 1),
         (5, 1),
         (m, 1),
+        (m, n),
     )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def workspace_size(arm, n):
+def workspace_size(arm, n, N):
     """The floats of a `Workspace` (see `workspace_in`)."""
     size = 0
-    for shape in workspace_shapes(arm, n):
+    for shape in workspace_shapes(arm, n, N):
         size += shape[0] * shape[1]
     return size
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def workspace_in(buf, arm, n):
-    """The `Workspace` of an n-joint arm record as views of one zeroed float array of
-    `workspace_size` floats: one allocation, or none when the caller keeps the array."""
-    sh = workspace_shapes(arm, n)
+def workspace_in(buf, arm, n, N):
+    """The `Workspace` of an n-joint arm record and N previewed steps as views of one zeroed float
+    array of `workspace_size` floats: one allocation, or none when the caller keeps the array."""
+    sh = workspace_shapes(arm, n, N)
     o = np.zeros(len(sh) + 1, dtype=np.int64)
     for i in range(len(sh)):
         o[i + 1] = o[i] + sh[i][0] * sh[i][1]
@@ -495,15 +504,16 @@ def workspace_in(buf, arm, n):
         buf[o[26] : o[27]],
         buf[o[27] : o[28]],
         buf[o[28] : o[29]],
+        buf[o[29] : o[30]].reshape(sh[29]),
     )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def make_workspace(arm, n):
-    """A new `Workspace` of an n-joint arm record, each field its own array (which the compiler
-    knows do not overlap, unlike the views of `workspace_in`)."""
+def make_workspace(arm, n, N):
+    """A new `Workspace` of an n-joint arm record and N previewed steps, each field its own array
+    (which the compiler knows do not overlap, unlike the views of `workspace_in`)."""
     m = task_size(arm)
-    nz, mz = 2 * n, 2 * m
+    nz, mz = (N + 1) * n, (N + 1) * m
     return Workspace(
         np.empty((n, n)),
         np.empty((n, n)),
@@ -534,6 +544,7 @@ def make_workspace(arm, n):
         np.empty(n),
         np.empty(5),
         np.empty(m),
+        np.empty((m, n)),
     )
 
 
@@ -541,21 +552,21 @@ def make_workspace(arm, n):
 def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok):
     """One step of a scheme (`Gains`) on an arm record: fill q̈_k and the real τ_k; False if the solve failed.
 
-    (xr, xdr, xddr) = (x_d, ẋ_d, ẍ_d) at t_k and xdd_prev = ẍ_d(t_k + T), T the preview time.
-    ntok is a tuple of n values: its length is a compile-time constant, so every loop over the
-    joints has a known trip count and is unrolled.
+    (xr, xdr, xddr) = (x_d, ẋ_d, ẍ_d) at t_k and row j − 1 of xdd_prev = ẍ_d(t_k + j T), j = 1 … N,
+    T the preview time of one step. ntok is a tuple of n values: its length is a compile-time
+    constant, so every loop over the joints has a known trip count and is unrolled.
     """
     M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
     Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
     scratch, Q, r, A, b, Phi, e, H, LM = ws.scratch, ws.Q, ws.r, ws.A, ws.b, ws.Phi, ws.e, ws.H, ws.LM
-    LQ, Y, G, LG, z, q_plus, err = ws.LQ, ws.Y, ws.G, ws.LG, ws.z, ws.q_plus, ws.err
+    LQ, Y, G, LG, z, q_plus, err, Jprev = ws.LQ, ws.Y, ws.G, ws.LG, ws.z, ws.q_plus, ws.err, ws.Jprev
     weight, preview, d, wk, wk1 = gains.weight, gains.preview, gains.d, gains.wk, gains.wk1
     kp, kd, gobj = gains.kp, gains.kd, gains.gobj
     n = len(ntok)
     terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
     m = task_size(arm)
-    nz = 2 * n if preview else n
-    mz = 2 * m if preview else m
+    N = gains.steps if preview else 0
+    nz, mz = (N + 1) * n, (N + 1) * m
     for a in range(nz):
         r[a] = 0.0
         for c in range(nz):
@@ -569,6 +580,7 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
         for c in range(n):
             Jqd += J[i, c] * qd[c]
             A[i, c] = J[i, c]
+            Jprev[i, c] = J[i, c]
         b[i] = xddr[i] + kd * (xdr[i] - Jqd) + kp * err[i] - h[i]
     # stage k: Φ₀ = [M, 0], e₀ = (S + dM) q̇ + γ g (γ = 0 when gravity is compensated outside the objective)
     for i in range(n):
@@ -578,33 +590,33 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
             Phi[i, c] = M[i, c]
         e[i] = s
     add_stage(Q, r, Phi, e, wk, weight, M, LM, H, n, 0, n, nz, gains.wb)
-    if preview:
+    for j in range(1, N + 1):  # the previewed steps, at q_j = q + j T q̇
         for i in range(n):
-            q_plus[i] = q[i] + qd[i] * T
+            q_plus[i] = q[i] + qd[i] * (j * T)
         terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
-        # stage k+1: Φ₁ = [T (S₊ + dM₊), M₊], e₁ = (S₊ + dM₊) q̇ + γ g₊
+        # stage j: Φ_j = [T (S_j + dM_j) (j blocks), M_j], e_j = (S_j + dM_j) q̇ + γ g_j
         for i in range(n):
             s = gobj * gp[i]
             for c in range(n):
                 Sd = Sp[i, c] + d * Mp[i, c]
                 s += Sd * qd[c]
-                Phi[i, c] = T * Sd
-                Phi[i, n + c] = Mp[i, c]
+                for block in range(j):
+                    Phi[i, block * n + c] = T * Sd
+                Phi[i, j * n + c] = Mp[i, c]
             e[i] = s
-        add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, nz, nz, gains.wb)
-        # A = [[J, 0], [J₊ − J, J₊]], b₂ = ẍ_d(t + T) − (J₊ − J) q̇ / T
+        add_stage(Q, r, Phi, e, wk1, weight, Mp, LM, H, n, 0, (j + 1) * n, nz, gains.wb)
+        # row block j of A: [J_j − J_j−1 (j blocks), J_j], b_j = ẍ_d(t + j T) − (J_j − J_j−1) q̇ / T
         for i in range(m):
             s = 0.0
             for c in range(n):
-                dJ = Jp[i, c] - J[i, c]
-                A[m + i, c] = dJ
-                A[m + i, n + c] = Jp[i, c]
+                dJ = Jp[i, c] - Jprev[i, c]
+                for block in range(j):
+                    A[j * m + i, block * n + c] = dJ
+                A[j * m + i, j * n + c] = Jp[i, c]
                 s += dJ * qd[c]
-            b[m + i] = xdd_prev[i] - s / T
-    if preview:
-        if not solve_lq(Q, r, A, b, 2 * n, 2 * m, LQ, Y, G, LG, z):
-            return False
-    elif not solve_lq(Q, r, A, b, n, m, LQ, Y, G, LG, z):
+                Jprev[i, c] = Jp[i, c]
+            b[j * m + i] = xdd_prev[j - 1, i] - s / T
+    if not solve_lq(Q, r, A, b, nz, mz, LQ, Y, G, LG, z):
         return False
     for i in range(n):
         qdd[i] = z[i]
@@ -618,8 +630,9 @@ def control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, nt
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def packed_gains(v):
-    """The `Gains` that `v` = (weight, preview, d, ω_k, ω_k+1, K_P, K_D, γ, wb_1 … wb_n) holds as floats."""
-    return Gains(np.int64(v[0]), v[1] != 0.0, v[2], v[3], v[4], v[5], v[6], v[7], v[8:])
+    """The `Gains` that `v` = (weight, preview, d, ω_k, ω_k+1, K_P, K_D, γ, N, wb_1 … wb_n) holds,
+    as floats."""
+    return Gains(np.int64(v[0]), v[1] != 0.0, v[2], v[3], v[4], v[5], v[6], v[7], np.int64(v[8]), v[9:])
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
@@ -627,16 +640,18 @@ def chain_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, floats, ints, buf, qdd,
     """`control_step` on a packed `Chain` (`chain.pack`) with packed gains and the workspace in
     `buf` (`workspace_in`): the call from Python with the fewest arguments, as each costs time."""
     arm = unpack_chain(floats, ints, len(ntok))
-    ws = workspace_in(buf, arm, len(ntok))
-    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, packed_gains(gains), arm, ws, qdd, tau, ntok)
+    g = packed_gains(gains)
+    ws = workspace_in(buf, arm, len(ntok), g.steps if g.preview else 0)
+    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, g, arm, ws, qdd, tau, ntok)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def planar_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, floats, buf, qdd, tau, ntok):
     """`chain_step` for a packed `Planar` (`planar.pack`)."""
     arm = unpack_planar(floats, len(ntok))
-    ws = workspace_in(buf, arm, len(ntok))
-    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, packed_gains(gains), arm, ws, qdd, tau, ntok)
+    g = packed_gains(gains)
+    ws = workspace_in(buf, arm, len(ntok), g.steps if g.preview else 0)
+    return control_step(q, qd, xr, xdr, xddr, xdd_prev, T, g, arm, ws, qdd, tau, ntok)
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
@@ -682,13 +697,13 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
     from the policy at each step; with a `Fixed` one p_k = p.
     """
     preview = gains.preview
+    N = gains.steps if preview else 0
     n = q0.shape[0]
-    ws = make_workspace(arm, n)
+    ws = make_workspace(arm, n, N)
     m = task_size(arm)
     npos = position_size(arm)
-    bw = bound_workspace(n, m)
-    nz = 2 * n if preview else n
-    mz = 2 * m if preview else m
+    bw = bound_workspace(n, m, N)
+    nz, mz = (N + 1) * n, (N + 1) * m
     has_speed, has_torque, has_range = False, False, False
     for i in range(n):
         has_speed |= math.isfinite(limits.velocity[i])
@@ -698,7 +713,7 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
     qd = np.zeros(n)
     qdd = np.zeros(n)
     tau = np.zeros(n)
-    xr, xdr, xddr, xdd_prev = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    xr, xdr, xddr, xdd_prev = np.empty(m), np.empty(m), np.empty(m), np.empty((max(N, 1), m))
     Tf, Aacc = task_timing(task)
     for c in range(metrics.shape[0]):
         metrics[c] = 0.0
@@ -803,7 +818,7 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
 def start_kinematics(Q0, arm, X, JJ, ntok):
     """X[b] = f(Q0[b]) and JJ[b] = J(Q0[b]) for the B start configurations of a batch."""
     B, n = Q0.shape
-    ws = make_workspace(arm, n)
+    ws = make_workspace(arm, n, 0)
     still = np.zeros(n)
     for bi in range(B):
         terms(Q0[bi], still, arm, ws.M, ws.S, ws.g, ws.J, ws.h, ws.x, ws.scratch, ntok)
@@ -845,6 +860,7 @@ def batch(Q0, lines, samples, ts, gains, window, arm, limits, out, ntok):
             gains.kp[bi],
             gains.kd[bi],
             gains.gobj[bi],
+            gains.steps[bi],
             gains.wb[bi],
         )
         w = window_row(window, bi)

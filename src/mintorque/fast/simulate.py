@@ -12,7 +12,7 @@ from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import bounds, chain, kernels, planar
 from mintorque.fast.chain import Chain, chain_record
 from mintorque.fast.planar import Planar
-from mintorque.input_limits import MAX_PREVIEW, MAX_SAMPLES, check_weights
+from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, MAX_SAMPLES, check_weights
 from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
@@ -90,7 +90,7 @@ def task_record(task: Task, scheme: Scheme, samples: int) -> kernels.Line | kern
         u = np.concatenate((np.asarray(line.direction, dtype=float), np.zeros(3)))
         return kernels.Line(x0, u, line.length, line.profile.accel)
     longest = scheme.window.p_max if scheme.window is not None else scheme.preview
-    x, xd, xdd = task.sampled(scheme.ts, samples + int(longest) + 1)
+    x, xd, xdd = task.sampled(scheme.ts, samples + scheme.preview_steps * int(longest) + 1)
     c = np.ascontiguousarray
     return kernels.Sampled(c(x), c(xd), c(xdd), float(task.duration), float(task.accel))
 
@@ -133,6 +133,7 @@ def gains_record(scheme: Scheme, robot: Robot) -> kernels.Gains:
         scheme.kp,
         scheme.kd,
         0.0 if scheme.gravity_compensation else 1.0,
+        scheme.preview_steps,
         range_weights(scheme, robot),
     )
 
@@ -270,13 +271,15 @@ def run_batch(
     threads: int | None = None,
     window: WindowPolicy | None = None,
     bounded: bool = False,
+    preview_steps: Array | int = 1,
 ) -> dict[str, np.ndarray]:
     """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
 
     q0 is B × n (rad), direction B × m (normalised here; the position's m for a pose task, whose
     orientation is held at the start's); every other argument is one value
     for all rollouts or one per rollout; `window`, one policy for all, makes the preview window change
-    from step to step; `bounded` keeps the robot's limits in every rollout. Returns the SPEC
+    from step to step; `bounded` keeps the robot's limits in every rollout; `preview_steps` is N of
+    a multi-step preview. Returns the SPEC
     metrics plus `samples`, preview_mean, _min and _max, and (bounded) `relaxed_steps`.
     """
     arm = arm_record(robot)
@@ -314,6 +317,7 @@ def run_batch(
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
     p = _column("preview", preview, B, np.int64)
+    steps = _column("preview_steps", preview_steps, B, np.int64)
     w = check_weights(weights, "weights")
     w = np.broadcast_to(w, (B, 2)) if w.ndim == 1 else w
     if w.shape != (B, 2):
@@ -351,6 +355,12 @@ def run_batch(
         raise ConfigError(f"ts: rollout {i} would have {count[i]:.3g} samples; the limit is {MAX_SAMPLES:,}")
     if (p > MAX_PREVIEW).any():
         raise ConfigError(f"preview: must be ≤ {MAX_PREVIEW:,}, got {int(p.max())}")
+    if ((steps < 1) | (steps > MAX_PREVIEW_STEPS)).any():
+        raise ConfigError(
+            f"preview_steps: must be 1 … {MAX_PREVIEW_STEPS}, got {int(steps.min())} … {int(steps.max())}"
+        )
+    if (steps * p > MAX_PREVIEW).any():
+        raise ConfigError(f"preview_steps: N p must be ≤ {MAX_PREVIEW:,} samples previewed")
     samples = (
         np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1
     )
@@ -366,7 +376,7 @@ def run_batch(
         ranged = weight == kernels.RANGE_WEIGHT
         if ranged.any():
             wb[ranged] = range_weights(Scheme(methods[int(np.argmax(ranged))]), robot)
-        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj, wb)
+        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj, steps, wb)
         lines = kernels.Line(x0, u, L, A)
         limits = limits_record(robot, bounded)
         kernels.batch(
@@ -403,14 +413,15 @@ class CompiledStep:
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any
         self._args: tuple[np.ndarray, ...]
-        buf = np.zeros(kernels.workspace_size(record, robot.n))
+        buf = np.zeros(kernels.workspace_size(record, robot.n, scheme.previewed))
         if isinstance(record, Chain):
             self._kernel, self._args = kernels.chain_step, (gains, *chain.pack(record), buf)
         else:
             self._kernel, self._args = kernels.planar_step, (gains, planar.pack(record), buf)
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
-        """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + p T_s)."""
+        """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + j p T_s),
+        j = 1 … N (`Task.reference(t_k, p T_s, N)`)."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         n = self.robot.n
         qdd, tau = np.empty(n), np.empty(n)
@@ -419,7 +430,7 @@ class CompiledStep:
             c(ref.x, dtype=float),
             c(ref.xd, dtype=float),
             c(ref.xdd, dtype=float),
-            c(ref.xdd_preview, dtype=float),
+            c(np.reshape(ref.xdd_preview, (max(self.scheme.previewed, 1), -1)), dtype=float),
         )
         q, qd = c(q, dtype=float), c(qd, dtype=float)
         if not self._kernel(q, qd, *refs, T, *self._args, qdd, tau, self._token):

@@ -10,6 +10,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from mintorque.plots.style import color, linestyle
 from mintorque.robots.limits import joint_limits
@@ -348,6 +349,46 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
     axes[n].set_xlabel("time t [s]")
     axes[n].grid(alpha=0.3)
     fig.suptitle(f"{title}: bounded schemes (solid) against unbounded (dashed); limits dotted")
+    return fig
+
+
+def frontier_figure(points: Sequence[Any], at_rest: float = 0.05) -> Figure:
+    """Cost ratio to the optimum against µs per control step (`mintorque.frontier.Point`s), free
+    end (undamped runs) and rest to rest (damped runs); a hollow marker: the run did not end at
+    rest (‖q̇_N‖ > `at_rest`)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True, constrained_layout=True)
+    for ax, end, title in zip(
+        axes, ("free", "rest"), ("free end, D = 0", "rest to rest, D = 10 I"), strict=True
+    ):
+        for p in (p for p in points if p.end == end):
+            name = p.entry.scheme.method
+            c = color(name)
+            filled = p.final_speed <= at_rest
+            ax.plot(
+                p.us_per_step,
+                p.ratio,
+                "o" if p.entry.scheme.previewed <= 1 else "s",
+                color=c,
+                mfc=c if filled else "none",
+                ms=8,
+            )
+            ax.annotate(
+                p.entry.label, (p.us_per_step, p.ratio), textcoords="offset points", xytext=(6, 4), fontsize=8
+            )
+        ax.axhline(1.0, color="k", ls=":", lw=1.0)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers on the log axes
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "235" else ""))
+        ax.set_xlabel("µs per control step (compiled run, median)")
+        ax.set_title(title)
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("cost / whole-trajectory optimum (own W)")
+    fig.suptitle(
+        "The seed's long path: cost against computation "
+        f"(hollow: ‖q̇_N‖ > {at_rest:g} rad/s; the optimum dotted)"
+    )
     return fig
 
 

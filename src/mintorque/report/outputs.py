@@ -12,16 +12,18 @@ from mintorque.metrics import LIMIT_METRICS
 from mintorque.simulation.run import Run
 
 #: leading columns of metrics.csv, before the metrics themselves
-KEY_COLUMNS = ("path", "method", "damping", "preview", "plant", "bounded")
+KEY_COLUMNS = ("path", "method", "damping", "preview", "preview_steps", "plant", "bounded")
 
 
 def run_row(run: Run) -> dict[str, Any]:
-    """One row of metrics.csv: path, method, damping, preview, then the metrics."""
+    """One row of metrics.csv: path, method, damping, preview p and steps N, plant, bounded, then
+    the metrics."""
     row: dict[str, Any] = {
         "path": run.task.name,
         "method": run.origin.method,
         "damping": run.origin.damping,
         "preview": run.origin.preview,
+        "preview_steps": run.origin.preview_steps,
         "plant": run.origin.plant,
         "bounded": run.origin.bounded,
     }
@@ -35,6 +37,8 @@ def run_filename(run: Run) -> str:
     if o.optimal:
         return f"{run.task.name}_{o.method}_{o.weighting.name}{'_rest' if o.rest else ''}"
     stem = f"{run.task.name}_{o.method}_d{o.damping:g}"
+    if o.preview_steps > 1:
+        stem += f"_N{o.preview_steps}"
     if o.bounded:
         stem += "_bounded"
     if o.plant != "ideal":

@@ -94,9 +94,11 @@ def _scheme_table(title: str, arm: dict[str, Any], extra: list[tuple[str, str]])
             f"{row['rollouts_per_s']:,.0f}",
             f"{pin_us / row['us_per_step']:,.0f}",
         ]
-        if bounded:
+        if bounded and name in bounded:
             b = bounded[name]
             cells += [f"{b['us_per_step']:.3f}", f"{b['ratio']:.2f}×", f"{100 * b['qp_fraction']:.0f} %"]
+        elif bounded:  # a scheme benchmarked unbounded only (the multi-step previews)
+            cells += ["", "", ""]
         table.add_row(*cells)
     blank = [""] * (len(headers) - 2)
     for label, value in extra:

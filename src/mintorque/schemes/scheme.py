@@ -18,6 +18,16 @@ h_{k+} = (J_{k+} − J_k) q̇_k / T, and
     τ_k ≈ Φ₀ z + e₀,  Φ₀ = [M_k, 0],             e₀ = n_k,
     τ_{k+1} ≈ Φ₁ z + e₁,  Φ₁ = [T S_{k+}, M_{k+}], e₁ = S_{k+} q̇_k + g_{k+}.
 
+Multi-step preview (N = `preview_steps` ≥ 1; N = 1 is the above): z = (q̈_k, q̈_{k+1}, …, q̈_{k+N}),
+each previewed state extrapolated as the seed does for one, q_j = q_k + j T q̇_k (j = 0 … N), with
+M_j, J_j, S_j = S(q_j, q̇_k), g_j there, and the previewed velocity q̇_j = q̇_k + T Σ_{i<j} q̈_{k+i}
+(J̇_j ≈ (J_j − J_{j−1}) / T). Row block j ≥ 1 of A and stage j of the objective are
+
+    A_j = [J_j − J_{j−1}, …, J_j − J_{j−1}, J_j, 0, …],   b_j = ẍ_d(t_k + j T) − (J_j − J_{j−1}) q̇_k / T,
+    Φ_j = [T S_j, …, T S_j, M_j, 0, …],                 e_j = S_j q̇_k + g_j,
+
+the first j blocks of each row the repeated ones, weighted ω_{k+1} ‖·‖²_{W_j}.
+
 Damping in the null space, D = d I: the torque is measured from τ_D = −D M q̇, i.e.
 S → S + D M in e₀, e₁ and Φ₁. Gravity compensation (for arms whose torque interface adds g(q)
 itself): the torque is measured from g, i.e. g → 0 in e₀ and e₁. Only q̈_k is applied; the
@@ -32,7 +42,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintorque.exceptions import ConfigError
-from mintorque.input_limits import check_weights
+from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, check_weights
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
@@ -72,6 +82,8 @@ class Scheme:
     ts: float = SEED_TS
     gravity_compensation: bool = False
     window: WindowPolicy | None = None
+    #: N, the previewed steps of a preview scheme (1: the seed's one step of length T)
+    preview_steps: int = 1
     info: Method = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -91,6 +103,10 @@ class Scheme:
         if isinstance(self.preview, bool) or int(self.preview) != self.preview or self.preview < 1:
             raise ConfigError(f"control.preview: must be an integer ≥ 1, got {self.preview}")
         object.__setattr__(self, "preview", int(self.preview))
+        N = self.preview_steps
+        if isinstance(N, bool) or int(N) != N or not 1 <= N <= MAX_PREVIEW_STEPS:
+            raise ConfigError(f"control.preview_steps: must be an integer 1 … {MAX_PREVIEW_STEPS}, got {N}")
+        object.__setattr__(self, "preview_steps", int(N))
         if self.window is not None:
             if self.window.constant:  # a constant policy is the fixed window
                 p = self.window.window(np.array([1.0, 0.0, 0.0, 0.0, 0.0]))
@@ -98,30 +114,40 @@ class Scheme:
                 object.__setattr__(self, "window", None)
             else:
                 object.__setattr__(self, "preview", self.window.p_max)
+        if self.info.preview and self.preview_steps * self.preview > MAX_PREVIEW:
+            N, p = self.preview_steps, self.preview
+            raise ConfigError(
+                f"control.preview_steps: N p = {N} × {p} samples previewed, more than {MAX_PREVIEW:g}"
+            )
         wk, wk1 = check_weights(self.weights)
         object.__setattr__(self, "weights", (float(wk), float(wk1)))
 
     @property
-    def preview_steps(self) -> int:
+    def window_steps(self) -> int:
         """p, or 0 for an instantaneous scheme (the value reported in metrics)."""
         return self.preview if self.info.preview else 0
 
     @property
+    def previewed(self) -> int:
+        """N, the previewed steps (0 for an instantaneous scheme)."""
+        return self.preview_steps if self.info.preview else 0
+
+    @property
     def horizon(self) -> float:
-        """T = p T_s, the preview time (0 for an instantaneous scheme)."""
-        return self.preview_steps * self.ts
+        """T = p T_s, the preview time of one previewed step (0 for an instantaneous scheme)."""
+        return self.window_steps * self.ts
 
     @property
     def preview_name(self) -> int | str:
         """p (0 for an instantaneous scheme), or the window policy's name when p changes."""
         if self.window is not None and self.info.preview:
             return self.window.name
-        return self.preview_steps
+        return self.window_steps
 
     def window_at(self, robot: Robot, q: Array, qd: Array, t_left: float, accel: float) -> int:
         """p_k at the state (q_k, q̇_k), with T_f − t_k = t_left (p for a fixed window)."""
         if self.window is None or not self.info.preview:
-            return self.preview_steps
+            return self.window_steps
         return self.window.choose(robot, q, qd, t_left, accel, self.ts)
 
     def label(self) -> str:
@@ -130,6 +156,8 @@ class Scheme:
             parts.append(f"p={self.window.name}")
         elif self.info.preview and self.preview != 100:
             parts.append(f"p={self.preview}")
+        if self.previewed > 1:
+            parts.append(f"N={self.preview_steps}")
         if self.damping:
             parts.append(f"D={self.damping:g}I")
         if self.gravity_compensation:
@@ -159,7 +187,8 @@ class Scheme:
         self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None
     ) -> LQProblem:
         """The substitutions (Q, r, A, b) of this scheme at the state (q_k, q̇_k), with the window
-        p_k = p (default: the scheme's own p); ref.xdd_preview must be ẍ_d(t_k + p_k T_s)."""
+        p_k = p (default: the scheme's own p); ref.xdd_preview must be ẍ_d(t_k + j p_k T_s) for
+        j = 1 … N (N × m, or m for N = 1; `Task.reference(t_k, T, N)`)."""
         d, weighting = self.damping, self.info.weighting
         span = self.torque_span(robot)
 
@@ -175,18 +204,29 @@ class Scheme:
         if not self.info.preview:
             Q, r = torque_objective([TorqueStage(M, e0, W(M), omega_k)])
             return LQProblem(Q, r, J, b_k)
-        n, T = robot.n, (self.preview_steps if p is None else p) * self.ts
-        q_plus = q + qd * T
-        Mp, Jp = robot.M(q_plus), robot.J(q_plus)
-        Sdp = robot.S(q_plus, qd) + d * Mp
-        hp = (Jp - J) @ qd / T
-        zeros = np.zeros_like(J)
-        A = np.block([[J, zeros], [Jp - J, Jp]])
-        b = np.concatenate((b_k, ref.xdd_preview - hp))
-        stage0 = TorqueStage(np.hstack((M, np.zeros((n, n)))), e0, W(M), omega_k)
-        stage1 = TorqueStage(np.hstack((T * Sdp, Mp)), Sdp @ qd + gamma * robot.g(q_plus), W(Mp), omega_k1)
-        Q, r = torque_objective([stage0, stage1])
-        return LQProblem(Q, r, A, b)
+        n, N = robot.n, self.preview_steps
+        T = (self.window_steps if p is None else p) * self.ts
+        ahead = np.reshape(ref.xdd_preview, (N, -1))  # ẍ_d(t_k + j T), j = 1 … N
+        m = J.shape[0]
+        A = np.zeros(((N + 1) * m, (N + 1) * n))
+        A[:m, :n] = J
+        b = [b_k]
+        stages = [TorqueStage(np.hstack((M, np.zeros((n, N * n)))), e0, W(M), omega_k)]
+        J_prev = J
+        for j in range(1, N + 1):
+            q_j = q + qd * (j * T)
+            M_j, J_j = robot.M(q_j), robot.J(q_j)
+            Sd_j = robot.S(q_j, qd) + d * M_j
+            dJ = J_j - J_prev
+            rows = slice(j * m, (j + 1) * m)
+            A[rows, : j * n] = np.tile(dJ, j)
+            A[rows, j * n : (j + 1) * n] = J_j
+            b.append(ahead[j - 1] - dJ @ qd / T)
+            Phi = np.hstack((np.tile(T * Sd_j, j), M_j, np.zeros((n, (N - j) * n))))
+            stages.append(TorqueStage(Phi, Sd_j @ qd + gamma * robot.g(q_j), W(M_j), omega_k1))
+            J_prev = J_j
+        Q, r = torque_objective(stages)
+        return LQProblem(Q, r, A, np.concatenate(b))
 
     def step(self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """q̈_k from the general solution, and the real torque τ_k = M q̈_k + S q̇_k + g."""

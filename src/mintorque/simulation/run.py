@@ -19,9 +19,9 @@ OPTIMUM = "OPT"
 
 @dataclass(frozen=True)
 class Origin:
-    """What produced a run: a scheme (its method, W, damping d and window p) or the
-    whole-trajectory optimum (`method = "OPT"`, rest-to-rest or not), the plant that integrated
-    it, and whether the torque limits were enforced. `label` names it in figures."""
+    """What produced a run: a scheme (its method, W, damping d, window p and previewed steps N)
+    or the whole-trajectory optimum (`method = "OPT"`, rest-to-rest or not), the plant that
+    integrated it, and whether the torque limits were enforced. `label` names it in figures."""
 
     method: str
     weighting: Weighting
@@ -32,13 +32,23 @@ class Origin:
     bounded: bool = False
     rest: bool = False
     label: str = ""
+    #: N, the previewed steps (0 for an instantaneous scheme and the optimum)
+    preview_steps: int = 0
 
     @classmethod
     def of(cls, scheme: Scheme, plant: str = "ideal", bounded: bool = False) -> Origin:
         """The origin of a run of `scheme`."""
         w = scheme.info.weighting
         return cls(
-            scheme.method, w, scheme.damping, scheme.preview_name, plant, bounded, False, scheme.label()
+            scheme.method,
+            w,
+            scheme.damping,
+            scheme.preview_name,
+            plant,
+            bounded,
+            False,
+            scheme.label(),
+            scheme.previewed,
         )
 
     @classmethod

@@ -125,6 +125,7 @@ def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
         method=[x.method for x in s],
         damping=np.asarray([x.damping for x in s]),
         preview=np.asarray([x.preview for x in s]),
+        preview_steps=np.asarray([x.preview_steps for x in s]),
         weights=np.asarray([x.weights for x in s]),
         kp=np.asarray([x.kp for x in s]),
         kd=np.asarray([x.kd for x in s]),

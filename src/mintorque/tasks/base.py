@@ -49,10 +49,11 @@ class Task(ABC):
         x, xd, xdd = self.desired_many(np.array([float(t)]))
         return x[0], xd[0], xdd[0]
 
-    def reference(self, t: float, T: float = 0.0) -> TaskReference:
-        """What a scheme needs at t_k: x_d, ẋ_d, ẍ_d at t_k and ẍ_d at t_k + T."""
-        x, xd, xdd = self.desired_many(np.array([float(t), float(t) + float(T)]))
-        return TaskReference(x[0], xd[0], xdd[0], xdd[1])
+    def reference(self, t: float, T: float = 0.0, steps: int = 1) -> TaskReference:
+        """What a scheme needs at t_k: x_d, ẋ_d, ẍ_d at t_k and ẍ_d at t_k + T (`steps` = N > 1:
+        at t_k + j T, j = 1 … N, as N rows)."""
+        x, xd, xdd = self.desired_many(float(t) + float(T) * np.arange(steps + 1))
+        return TaskReference(x[0], xd[0], xdd[0], xdd[1] if steps == 1 else xdd[1:])
 
     @property
     def end(self) -> Array:

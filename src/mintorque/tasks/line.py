@@ -149,10 +149,13 @@ class LineTask(Task):
         u, x0 = np.asarray(self.direction), np.asarray(self.x0)
         return x0 + profile[:, :1] * u, profile[:, 1:2] * u, profile[:, 2:3] * u
 
-    def reference(self, t: float, T: float = 0.0) -> TaskReference:
-        """What a scheme needs at t_k: x_d, ẋ_d, ẍ_d at t_k and ẍ_d at t_k + T."""
+    def reference(self, t: float, T: float = 0.0, steps: int = 1) -> TaskReference:
+        """What a scheme needs at t_k: x_d, ẋ_d, ẍ_d at t_k and ẍ_d at t_k + T (`steps` = N > 1:
+        at t_k + j T, j = 1 … N, as N rows)."""
         x, xd, xdd = self.desired(t)
-        return TaskReference(x, xd, xdd, self.desired(t + T)[2])
+        if steps == 1:
+            return TaskReference(x, xd, xdd, self.desired(t + T)[2])
+        return TaskReference(x, xd, xdd, np.array([self.desired(t + j * T)[2] for j in range(1, steps + 1)]))
 
     def check_reachable(self, robot: Robot, samples: int = REACH_SAMPLES) -> None:
         """Raise WorkspaceError, saying where, if the line leaves the reachable workspace."""
