@@ -1,0 +1,563 @@
+"""A receding-horizon controller between the local schemes and the whole-trajectory optimum.
+
+Every m control samples, at the solve time t_s and from the measured state (q_0, q̇_0), it plans
+H knots Δ apart: the joint accelerations U = (u_0 … u_{H−1}), each held over its Δ, with the states
+of the exact double integrator (linear in U, so they are not variables: the problem is condensed)
+
+    q_{j+1} = q_j + Δ q̇_j + ½ Δ² u_j,        q̇_{j+1} = q̇_j + Δ u_j,
+
+and solves
+
+    min_U  Σ_j Δ ‖τ_j − τ_D,j‖²_{W_j},     τ_j = M(q_j) u_j + S(q_j, q̇_j) q̇_j + γ g(q_j),
+                                          τ_D,j = −d M(q_j) q̇_j,
+    s.t.   J(q_j) u_j + h(q_j, q̇_j) = ẍ_d(t_j) + K_D (ẋ_d(t_j) − J(q_j) q̇_j) + K_P e(q_j, x_d(t_j)),
+
+t_j = t_s + j Δ (past the task's end x_d holds, ẋ_d = ẍ_d = 0), γ = 0 with gravity compensation
+(else 1), W_j = I, M(q̄_j)⁻¹ or M(q̄_j)⁻² frozen at the linearisation point q̄_j. With the
+terminal condition "rest", once the horizon reaches the task's end (t_s + H Δ ≥ T_f) the
+self-motion must have stopped at the knot r where the task ends (the first knot with t_r ≥ T_f,
+at least 1 and at most H): q̇_r has no component in the null space of J(q_r) (SPEC's rest-to-rest
+condition; q̇_r = 0 itself is never forced). It is written as the n − m rows
+
+    Z̄ᵀ (q̇_r − J(q_r)ᵀ (J(q_r) J(q_r)ᵀ)⁻¹ J(q_r) q̇_r) = 0,
+
+Z̄ an orthonormal basis of the null space of J(q̄_r) at the linearisation point: the projection
+inside is differentiated exactly (so a converged plan is a KKT point of the true problem), and Z̄
+only picks n − m independent rows of it (near q̄_r the set is exactly "no self-motion"). Optionally
+|τ_j,i| ≤ τmax_i at every knot (the real torque, τ with γ = 1).
+
+Solution: Gauss–Newton SQP. With W_j = G_jᵀ G_j (G = I; L⁻¹ for M = L Lᵀ; M⁻¹) the stacked
+residual R(U) = (√Δ G_j (τ_j − τ_D,j))_j and the constraints C(U) are linearised about the current
+plan Ū by one expanded CasADi function (R̄, J_R, C̄, J_C of U and the parameters (q_0, q̇_0, the
+references at the knots), `ca.jacobian` of one SX expression; G_j is applied in NumPy, frozen),
+and the step δ solves the equality-constrained least-squares QP
+
+    min_δ ½ ‖R̄ + J_R δ‖²   s.t.   J_C δ = −C̄.
+
+How the QP is solved: J_R is square (H n residuals in H n unknowns) and invertible (block lower
+triangular, diagonal blocks √Δ G_j M(q_j)), so with y = R̄ + J_R δ the QP is the minimum-norm
+problem min ½ ‖y‖² s.t. B y = c, B = J_C J_R⁻¹, c = B R̄ − C̄, solved by one LU factorisation of
+J_R and a thin QR factorisation Bᵀ = Q T: y = Q T⁻ᵀ c, δ = J_R⁻¹ (y − R̄), and the constraints'
+multipliers λ = −T⁻¹ T⁻ᵀ c (stationarity J_Rᵀ y + J_Cᵀ λ = 0). This range-space method works on
+J_R and B themselves, never on the normal matrix J_Rᵀ J_R of the KKT system (whose condition number
+is the square of J_R's: M⁻² weights make J_R badly scaled), and costs O((Hn)³) like a dense KKT
+solve, on a system of H n rather than H n + rows unknowns. With torque bounds the same QP, plus the
+linearised torque rows, goes to ProxSuite's dense solver (hessian J_Rᵀ J_R), unless the
+unbounded step already keeps them.
+
+Warm start: the previous plan shifted by the knots elapsed since it was made, its last knot
+repeated. The first solve runs `first_iterations` SQP iterations, later ones `iterations`.
+
+Control at every sample k (T_s): u the plan's knot that t_k falls in, corrected to the sample's own
+task constraint with the schemes' feedback b_k (`Scheme.task_rhs`):
+
+    q̈_k = u + M⁻¹ Jᵀ (J M⁻¹ Jᵀ)⁻¹ (b_k − J u),     τ_k = M q̈_k + S q̇_k + g
+
+(the minimum change of u in the metric M). With torque bounds, a q̈_k whose torque leaves the
+limits is replaced by the QP min ½ (q̈ − u)ᵀ M (q̈ − u) s.t. J q̈ = b_k, |M q̈ + n| ≤ τmax
+(ProxSuite); if that is infeasible the task constraint is relaxed (penalised) and the step is
+reported relaxed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from mintorque.exceptions import ConfigError
+from mintorque.optimum.chain_model import error_parameters, symbolic_model
+from mintorque.optimum.model import SymbolicArm
+from mintorque.robots.base import Array, Robot
+from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme, Step
+from mintorque.simulation.loop import simulate
+from mintorque.simulation.plants import Plant
+from mintorque.simulation.run import Origin, Run
+from mintorque.tasks.base import Task
+from mintorque.tasks.reference import TaskReference
+
+#: the method of a receding-horizon run
+RECEDING = "RH"
+#: most knots a horizon may have (the QP is dense, O((H n)³))
+MAX_KNOTS = 200
+#: most SQP iterations per solve
+MAX_ITERATIONS = 1000
+#: accuracy asked of ProxSuite
+QP_EPS = 1e-10
+#: weight of a relaxed task constraint, relative to the largest entry of M
+SLACK_WEIGHT = 1e4
+TERMINALS = ("free", "rest")
+
+
+@dataclass(frozen=True)
+class RecedingHorizon:
+    """The receding-horizon controller's settings: W (`weighting`), H = `knots` knots Δ = `spacing`
+    seconds apart, a new plan every `resolve_every` control samples (default round(Δ / T_s)),
+    `iterations` Gauss–Newton SQP iterations per solve (`first_iterations` for the first), the
+    `terminal` condition "free" or "rest", damping d (the torque measured from τ_D = −d M q̇),
+    K_P = kp I, K_D = kd I, T_s = ts, `gravity_compensation` (the objective measures τ − g) and
+    `torque_bounds` (|τ_j,i| ≤ τmax_i at every knot and every sample, the robot's torque limits)."""
+
+    weighting: Weighting = Weighting.I
+    knots: int = 20
+    spacing: float = 0.025
+    resolve_every: int | None = None
+    iterations: int = 1
+    first_iterations: int = 10
+    terminal: str = "free"
+    damping: float = 0.0
+    kp: float = SEED_KP
+    kd: float = SEED_KD
+    ts: float = SEED_TS
+    gravity_compensation: bool = False
+    torque_bounds: bool = False
+
+    def __post_init__(self) -> None:
+        weighting = self.weighting
+        if isinstance(weighting, str):
+            try:
+                weighting = Weighting.parse(weighting)
+            except ValueError as error:
+                raise ConfigError(f"receding.weighting: {error}") from None
+        if weighting not in (Weighting.I, Weighting.Minv, Weighting.Minv2):
+            raise ConfigError(f"receding.weighting: must be I, Minv or Minv2, got {self.weighting!r}")
+        object.__setattr__(self, "weighting", weighting)
+        for name in ("spacing", "damping", "kp", "kd", "ts"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ConfigError(f"receding.{name}: must be a finite number, got {value!r}")
+            positive = name in ("spacing", "ts")
+            if value < 0 or (positive and value == 0):
+                raise ConfigError(
+                    f"receding.{name}: must be {'positive' if positive else 'non-negative'}, got {value}"
+                )
+            object.__setattr__(self, name, float(value))
+        if self.spacing < self.ts * (1 - 1e-9):
+            raise ConfigError(f"receding.spacing: must be at least ts = {self.ts:g} s, got {self.spacing:g}")
+        _integer("knots", self.knots, 2, MAX_KNOTS)
+        _integer("iterations", self.iterations, 1, MAX_ITERATIONS)
+        _integer("first_iterations", self.first_iterations, 1, MAX_ITERATIONS)
+        every = max(1, round(self.spacing / self.ts)) if self.resolve_every is None else self.resolve_every
+        _integer("resolve_every", every, 1, 10**9)
+        object.__setattr__(self, "resolve_every", int(every))
+        if int(every) * self.ts > self.knots * self.spacing * (1 + 1e-9):
+            raise ConfigError(
+                f"receding.resolve_every: {every} samples outlast the horizon of {self.knots} × "
+                f"{self.spacing * 1e3:g} ms"
+            )
+        if self.terminal not in TERMINALS:
+            raise ConfigError(f"receding.terminal: must be 'free' or 'rest', got {self.terminal!r}")
+        for name in ("gravity_compensation", "torque_bounds"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"receding.{name}: must be true or false, got {getattr(self, name)!r}")
+
+    @property
+    def every(self) -> int:
+        """m, the control samples between two solves."""
+        return int(self.resolve_every)  # type: ignore[arg-type]
+
+    @property
+    def rest(self) -> bool:
+        return self.terminal == "rest"
+
+    def scheme(self) -> Scheme:
+        """The instantaneous scheme of the same gains, sample time and compensation: its
+        `task_rhs` is the b_k of the correction, and the closed loop runs through it."""
+        method = {Weighting.I: "MTN", Weighting.Minv: "MTIWN", Weighting.Minv2: "MTSIWN"}[self.weighting]
+        return Scheme(
+            method,
+            damping=self.damping,
+            kp=self.kp,
+            kd=self.kd,
+            ts=self.ts,
+            gravity_compensation=self.gravity_compensation,
+        )
+
+    def label(self) -> str:
+        """E.g. 'RH W=M⁻¹ H=20×25ms rest'."""
+        parts = [RECEDING, f"W={self.weighting.label}", f"H={self.knots}×{self.spacing * 1e3:g}ms"]
+        if self.every != max(1, round(self.spacing / self.ts)):
+            parts.append(f"m={self.every}")
+        if self.iterations != 1:
+            parts.append(f"it={self.iterations}")
+        parts.append(self.terminal)
+        if self.damping:
+            parts.append(f"D={self.damping:g}I")
+        if self.gravity_compensation:
+            parts.append("τ−g")
+        if self.torque_bounds:
+            parts.append("bounded")
+        return " ".join(parts)
+
+    def origin(self, plant: str = "ideal") -> Origin:
+        return Origin(
+            RECEDING,
+            self.weighting,
+            self.damping,
+            self.knots,
+            plant,
+            self.torque_bounds,
+            self.rest,
+            self.label(),
+        )
+
+
+def _integer(name: str, value: Any, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not low <= value <= high:
+        raise ConfigError(f"receding.{name}: must be an integer from {low} to {high}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Linearization:
+    """R̄, J_R, C̄, J_C of a horizon about a plan Ū (C̄ with the rest rows when they apply), the
+    knot states q_j, q̇_j (j = 0 … H, rows), and with torque bounds the real torques τ_j (H n) and
+    their Jacobian."""
+
+    R: Array
+    JR: Array
+    C: Array
+    JC: Array
+    q: Array
+    qd: Array
+    tau: Array | None = None
+    Jtau: Array | None = None
+
+    @property
+    def cost(self) -> float:
+        """Σ_j Δ ‖τ_j − τ_D,j‖²_{W_j} = ‖R̄‖² (W frozen at Ū)."""
+        return float(self.R @ self.R)
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """The step δ and the multipliers λ of the constraints (J_Rᵀ (R̄ + J_R δ) + J_Cᵀ λ = 0)."""
+
+    delta: Array
+    multipliers: Array
+    bounded: bool = False
+
+
+def solve_qp(lin: Linearization) -> QPSolution:
+    """min ½ ‖R̄ + J_R δ‖² s.t. J_C δ = −C̄ by the range-space method of the module docstring."""
+    lu = scipy.linalg.lu_factor(lin.JR)
+    B = scipy.linalg.lu_solve(lu, lin.JC.T, trans=1).T  # J_C J_R⁻¹
+    c = B @ lin.R - lin.C
+    Q, T = np.linalg.qr(B.T)
+    w = scipy.linalg.solve_triangular(T, c, trans="T")  # T⁻ᵀ c
+    y = Q @ w
+    delta = scipy.linalg.lu_solve(lu, y - lin.R)
+    multipliers = -scipy.linalg.solve_triangular(T, w)
+    return QPSolution(delta, multipliers)
+
+
+class HorizonProblem:
+    """The horizon problem of a `RecedingHorizon` on a robot and task: the CasADi linearisation,
+    built once, and the SQP solve."""
+
+    def __init__(self, robot: Robot, task: Task, controller: RecedingHorizon) -> None:
+        if controller.torque_bounds:
+            limits = robot.torque_limits
+            if limits is None or len(limits) != robot.n or not all(math.isfinite(v) for v in limits):
+                raise ConfigError("receding.torque_bounds: needs robot.torque_limits, a finite limit per joint")
+            self.limits: Array | None = np.asarray(limits, dtype=float)
+        else:
+            self.limits = None
+        try:
+            self.model: SymbolicArm = symbolic_model(robot)
+        except TypeError as error:
+            raise ConfigError(f"receding: {error}") from None
+        self.robot, self.task, self.controller = robot, task, controller
+        self.n, self.m, self.H = robot.n, robot.m, controller.knots
+        if self.m >= self.n and controller.rest:
+            raise ConfigError("receding.terminal: 'rest' needs a redundant arm (more joints than task rows)")
+        self._qps: dict[tuple[int, int], Any] = {}
+        self.function = self._build()
+
+    def _build(self) -> ca.Function:
+        c, model = self.controller, self.model
+        n, m, H, dt = self.n, self.m, self.H, c.spacing
+        U = ca.SX.sym("U", n, H)
+        q0, qd0 = ca.SX.sym("q0", n), ca.SX.sym("qd0", n)
+        X = ca.SX.sym("x_d", model.error.size1_in(1), H)
+        XD, XDD = ca.SX.sym("xd_d", m, H), ca.SX.sym("xdd_d", m, H)
+        select = ca.SX.sym("select", H + 1)  # one-hot: the knot of the rest condition
+        Z = ca.SX.sym("Z", n, max(n - m, 0))
+        gamma = 0.0 if c.gravity_compensation else 1.0
+        q, qd = [q0], [qd0]
+        residual, constraint, torque = [], [], []
+        for j in range(H):
+            u = U[:, j]
+            M, Sqd, g = model.M(q[j]), model.Sqd(q[j], qd[j]), model.g(q[j])
+            J = model.J(q[j])
+            residual.append(M @ (u + c.damping * qd[j]) + Sqd + gamma * g)
+            b = XDD[:, j] + c.kd * (XD[:, j] - J @ qd[j]) + c.kp * model.error(q[j], X[:, j])
+            constraint.append(J @ u + model.h(q[j], qd[j]) - b)
+            torque.append(M @ u + Sqd + g)
+            q.append(q[j] + dt * qd[j] + 0.5 * dt**2 * u)
+            qd.append(qd[j] + dt * u)
+        Q, Qd = ca.horzcat(*q), ca.horzcat(*qd)
+        qr, qdr = Q @ select, Qd @ select
+        Jr = model.J(qr)
+        rest = Z.T @ (qdr - Jr.T @ ca.solve(Jr @ Jr.T, Jr @ qdr))
+        u = ca.vec(U)
+        r, C = ca.vertcat(*residual), ca.vertcat(*constraint)
+        outputs = [r, ca.jacobian(r, u), C, ca.jacobian(C, u), rest, ca.jacobian(rest, u), Q, Qd]
+        names = ["r", "Jr", "C", "JC", "rest", "Jrest", "q", "qd"]
+        if self.limits is not None:
+            tau = ca.vertcat(*torque)
+            outputs += [tau, ca.jacobian(tau, u)]
+            names += ["tau", "Jtau"]
+        inputs = [u, q0, qd0, X, XD, XDD, select, Z]
+        f = ca.Function(
+            "linearize", inputs, outputs, ["U", "q0", "qd0", "x_d", "xd_d", "xdd_d", "select", "Z"], names
+        )
+        return f.expand()
+
+    def knot_times(self, t_s: float) -> Array:
+        return t_s + np.arange(self.H) * self.controller.spacing
+
+    def rest_knot(self, t_s: float) -> int | None:
+        """r, the knot of the rest condition at the solve time t_s (None: not yet, or 'free')."""
+        c = self.controller
+        T_f = self.task.duration
+        if not c.rest or t_s + self.H * c.spacing < T_f - 1e-12:
+            return None
+        return int(min(max(math.ceil((T_f - t_s) / c.spacing - 1e-9), 1), self.H))
+
+    def references(self, t_s: float) -> tuple[Array, Array, Array]:
+        """The error parameters, ẋ_d and ẍ_d at the knots, as the function takes them (columns)."""
+        x, xd, xdd = self.task.desired_many(self.knot_times(t_s))
+        return error_parameters(self.robot, x).T, xd.T, xdd.T
+
+    def linearize(
+        self,
+        U: Array,
+        q0: Array,
+        qd0: Array,
+        t_s: float,
+        references: tuple[Array, Array, Array] | None = None,
+        rest_knot: int | None = -1,
+        Zbar: Array | None = None,
+    ) -> Linearization:
+        """R̄, J_R, C̄, J_C about the plan U (H × n) from (q_0, q̇_0) at the solve time t_s; the
+        rest rows when `rest_knot` (default: `rest_knot(t_s)`) is not None, Z̄ made at Ū unless
+        given."""
+        n, H, dt = self.n, self.H, self.controller.spacing
+        refs = self.references(t_s) if references is None else references
+        knot = self.rest_knot(t_s) if rest_knot == -1 else rest_knot
+        select = np.zeros(H + 1)
+        Z = np.zeros((n, max(n - self.m, 0)))
+        if knot is not None:
+            select[knot] = 1.0
+            if Zbar is None:
+                q_knot = _states(U, q0, qd0, dt)[0][knot]
+                Z = scipy.linalg.null_space(self.robot.J(q_knot))
+                if Z.shape[1] != n - self.m:
+                    raise np.linalg.LinAlgError("the task Jacobian lost rank at the rest knot")
+            else:
+                Z = Zbar
+        out = self.function(np.ravel(U), q0, qd0, *refs, select, Z)
+        r, Jr, C, JC, rest, Jrest, Q, Qd = (np.asarray(v) for v in out[:8])
+        r = r.ravel()
+        q, qd = Q.T, Qd.T
+        R, JR = self._weigh(q[:H], r, Jr)
+        C = C.ravel()
+        if knot is not None:
+            C, JC = np.concatenate((C, rest.ravel())), np.vstack((JC, Jrest))
+        tau = Jtau = None
+        if self.limits is not None:
+            tau, Jtau = np.asarray(out[8]).ravel(), np.asarray(out[9])
+        return Linearization(R, JR, C, JC, q, qd, tau, Jtau)
+
+    def _weigh(self, q: Array, r: Array, Jr: Array) -> tuple[Array, Array]:
+        """R = √Δ G_j r_j and J_R = √Δ G_j ∂r_j/∂U, G_j frozen at the knots q_j."""
+        n, H = self.n, self.H
+        scale = math.sqrt(self.controller.spacing)
+        w = self.controller.weighting
+        if w is Weighting.I:
+            return scale * r, scale * Jr
+        stacked = np.concatenate((r.reshape(H, n, 1), Jr.reshape(H, n, H * n)), axis=2)
+        Ms = np.array([self.robot.M(q_j) for q_j in q])
+        if w is Weighting.Minv:  # G = L⁻¹, M = L Lᵀ
+            L = np.linalg.cholesky(Ms)
+            weighted = np.array([scipy.linalg.solve_triangular(L[j], stacked[j], lower=True) for j in range(H)])
+        else:  # G = M⁻¹
+            weighted = np.linalg.solve(Ms, stacked)
+        return scale * weighted[:, :, 0].ravel(), scale * weighted[:, :, 1:].reshape(H * n, H * n)
+
+    def step(self, lin: Linearization) -> QPSolution:
+        """The SQP step at a linearisation: the range-space solve, or with torque bounds, when
+        the linearised torques of that step leave the limits, ProxSuite's dense QP."""
+        sol = solve_qp(lin)
+        if self.limits is None or lin.tau is None or lin.Jtau is None:
+            return sol
+        limits = np.tile(self.limits, self.H)
+        tau = lin.tau + lin.Jtau @ sol.delta
+        if np.all(np.abs(tau) <= limits):
+            return sol
+        from proxsuite import proxqp
+
+        nz, neq, nin = lin.JR.shape[1], lin.JC.shape[0], lin.Jtau.shape[0]
+        key = (neq, nin)
+        if key not in self._qps:
+            qp = proxqp.dense.QP(nz, neq, nin)
+            qp.settings.eps_abs = QP_EPS
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = 10_000
+            qp.settings.verbose = False
+            qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
+            self._qps[key] = qp
+        qp = self._qps[key]
+        Hq, g = lin.JR.T @ lin.JR, lin.JR.T @ lin.R
+        qp.init(Hq, g, lin.JC, -lin.C, lin.Jtau, -limits - lin.tau, limits - lin.tau)
+        qp.solve()
+        if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            return sol  # the linearised bounds cannot hold with the task: keep the task
+        return QPSolution(np.array(qp.results.x), np.array(qp.results.y), True)
+
+    def solve(
+        self, U: Array, q0: Array, qd0: Array, t_s: float, iterations: int
+    ) -> tuple[Array, Linearization]:
+        """`iterations` full Gauss–Newton SQP steps from the plan U (H × n); the new plan and the
+        last linearisation (about the plan before the last step)."""
+        refs = self.references(t_s)
+        knot = self.rest_knot(t_s)
+        U = np.array(U, dtype=float)
+        lin = None
+        for _ in range(iterations):
+            lin = self.linearize(U, q0, qd0, t_s, refs, knot)
+            U = U + self.step(lin).delta.reshape(self.H, self.n)
+        assert lin is not None
+        return U, lin
+
+
+def _states(U: Array, q0: Array, qd0: Array, dt: float) -> tuple[Array, Array]:
+    """The knot states q_j, q̇_j (j = 0 … H) of the double integrator, in NumPy."""
+    q, qd = [np.asarray(q0, dtype=float)], [np.asarray(qd0, dtype=float)]
+    for u in np.asarray(U).reshape(-1, len(q[0])):
+        q.append(q[-1] + dt * qd[-1] + 0.5 * dt**2 * u)
+        qd.append(qd[-1] + dt * u)
+    return np.array(q), np.array(qd)
+
+
+@dataclass(frozen=True)
+class RecedingStep(Step):
+    """A control step: q̈, τ, and whether a torque bound made the task give way (`relaxed`)."""
+
+    relaxed: bool = False
+
+
+@dataclass
+class RecedingController:
+    """The closed loop's stepper: called once per sample with (q, q̇, ref) in order (sample k at
+    t_k = k T_s), it re-plans every m samples and returns the corrected knot's q̈_k and τ_k."""
+
+    robot: Robot
+    task: Task
+    controller: RecedingHorizon
+    problem: HorizonProblem = field(init=False)
+    scheme: Scheme = field(init=False)
+    k: int = field(default=0, init=False)
+    plan: Array | None = field(default=None, init=False)
+    solved_at: int = field(default=0, init=False)
+    solves: int = field(default=0, init=False)
+    solve_time: float = field(default=0.0, init=False)
+    _qp: Any = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.problem = HorizonProblem(self.robot, self.task, self.controller)
+        self.scheme = self.controller.scheme()
+
+    def _replan(self, q: Array, qd: Array) -> None:
+        c = self.controller
+        n, H = self.robot.n, c.knots
+        t_s = self.k * c.ts
+        if self.plan is None:
+            U, iterations = np.zeros((H, n)), c.first_iterations
+        else:
+            shift = min(round((self.k - self.solved_at) * c.ts / c.spacing), H)
+            U = np.vstack((self.plan[shift:], np.repeat(self.plan[-1:], shift, axis=0)))
+            iterations = c.iterations
+        started = time.perf_counter()
+        self.plan, _ = self.problem.solve(U, q, qd, t_s, iterations)
+        self.solve_time += time.perf_counter() - started
+        self.solved_at, self.solves = self.k, self.solves + 1
+
+    def __call__(self, q: Array, qd: Array, ref: TaskReference) -> RecedingStep:
+        c = self.controller
+        if self.plan is None or self.k - self.solved_at >= c.every:
+            self._replan(q, qd)
+        assert self.plan is not None
+        j = min(int((self.k - self.solved_at) * c.ts / c.spacing + 1e-9), c.knots - 1)
+        u = self.plan[j]
+        self.k += 1
+        robot = self.robot
+        M, J = robot.M(q), robot.J(q)
+        b = self.scheme.task_rhs(robot, q, qd, ref)
+        MinvJT = np.linalg.solve(M, J.T)
+        qdd = u + MinvJT @ np.linalg.solve(J @ MinvJT, b - J @ u)
+        n_k = robot.n_vec(q, qd)
+        tau = M @ qdd + n_k
+        limits = self.problem.limits
+        if limits is None or np.all(np.abs(tau) <= limits):
+            return RecedingStep(qdd, tau)
+        return self._bounded(M, J, b, n_k, u, limits)
+
+    def _bounded(self, M: Array, J: Array, b: Array, n_k: Array, u: Array, limits: Array) -> RecedingStep:
+        """min ½ (q̈ − u)ᵀ M (q̈ − u) s.t. J q̈ = b, |M q̈ + n| ≤ τmax; relaxed (½ ρ ‖J q̈ − b‖²
+        instead of J q̈ = b) when infeasible."""
+        from proxsuite import proxqp
+
+        n = len(u)
+        lo, hi = -limits - n_k, limits - n_k
+        for relaxed in (False, True):
+            if relaxed:
+                rho = SLACK_WEIGHT * max(1.0, float(np.abs(M).max()))
+                H, g = M + rho * J.T @ J, -M @ u - rho * J.T @ b
+                qp = proxqp.dense.QP(n, 0, n)
+                qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = QP_EPS, QP_EPS, False
+                qp.settings.max_iter = 10_000
+                qp.init(H, g, np.zeros((0, n)), np.zeros(0), M, lo, hi)
+            else:
+                qp = proxqp.dense.QP(n, len(b), n)
+                qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = QP_EPS, 0.0, False
+                qp.init(M, -M @ u, J, b, M, lo, hi)
+            qp.solve()
+            if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED:
+                qdd = np.array(qp.results.x)
+                return RecedingStep(qdd, M @ qdd + n_k, relaxed)
+        raise np.linalg.LinAlgError("the torque limits cannot hold at this state")
+
+
+def simulate_receding(
+    robot: Robot,
+    task: Task,
+    controller: RecedingHorizon,
+    q0: Array,
+    hold: float = 0.0,
+    progress: Callable[[int], None] | None = None,
+    plant: Plant | None = None,
+) -> Run:
+    """The closed loop of the receding-horizon `controller` on `robot` along `task` from rest at
+    q0 (samples k = 0 … N plus `hold`), through `mintorque.simulation.loop.simulate` with a
+    `RecedingController` as its stepper. The run's origin is method "RH"; its `scheme` is the
+    instantaneous scheme of the same W, gains and compensation (`RecedingHorizon.scheme`), and
+    its extra holds the solves, their time and the loop's wall time per sample."""
+    stepper = RecedingController(robot, task, controller)
+    started = time.perf_counter()
+    run = simulate(robot, task, stepper.scheme, q0, hold, progress, plant, stepper)
+    elapsed = time.perf_counter() - started
+    extra = {
+        **{k: v for k, v in run.extra.items() if not k.startswith("preview_")},
+        "solves": stepper.solves,
+        "solve_time": stepper.solve_time,
+        "step_time": elapsed / max(run.samples, 1),
+    }
+    return replace(run, origin=controller.origin(run.origin.plant), extra=extra)
