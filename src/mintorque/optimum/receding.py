@@ -94,6 +94,8 @@ QP_EPS = 1e-10
 #: weight of a relaxed task constraint, relative to the largest entry of M
 SLACK_WEIGHT = 1e4
 TERMINALS = ("free", "rest")
+#: the weight ω_j of a knot past the run's end (small, not zero: J_R stays invertible)
+OUTSIDE_WEIGHT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -261,11 +263,13 @@ class HorizonProblem:
     """The horizon problem of a `RecedingHorizon` on a robot and task: the CasADi linearisation,
     built once, and the SQP solve."""
 
-    def __init__(self, robot: Robot, task: Task, controller: RecedingHorizon) -> None:
+    def __init__(self, robot: Robot, task: Task, controller: RecedingHorizon, hold: float = 0.0) -> None:
         if controller.torque_bounds:
             limits = robot.torque_limits
             if limits is None or len(limits) != robot.n or not all(math.isfinite(v) for v in limits):
-                raise ConfigError("receding.torque_bounds: needs robot.torque_limits, a finite limit per joint")
+                raise ConfigError(
+                    "receding.torque_bounds: needs robot.torque_limits, a finite limit per joint"
+                )
             self.limits: Array | None = np.asarray(limits, dtype=float)
         else:
             self.limits = None
@@ -274,6 +278,8 @@ class HorizonProblem:
         except TypeError as error:
             raise ConfigError(f"receding: {error}") from None
         self.robot, self.task, self.controller = robot, task, controller
+        #: the run's last sample time, t_N = N T_s: the cost counts the knots up to it
+        self.end = (round(task.duration / controller.ts) + round(hold / controller.ts)) * controller.ts
         self.n, self.m, self.H = robot.n, robot.m, controller.knots
         if self.m >= self.n and controller.rest:
             raise ConfigError("receding.terminal: 'rest' needs a redundant arm (more joints than task rows)")
@@ -323,6 +329,13 @@ class HorizonProblem:
     def knot_times(self, t_s: float) -> Array:
         return t_s + np.arange(self.H) * self.controller.spacing
 
+    def knot_weights(self, t_s: float) -> Array:
+        """ω_j, the share of knot j's interval [t_j, t_j + Δ) inside the run (t ≤ t_N + T_s), at
+        least `OUTSIDE_WEIGHT`: the cost is Σ_j ω_j Δ ‖τ_j − τ_D,j‖²_W."""
+        c = self.controller
+        inside = (self.end + c.ts - self.knot_times(t_s)) / c.spacing
+        return np.clip(inside, OUTSIDE_WEIGHT, 1.0)
+
     def rest_knot(self, t_s: float) -> int | None:
         """r, the knot of the rest condition at the solve time t_s (None: not yet, or 'free')."""
         c = self.controller
@@ -353,12 +366,12 @@ class HorizonProblem:
         refs = self.references(t_s) if references is None else references
         knot = self.rest_knot(t_s) if rest_knot == -1 else rest_knot
         select = np.zeros(H + 1)
-        Z = np.zeros((n, max(n - self.m, 0)))
+        Z: Array = np.zeros((n, max(n - self.m, 0)))
         if knot is not None:
             select[knot] = 1.0
             if Zbar is None:
                 q_knot = _states(U, q0, qd0, dt)[0][knot]
-                Z = scipy.linalg.null_space(self.robot.J(q_knot))
+                Z = np.asarray(scipy.linalg.null_space(self.robot.J(q_knot)), dtype=float)
                 if Z.shape[1] != n - self.m:
                     raise np.linalg.LinAlgError("the task Jacobian lost rank at the rest knot")
             else:
@@ -367,7 +380,7 @@ class HorizonProblem:
         r, Jr, C, JC, rest, Jrest, Q, Qd = (np.asarray(v) for v in out[:8])
         r = r.ravel()
         q, qd = Q.T, Qd.T
-        R, JR = self._weigh(q[:H], r, Jr)
+        R, JR = self._weigh(q[:H], r, Jr, self.knot_weights(t_s))
         C = C.ravel()
         if knot is not None:
             C, JC = np.concatenate((C, rest.ravel())), np.vstack((JC, Jrest))
@@ -376,21 +389,23 @@ class HorizonProblem:
             tau, Jtau = np.asarray(out[8]).ravel(), np.asarray(out[9])
         return Linearization(R, JR, C, JC, q, qd, tau, Jtau)
 
-    def _weigh(self, q: Array, r: Array, Jr: Array) -> tuple[Array, Array]:
-        """R = √Δ G_j r_j and J_R = √Δ G_j ∂r_j/∂U, G_j frozen at the knots q_j."""
+    def _weigh(self, q: Array, r: Array, Jr: Array, omega: Array) -> tuple[Array, Array]:
+        """R = √(ω_j Δ) G_j r_j and J_R = √(ω_j Δ) G_j ∂r_j/∂U, G_j frozen at the knots q_j."""
         n, H = self.n, self.H
-        scale = math.sqrt(self.controller.spacing)
+        scale = np.repeat(np.sqrt(omega * self.controller.spacing), n)
         w = self.controller.weighting
         if w is Weighting.I:
-            return scale * r, scale * Jr
+            return scale * r, scale[:, None] * Jr
         stacked = np.concatenate((r.reshape(H, n, 1), Jr.reshape(H, n, H * n)), axis=2)
         Ms = np.array([self.robot.M(q_j) for q_j in q])
         if w is Weighting.Minv:  # G = L⁻¹, M = L Lᵀ
             L = np.linalg.cholesky(Ms)
-            weighted = np.array([scipy.linalg.solve_triangular(L[j], stacked[j], lower=True) for j in range(H)])
+            weighted = np.array(
+                [scipy.linalg.solve_triangular(L[j], stacked[j], lower=True) for j in range(H)]
+            )
         else:  # G = M⁻¹
             weighted = np.linalg.solve(Ms, stacked)
-        return scale * weighted[:, :, 0].ravel(), scale * weighted[:, :, 1:].reshape(H * n, H * n)
+        return scale * weighted[:, :, 0].ravel(), scale[:, None] * weighted[:, :, 1:].reshape(H * n, H * n)
 
     def step(self, lin: Linearization) -> QPSolution:
         """The SQP step at a linearisation: the range-space solve, or with torque bounds, when
@@ -462,6 +477,7 @@ class RecedingController:
     robot: Robot
     task: Task
     controller: RecedingHorizon
+    hold: float = 0.0
     problem: HorizonProblem = field(init=False)
     scheme: Scheme = field(init=False)
     k: int = field(default=0, init=False)
@@ -472,7 +488,7 @@ class RecedingController:
     _qp: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self.problem = HorizonProblem(self.robot, self.task, self.controller)
+        self.problem = HorizonProblem(self.robot, self.task, self.controller, self.hold)
         self.scheme = self.controller.scheme()
 
     def _replan(self, q: Array, qd: Array) -> None:
@@ -550,7 +566,7 @@ def simulate_receding(
     `RecedingController` as its stepper. The run's origin is method "RH"; its `scheme` is the
     instantaneous scheme of the same W, gains and compensation (`RecedingHorizon.scheme`), and
     its extra holds the solves, their time and the loop's wall time per sample."""
-    stepper = RecedingController(robot, task, controller)
+    stepper = RecedingController(robot, task, controller, hold)
     started = time.perf_counter()
     run = simulate(robot, task, stepper.scheme, q0, hold, progress, plant, stepper)
     elapsed = time.perf_counter() - started
