@@ -312,3 +312,22 @@ def test_converged_sqp_equals_ipopt_on_the_whole_short_path(terminal: str) -> No
     lin = p.linearize(U, Q0, np.zeros(3), 0.0)
     assert np.abs(lin.C).max() < 1e-9
     assert lin.cost == pytest.approx(ipopt_horizon(p, terminal == "rest"), rel=1e-6)
+
+
+@pytest.mark.slow  # a second or more
+def test_closed_loop_on_the_panda_pose_task() -> None:
+    from mintorque.experiment import build, parse_config
+
+    config = {
+        "robot": {"model": "panda", "space": "pose"},
+        "task": {"path": "line", "direction": [0.0, 1.0, 0.0], "length": 0.1, "accel": 1.0},
+        "control": {"method": "MBP"},
+    }
+    e = build(parse_config(config), name="panda")
+    controller = RecedingHorizon(knots=6, spacing=0.05, terminal="rest", gravity_compensation=True)
+    run = simulate_receding(e.robot, e.task, controller, e.q0)
+    metrics = run.metrics()
+    assert not metrics["diverged"]
+    assert metrics["peak_tracking_error"] < 1e-3
+    assert run.orientation_error is not None and run.orientation_error.max() < 1e-3
+    assert metrics["final_joint_speed"] < 0.05

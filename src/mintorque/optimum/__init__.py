@@ -4,11 +4,13 @@
     and J_k q̈_k = b_k at every sample (the local schemes' own constraint, feedback included).
 
 See :mod:`mintorque.optimum.trajectory` for the transcription, :mod:`mintorque.optimum.model` for
-the planar arm's model in CasADi symbols and :mod:`mintorque.optimum.chain_model` for a URDF arm's.
+the planar arm's model in CasADi symbols and :mod:`mintorque.optimum.chain_model` for a URDF arm's;
+:mod:`mintorque.optimum.receding` plans over a receding horizon of the same problem instead.
 """
 
 from mintorque.optimum.chain_model import symbolic_chain, symbolic_model
 from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
+from mintorque.optimum.receding import RecedingHorizon, simulate_receding
 from mintorque.optimum.trajectory import (
     CONVERGED,
     FEASIBILITY_TOL,
@@ -35,6 +37,7 @@ __all__ = [
     "InitialGuess",
     "OptimumError",
     "OptimumResult",
+    "RecedingHorizon",
     "SymbolicArm",
     "TrajectoryNLP",
     "TrajectoryProblem",
@@ -42,6 +45,7 @@ __all__ = [
     "multistart",
     "residuals",
     "run_cost",
+    "simulate_receding",
     "solve",
     "symbolic_arm",
     "symbolic_chain",
