@@ -8,12 +8,15 @@ of the exact double integrator (linear in U, so they are not variables: the prob
 
 and solves
 
-    min_U  Σ_j Δ ‖τ_j − τ_D,j‖²_{W_j},     τ_j = M(q_j) u_j + S(q_j, q̇_j) q̇_j + γ g(q_j),
-                                          τ_D,j = −d M(q_j) q̇_j,
+    min_U  Σ_j ω_j Δ ‖τ_j − τ_D,j‖²_{W_j},     τ_j = M(q_j) u_j + S(q_j, q̇_j) q̇_j + γ g(q_j),
+                                              τ_D,j = −d M(q_j) q̇_j,
     s.t.   J(q_j) u_j + h(q_j, q̇_j) = ẍ_d(t_j) + K_D (ẋ_d(t_j) − J(q_j) q̇_j) + K_P e(q_j, x_d(t_j)),
 
 t_j = t_s + j Δ (past the task's end x_d holds, ẋ_d = ẍ_d = 0), γ = 0 with gravity compensation
-(else 1), W_j = I, M(q̄_j)⁻¹ or M(q̄_j)⁻² frozen at the linearisation point q̄_j. With the
+(else 1), W_j = I, M(q̄_j)⁻¹ or M(q̄_j)⁻² frozen at the linearisation point q̄_j, and ω_j the
+share of knot j's interval [t_j, t_j + Δ) inside the run (up to t_N + T_s; 1 inside, at least
+`OUTSIDE_WEIGHT` past it, so that a horizon running past the end of the run does not pay for
+motion the run never makes, and J_R stays invertible). With the
 terminal condition "rest", once the horizon reaches the task's end (t_s + H Δ ≥ T_f) the
 self-motion must have stopped at the knot r where the task ends (the first knot with t_r ≥ T_f,
 at least 1 and at most H): q̇_r has no component in the null space of J(q_r) (SPEC's rest-to-rest
@@ -27,15 +30,19 @@ only picks n − m independent rows of it (near q̄_r the set is exactly "no sel
 |τ_j,i| ≤ τmax_i at every knot (the real torque, τ with γ = 1).
 
 Solution: Gauss–Newton SQP. With W_j = G_jᵀ G_j (G = I; L⁻¹ for M = L Lᵀ; M⁻¹) the stacked
-residual R(U) = (√Δ G_j (τ_j − τ_D,j))_j and the constraints C(U) are linearised about the current
+residual R(U) = (√(ω_j Δ) G_j (τ_j − τ_D,j))_j and the constraints C(U) are linearised about the current
 plan Ū by one expanded CasADi function (R̄, J_R, C̄, J_C of U and the parameters (q_0, q̇_0, the
 references at the knots), `ca.jacobian` of one SX expression; G_j is applied in NumPy, frozen),
 and the step δ solves the equality-constrained least-squares QP
 
     min_δ ½ ‖R̄ + J_R δ‖²   s.t.   J_C δ = −C̄.
 
+With W = I the converged iteration is a KKT point of the horizon problem (checked against IPOPT
+in the tests); with W = M⁻¹ or M⁻² it is the fixed point of the frozen weights, which leaves out
+the derivative of W(q) in the gradient.
+
 How the QP is solved: J_R is square (H n residuals in H n unknowns) and invertible (block lower
-triangular, diagonal blocks √Δ G_j M(q_j)), so with y = R̄ + J_R δ the QP is the minimum-norm
+triangular, diagonal blocks √(ω_j Δ) G_j M(q_j)), so with y = R̄ + J_R δ the QP is the minimum-norm
 problem min ½ ‖y‖² s.t. B y = c, B = J_C J_R⁻¹, c = B R̄ − C̄, solved by one LU factorisation of
 J_R and a thin QR factorisation Bᵀ = Q T: y = Q T⁻ᵀ c, δ = J_R⁻¹ (y − R̄), and the constraints'
 multipliers λ = −T⁻¹ T⁻ᵀ c (stationarity J_Rᵀ y + J_Cᵀ λ = 0). This range-space method works on
@@ -46,7 +53,13 @@ linearised torque rows, goes to ProxSuite's dense solver (hessian J_Rᵀ J_R), u
 unbounded step already keeps them.
 
 Warm start: the previous plan shifted by the knots elapsed since it was made, its last knot
-repeated. The first solve runs `first_iterations` SQP iterations, later ones `iterations`.
+repeated. The first solve runs `first_iterations` SQP iterations from U = 0, later ones
+`iterations` (full steps, no line search: one iteration per solve is a real-time iteration).
+
+The terminal condition differs from "Z(q̄_H)ᵀ q̇_H = 0 at the horizon's end" on purpose: a horizon
+that reaches past T_f would stop the self-motion only at t_H > T_f, which recedes with every
+solve, so the arm would still move in the null space at T_f; the rest knot r follows T_f instead
+(r = H once t_s + H Δ ≥ T_f first, then fewer knots ahead).
 
 Control at every sample k (T_s): u the plan's knot that t_k falls in, corrected to the sample's own
 task constraint with the schemes' feedback b_k (`Scheme.task_rhs`):
