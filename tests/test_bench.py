@@ -14,7 +14,7 @@ def test_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert run(["bench", "--json", "--repeat", "3", "--batch-size", "20"]) == 0
     result = json.loads(capsys.readouterr().out)
     eight = {"MTN", "MTIWN", "MTSIWN", "MBP", "MBIWP", "MBSIWP", "MTNB", "MBPB"}
-    assert set(result["schemes"]) == eight | {"MBP-N2", "MBP-N4", "MBP-N8"}
+    assert set(result["schemes"]) == eight | {"MBP-N2", "MBP-N4", "MBP-N8", "RH", "RH-long"}
     assert set(result["bounded"]) == eight
     for row in result["schemes"].values():
         assert row["us_per_step"] > 0 and row["rollouts_per_s"] > 0

@@ -40,8 +40,9 @@ def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
         "MBSIWP",
         "MTNB",
         "MBPB",
+        "RH",
     ]
-    assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-1]
+    assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-2] and "receding horizon" in lines[-1]
 
 
 @pytest.mark.slow  # a second or more

@@ -18,10 +18,11 @@ from mintorque.schemes.registry import MULTI_STEP
 def test_the_entries_are_the_six_and_the_multi_step_previews() -> None:
     e = build(parse_config({"task": {"path": "short"}}), name="short")
     found = entries(e.scheme)
-    assert [x.label for x in found] == [*SEED_ORDER, *(label for label, *_ in MULTI_STEP)]
-    for entry, (_, method, p, N) in zip(found[len(SEED_ORDER) :], MULTI_STEP, strict=True):
+    assert [x.label for x in found] == [*SEED_ORDER, *(label for label, *_ in MULTI_STEP), "RH", "RH-long"]
+    for entry, (_, method, p, N) in zip(found[len(SEED_ORDER) : -2], MULTI_STEP, strict=True):
         assert (entry.scheme.method, entry.scheme.preview, entry.scheme.previewed) == (method, p, N)
     assert all(x.scheme.damping == 0.0 for x in found)
+    assert [x.receding.knots for x in found[-2:] if x.receding is not None] == [20, 40]
 
 
 @pytest.mark.slow  # six optima
@@ -30,7 +31,8 @@ def test_every_point_is_scored_against_the_optimum_of_its_own_weighting() -> Non
     points = frontier(e, repeat=1)
     assert len(points) == 2 * len(entries(e.scheme))
     for p in points:
-        assert p.end == ("rest" if p.damping > 0 else "free")
+        if p.entry.receding is None:  # a scheme ends at rest by damping, a receding horizon by its condition
+            assert p.end == ("rest" if p.damping > 0 else "free")
         # every local run is a feasible point of the free-end problem, so no ratio is below 1;
         # the rest-to-rest optimum is the costlier bound, met by runs that end (nearly) at rest
         if p.end == "free":
@@ -51,7 +53,7 @@ def test_the_command_writes_its_table_and_figure(tmp_path) -> None:
     out = tmp_path / "frontier"
     assert run(["frontier", "--out", str(out), "--repeat", "1"]) == 0
     rows = list(csv.DictReader((out / "frontier.csv").open()))
-    assert tuple(rows[0]) == COLUMNS and len(rows) == 18
+    assert tuple(rows[0]) == COLUMNS and len(rows) == 22
     assert (out / "frontier.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     mbp = next(r for r in rows if r["scheme"] == "MBP" and r["end"] == "free")
     assert float(mbp["cost_ratio"]) == pytest.approx(1.330, abs=2e-3)  # the README's table

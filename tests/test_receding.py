@@ -16,6 +16,7 @@ from mintorque.optimum.receding import (
     HorizonProblem,
     Linearization,
     RecedingHorizon,
+    receding_origin,
     simulate_receding,
     solve_qp,
 )
@@ -96,7 +97,7 @@ def _knots(
     ],
 )
 def test_settings_are_checked(field: str, value: object) -> None:
-    with pytest.raises(ConfigError, match=f"receding.{field}") as raised:
+    with pytest.raises(ConfigError, match=f"control.{field}") as raised:
         RecedingHorizon(**{field: value})  # type: ignore[arg-type]
     assert "\n" not in str(raised.value)
 
@@ -105,7 +106,7 @@ def test_defaults_and_label() -> None:
     c = RecedingHorizon(Weighting.Minv, terminal="rest")
     assert c.every == 25 and c.knots == 20 and c.iterations == 1
     assert c.label() == "RH W=M⁻¹ H=20×25ms rest"
-    origin = c.origin()
+    origin = receding_origin(c)
     assert origin.method == "RH" and origin.weighting is Weighting.Minv and origin.rest
 
 
@@ -331,3 +332,99 @@ def test_closed_loop_on_the_panda_pose_task() -> None:
     assert metrics["peak_tracking_error"] < 1e-3
     assert run.orientation_error is not None and run.orientation_error.max() < 1e-3
     assert metrics["final_joint_speed"] < 0.05
+
+
+# ---------------------------------------------------------------------------- experiment files, sweeps
+
+
+def _rh(**control: object):
+    from mintorque.experiment import build, parse_config
+
+    return build(parse_config({"task": {"path": "short"}, "control": {"method": "RH", **control}}), "rh")
+
+
+def test_an_experiment_file_makes_a_receding_horizon() -> None:
+    e = _rh(weighting="Minv", knots=12, spacing=0.02, terminal="rest", iterations=2, damping=1.0)
+    rh = e.receding
+    assert rh is not None and rh.weighting is Weighting.Minv and rh.knots == 12 and rh.every == 20
+    assert (rh.spacing, rh.terminal, rh.iterations, rh.damping) == (0.02, "rest", 2, 1.0)
+    assert e.scheme.method == "MTIWN" and e.scheme.damping == 1.0  # whose task feedback it shares
+    assert _rh(bounded=True).receding.torque_bounds  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize(
+    ("control", "message"),
+    [
+        ({"method": "MBP", "knots": 10}, "control.knots: only for method = 'RH'"),
+        ({"method": "MTN", "terminal": "rest"}, "control.terminal: only for method = 'RH'"),
+        ({"knots": 1}, "control.knots"),
+        ({"knots": 10**30}, "control.knots"),
+        ({"weighting": "B"}, "control.weighting"),
+        ({"spacing": 0.0}, "control.spacing"),
+        ({"spacing": float("nan")}, "control.spacing"),
+        ({"resolve_every": 10_000}, "control.resolve_every"),
+        ({"iterations": 0}, "control.iterations"),
+        ({"terminal": "stop"}, "control.terminal"),
+    ],
+)
+def test_bad_receding_keys_are_one_line(control: dict, message: str) -> None:
+    from mintorque.experiment import build, parse_config
+
+    config = {"task": {"path": "short"}, "control": {"method": "RH", **control}}
+    with pytest.raises(ConfigError, match=message) as raised:
+        build(parse_config(config), "bad")
+    assert "\n" not in str(raised.value)
+
+
+def test_bounds_need_the_torque_limits() -> None:
+    from mintorque.experiment import build, parse_config
+
+    config = {"robot": {"torque_limits": "none"}, "task": {"path": "short"}}
+    with pytest.raises(ConfigError, match=r"control\.bounded"):
+        build(parse_config({**config, "control": {"method": "RH", "bounded": True}}), "bad")
+
+
+@pytest.mark.slow  # a second or more
+def test_the_runner_and_a_sweep_run_it_as_a_single_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    from mintorque.runner import compiled_simulator, reference_simulator
+    from mintorque.sweeps import chunks
+    from mintorque.sweeps.spec import parse_sweep
+
+    e = _rh(knots=10)
+    run = compiled_simulator(e)
+    assert run.origin.method == "RH" and run.origin.preview == 10 and not run.diverged
+    assert (
+        run.results()["torque_norm_sq_integral"]
+        == reference_simulator(e).results()["torque_norm_sq_integral"]
+    )
+    batched: list[int] = []
+    run_batch = chunks._run_batch
+    monkeypatch.setattr(
+        chunks, "_run_batch", lambda group, j: (batched.append(len(group)), run_batch(group, j))[1]
+    )
+    grid = {"control.method": ["RH"], "control.knots": [8, 10]}
+    rows = chunks.evaluate_chunk(parse_sweep({"task": {"path": "short"}, "grid": grid}), 0).table.to_pylist()
+    assert batched == [] and [r["status"] for r in rows] == ["ok", "ok"]
+    assert rows[1]["torque_norm_sq_integral"] == pytest.approx(
+        run.results()["torque_norm_sq_integral"], rel=1e-12
+    )
+
+
+@pytest.mark.slow  # MuJoCo and a process of its own
+def test_the_command_line_runs_it_on_mujoco(tmp_path) -> None:
+    import csv
+    import subprocess
+    import sys
+
+    toml = tmp_path / "rh.toml"
+    toml.write_text('[task]\npath = "short"\n[control]\nmethod = "RH"\nknots = 10\nplant = "mujoco"\n')
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "mintorque", "simulate", str(toml), "--out", str(out), "--no-animation"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    row = next(csv.DictReader((out / "metrics.csv").open()))
+    assert row["method"] == "RH" and row["plant"] == "mujoco" and row["diverged"] == "False"
+    assert float(row["peak_tracking_error"]) < 1e-3 and float(row["peak_deviation_from_ideal"]) < 1e-3

@@ -20,7 +20,7 @@ import numpy as np
 
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
-from mintorque.schemes.registry import ALL_ORDER, MULTI_STEP
+from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -126,7 +126,9 @@ def _arm_bench(
         simulate_fast,
         window_record,
     )
+    from mintorque.optimum import simulate_receding
     from mintorque.robots.pinocchio import PinocchioArm, planar_model
+    from mintorque.schemes.receding import RecedingHorizon
     from mintorque.simulation.loop import sample_count
 
     K, n, m = sample_count(task, 1e-3), robot.n, robot.m
@@ -170,6 +172,14 @@ def _arm_bench(
     for label, name, p, N in MULTI_STEP:  # the multi-step previews, N steps of p samples
         rollout(name, p=p, N=N)()
         seconds = _median_time(rollout(name, p=p, N=N), repeat)
+        schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
+    for label, knots in HORIZONS:  # the receding horizons (W = I), re-solved every 25 samples
+        horizon = RecedingHorizon(knots=knots, gravity_compensation=compensate)
+
+        def receding(h: RecedingHorizon = horizon) -> object:
+            return simulate_receding(robot, task, h, q0)
+
+        seconds = _median_time(receding, max(1, repeat // 10))
         schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
 
     scheme = Scheme("MBP", gravity_compensation=compensate)

@@ -340,7 +340,14 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     show_default=True,
     help="Preview schemes to evaluate (repeatable).",
 )
-def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, methods: tuple[str, ...]) -> None:
+@click.option(
+    "--receding",
+    is_flag=True,
+    help="Also run the receding horizons RH and RH-long (20 and 40 knots of 25 ms) with each scheme's W.",
+)
+def evaluate_preview(
+    count: int, seed: int, out: Path, policy: Path | None, methods: tuple[str, ...], receding: bool
+) -> None:
     """Fixed, adaptive and learned windows against the whole-trajectory optimum on held-out tasks."""
     from rich.console import Console
     from rich.table import Table
@@ -354,7 +361,7 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
         trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
     with progress() as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(methods))
-        _, rows = evaluate(count, seed, methods, trained, progress=lambda k: bar.advance(job, k))
+        _, rows = evaluate(count, seed, methods, trained, lambda k: bar.advance(job, k), receding)
     write(out, rows, inputs=[policy] if policy is not None else [])
     table = Table(title=f"cost ratio against the optimum, {count} held-out tasks (seed {seed})")
     for header in ("scheme", "window", "mean", "median", "worst", "diverged", "final ‖q̇‖", "mean p"):
@@ -369,11 +376,11 @@ def evaluate_preview(count: int, seed: int, out: Path, policy: Path | None, meth
             f"{s['worst_cost_ratio']:.4f}",
             s["diverged"],
             f"{s['mean_final_joint_speed']:.3f}",
-            f"{s['mean_window']:.1f}",
+            f"{s['mean_window']:.1f}" if s["mean_window"] == s["mean_window"] else "—",  # nan: no window
         )
         table.add_row(*(str(c) for c in cells))
     Console().print(table)
-    for name in ("adaptive", "learned"):
+    for name in ("adaptive", "learned", *(("RH", "RH-long") if receding else ())):
         best, won, total, gain = wins(rows, name)
         side = "lower" if gain > 0 else "higher"
         click.echo(
@@ -482,11 +489,13 @@ def frontier(out: Path, repeat: int) -> None:
 
 @main.command()
 def methods() -> None:
-    """The schemes, one line each."""
+    """The schemes and the receding horizon, one line each."""
     from mintorque.schemes import METHODS
+    from mintorque.schemes.receding import SUMMARY
 
     for info in METHODS.values():
         click.echo(info.summary)
+    click.echo(SUMMARY)
 
 
 def _inputs(experiment: Path, setup: object) -> list[Path]:

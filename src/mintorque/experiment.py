@@ -11,7 +11,8 @@
               accel or duration, orientation (pose tasks: a rotation vector per waypoint, from the
               start orientation, rad); "file": file (CSV of t, x, y (, z) and optional derivatives)
     [control] method, preview, preview_steps, damping, weights, kp, kd, ts, hold,
-              plant ("ideal" | "mujoco"), substeps, gravity_compensation, bounded
+              plant ("ideal" | "mujoco"), substeps, gravity_compensation, bounded; for
+              method = "RH": weighting, knots, spacing, resolve_every, iterations, terminal
 
 Types and key names are checked here; values (signs, sizes, reach) by the objects built.
 """
@@ -36,6 +37,7 @@ from mintorque.input_limits import (
     MAX_MAGNITUDE,
     MAX_PREVIEW,
     MAX_PREVIEW_STEPS,
+    MAX_SAMPLES,
     MAX_SUBSTEPS,
     check_plant_steps,
     check_weights,
@@ -43,6 +45,8 @@ from mintorque.input_limits import (
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.robots.limits import auto_braking, check_pairs, check_values, defined, start_within
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
+from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
 from mintorque.schemes.window import named_policy
 from mintorque.simulation.loop import check_size, check_start
 from mintorque.tasks import (
@@ -133,6 +137,10 @@ TASK_KEYS = {
 }
 
 
+#: a receding horizon's defaults (method = "RH")
+RH_DEFAULTS = RecedingHorizon()
+
+
 class ControlConfig(BaseModel):
     model_config = _STRICT
     method: str = Field("MBP", max_length=64)
@@ -152,6 +160,18 @@ class ControlConfig(BaseModel):
     gravity_compensation: bool | None = None
     #: enforce the robot's torque limits each step (a QP, ProxSuite)
     bounded: bool = False
+    #: method = "RH" only: W, the horizon's knots H and spacing Δ (s), the control samples between
+    #: two solves (default Δ / T_s), SQP iterations per solve, and the terminal condition
+    weighting: Literal["I", "Minv", "Minv2"] = "I"
+    knots: int = Field(RH_DEFAULTS.knots, ge=2, le=MAX_KNOTS)
+    spacing: Positive = RH_DEFAULTS.spacing
+    resolve_every: int | None = Field(None, ge=1, le=MAX_SAMPLES)
+    iterations: int = Field(RH_DEFAULTS.iterations, ge=1, le=MAX_ITERATIONS)
+    terminal: Literal["free", "rest"] = "free"
+
+
+#: the [control] keys only a receding horizon reads
+RECEDING_KEYS = ("weighting", "knots", "spacing", "resolve_every", "iterations", "terminal")
 
 
 class ExperimentConfig(BaseModel):
@@ -198,6 +218,9 @@ class Experiment:
     plant: str = "ideal"
     substeps: int = 10
     bounded: bool = False
+    #: the receding horizon of method = "RH" (then `scheme` is the instantaneous scheme of its W,
+    #: whose task feedback it shares); None for a scheme
+    receding: RecedingHorizon | None = None
 
 
 def _location(loc: tuple[Any, ...], model: type[BaseModel]) -> tuple[list[str], type[BaseModel]]:
@@ -482,19 +505,24 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     compensate = (
         cc.gravity_compensation if cc.gravity_compensation is not None else config.robot.model != "planar"
     )
+    receding = _receding(cc, compensate)
     window = None if isinstance(cc.preview, int) else named_policy(cc.preview)
     p = cc.preview if isinstance(cc.preview, int) else named_policy(cc.preview).p_max
-    scheme = Scheme(
-        cc.method,
-        cc.damping,
-        p,
-        (float(wk), float(wk1)),
-        cc.kp,
-        cc.kd,
-        cc.ts,
-        compensate,
-        window,
-        cc.preview_steps,
+    scheme = (
+        receding.scheme()
+        if receding is not None
+        else Scheme(
+            cc.method,
+            cc.damping,
+            p,
+            (float(wk), float(wk1)),
+            cc.kp,
+            cc.kd,
+            cc.ts,
+            compensate,
+            window,
+            cc.preview_steps,
+        )
     )
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
     if window is not None and (cc.bounded or cc.plant != "ideal"):
@@ -513,7 +541,32 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
             )
         start_within(robot, q0)
     task.check_reachable(robot)
-    return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded)
+    if receding is not None and receding.torque_bounds and not defined(robot.torque_limits):
+        raise ConfigError("control.bounded: RH keeps the torque limits and needs robot.torque_limits")
+    return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded, receding)
+
+
+def _receding(cc: ControlConfig, compensate: bool) -> RecedingHorizon | None:
+    """The receding horizon of method = "RH" (None for a scheme, which takes none of its keys)."""
+    if cc.method.upper() != RECEDING:
+        given = [k for k in RECEDING_KEYS if k in cc.model_fields_set]
+        if given:
+            raise ConfigError(f"control.{given[0]}: only for method = 'RH' (a receding horizon)")
+        return None
+    return RecedingHorizon(
+        Weighting.parse(cc.weighting),
+        cc.knots,
+        cc.spacing,
+        cc.resolve_every,
+        cc.iterations,
+        terminal=cc.terminal,
+        damping=cc.damping,
+        kp=cc.kp,
+        kd=cc.kd,
+        ts=cc.ts,
+        gravity_compensation=compensate,
+        torque_bounds=cc.bounded,
+    )
 
 
 def load(path: str | Path) -> Experiment:

@@ -10,9 +10,12 @@ are the ones that end at rest, `final_joint_speed`). A point's cost ratio is
 and its µs per control step is the median over `repeat` compiled rollouts of the whole run's time
 over its samples (a controller that solves a horizon every m samples is amortised the same way).
 
-The entries: the seed's six schemes, and the multi-step preview MBP-N (N = 2, 4, 8) with the
+The entries: the seed's six schemes, the multi-step preview MBP-N (N = 2, 4, 8) with the
 seed's previewed time split into N steps, p = 100 / N (the same 0.1 s, looked at more finely;
-with p = 100 each, N T = N × 0.1 s, the extrapolation q_k + j T q̇_k is poor and the cost grows).
+with p = 100 each, N T = N × 0.1 s, the extrapolation q_k + j T q̇_k is poor and the cost grows),
+and the receding horizon with W = I at 20 and 40 knots of 25 ms (`RH`, `RH-long`), which needs no
+damping to end at rest: its rest-to-rest point is its terminal condition "rest" (d = 0), its
+free-end point the condition "free". A receding horizon's time is that of its one run.
 """
 
 from __future__ import annotations
@@ -27,11 +30,12 @@ from typing import Any
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.fast.simulate import simulate_fast
 from mintorque.files import results_folder
-from mintorque.optimum import TrajectoryProblem, multistart, run_cost
+from mintorque.optimum import TrajectoryProblem, multistart, run_cost, simulate_receding
 from mintorque.optimum.trajectory import OptimumResult
 from mintorque.report.outputs import write_rows
 from mintorque.schemes import SEED_ORDER, Weighting
-from mintorque.schemes.registry import MULTI_STEP
+from mintorque.schemes.receding import RecedingHorizon
+from mintorque.schemes.registry import HORIZONS, MULTI_STEP
 from mintorque.schemes.scheme import Scheme
 from mintorque.simulation.run import Run
 
@@ -56,10 +60,12 @@ COLUMNS = (
 
 @dataclass(frozen=True)
 class Entry:
-    """One scheme of the curve: its label and the scheme (undamped; the damped run adds d)."""
+    """One scheme of the curve: its label and the scheme (undamped; the damped run adds d), or a
+    receding horizon (`receding`, whose `scheme` is then the instantaneous scheme of its W)."""
 
     label: str
     scheme: Scheme
+    receding: RecedingHorizon | None = None
 
 
 @dataclass(frozen=True)
@@ -81,12 +87,12 @@ class Point:
         return self.cost / self.optimum
 
     def row(self) -> dict[str, Any]:
-        s = self.entry.scheme
+        s, rh = self.entry.scheme, self.entry.receding
         return {
             "scheme": self.entry.label,
             "weighting": s.info.weighting.name,
             "damping": self.damping,
-            "preview": s.window_steps,
+            "preview": s.window_steps if rh is None else rh.knots,
             "preview_steps": s.previewed,
             "end": self.end,
             "cost": self.cost,
@@ -110,7 +116,10 @@ def entries(base: Scheme) -> list[Entry]:
         Entry(label, replace(base, method=m, damping=0.0, preview=p, preview_steps=N))
         for label, m, p, N in MULTI_STEP
     ]
-    return six + multi
+    horizons = [
+        (label, RecedingHorizon(knots=H, kp=base.kp, kd=base.kd, ts=base.ts)) for label, H in HORIZONS
+    ]
+    return six + multi + [Entry(label, rh.scheme(), rh) for label, rh in horizons]
 
 
 def timed_run(e: Experiment, scheme: Scheme, repeat: int) -> tuple[Run, float]:
@@ -148,18 +157,25 @@ def frontier(
 ) -> list[Point]:
     """Every entry undamped (free end) and damped (rest to rest) against the optimum of its W."""
     e = e or seed_long_path()
-    runs: list[tuple[Entry, float, Run, float]] = []
+    runs: list[tuple[Entry, float, bool, Run, float]] = []
     for entry in entries(e.scheme):
-        for d in (0.0, DAMPING):
+        for rest in (False, True):
+            d = DAMPING if rest and entry.receding is None else 0.0
             if progress is not None:
-                progress(f"{entry.label}, d = {d:g}")
-            run, us = timed_run(e, replace(entry.scheme, damping=d), repeat)
-            runs.append((entry, d, run, us))
-    best = optima(e, [run for _, _, run, _ in runs if run.origin.preview_steps <= 1], progress)
+                progress(f"{entry.label}, {'rest to rest' if rest else 'free end'}")
+            if entry.receding is not None:
+                horizon = replace(entry.receding, terminal="rest" if rest else "free")
+                start = time.perf_counter()
+                run = simulate_receding(e.robot, e.task, horizon, e.q0, e.hold)
+                us = 1e6 * (time.perf_counter() - start) / max(run.samples, 1)
+            else:
+                run, us = timed_run(e, replace(entry.scheme, damping=d), repeat)
+            runs.append((entry, d, rest, run, us))
+    starts = [run for entry, _, _, run, _ in runs if entry.receding is None and run.origin.preview_steps <= 1]
+    best = optima(e, starts, progress)
     points = []
-    for entry, d, run, us in runs:
+    for entry, d, rest, run, us in runs:
         w = entry.scheme.info.weighting
-        rest = d > 0
         cost = run_cost(run, w)
         speed = float(run.metrics()["final_joint_speed"])
         end = "rest" if rest else "free"

@@ -35,6 +35,14 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
     from mintorque.simulation.plants import make_plant
 
     e = experiment
+    if e.receding is not None:  # a receding horizon: its own loop, on either plant
+        from mintorque.optimum.receding import simulate_receding
+
+        plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps) if e.plant != "ideal" else None
+        run = simulate_receding(e.robot, e.task, e.receding, e.q0, e.hold, progress, plant)
+        if e.plant != "ideal":
+            _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
+        return run
     fast = compiled and supports(e.robot)
     if e.bounded and not (fast and e.plant == "ideal"):
         # the reference bounded step (ProxSuite): arms without kernels, and the MuJoCo plant

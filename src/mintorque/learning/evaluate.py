@@ -103,19 +103,45 @@ def window_rows(
     return rows
 
 
+def receding_rows(tasks: TaskSet, optimum: np.ndarray, method: str) -> list[Row]:
+    """The receding horizons of `mintorque.schemes.registry.HORIZONS` with the W of `method` (free
+    end), one run per task, scored against the same optimum; their window is their label."""
+    from mintorque.optimum import run_cost, simulate_receding
+    from mintorque.schemes.receding import RecedingHorizon
+    from mintorque.schemes.registry import HORIZONS
+
+    weighting = lookup_method(method).weighting
+    rows = []
+    for label, knots in HORIZONS:
+        horizon = RecedingHorizon(weighting, knots)
+        runs = [
+            simulate_receding(tasks.robot, tasks.task(i), horizon, tasks.q0[i]) for i in range(len(tasks))
+        ]
+        cost = np.array([run_cost(run, weighting) for run in runs])
+        diverged = np.array([run.diverged for run in runs])
+        final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
+        rows.append(Row(method, label, np.where(diverged, np.inf, cost / optimum), final, float("nan")))
+    return rows
+
+
 def evaluate(
     count: int = 20,
     seed: int = 0,
     methods: Sequence[str] = ("MBP",),
     policy: WindowPolicy | None = None,
     progress: Callable[[int], None] | None = None,
+    receding: bool = False,
 ) -> tuple[TaskSet, list[Row]]:
-    """All rows of the evaluation on `count` held-out tasks."""
+    """All rows of the evaluation on `count` held-out tasks; with `receding`, the receding
+    horizons of each method's W too."""
     tasks = random_tasks(count, seed, "evaluate")
     policies = [WindowPolicy.fixed(p) for p in FIXED_WINDOWS] + [ADAPTIVE, policy or learned()]
     rows: list[Row] = []
     for method in methods:
-        rows += window_rows(tasks, optimum_costs(tasks, method, progress), method, policies)
+        optimum = optimum_costs(tasks, method, progress)
+        rows += window_rows(tasks, optimum, method, policies)
+        if receding:
+            rows += receding_rows(tasks, optimum, method)
     return tasks, rows
 
 

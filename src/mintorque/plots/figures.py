@@ -354,34 +354,31 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
 
 def frontier_figure(points: Sequence[Any], at_rest: float = 0.05) -> Figure:
     """Cost ratio to the optimum against µs per control step (`mintorque.frontier.Point`s), free
-    end (undamped runs) and rest to rest (damped runs); a hollow marker: the run did not end at
-    rest (‖q̇_N‖ > `at_rest`)."""
+    end (undamped runs) and rest to rest (damped runs, and a receding horizon's condition "rest");
+    circles: one step, squares: N previewed steps, triangles: receding horizons; a hollow marker:
+    the run did not end at rest (‖q̇_N‖ > `at_rest`)."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True, constrained_layout=True)
-    for ax, end, title in zip(
-        axes, ("free", "rest"), ("free end, D = 0", "rest to rest, D = 10 I"), strict=True
-    ):
-        for p in (p for p in points if p.end == end):
-            name = p.entry.scheme.method
-            c = color(name)
+    titles = ("free end: D = 0", "rest to rest: D = 10 I (RH: its terminal condition, D = 0)")
+    for ax, end, title in zip(axes, ("free", "rest"), titles, strict=True):
+        for i, p in enumerate(p for p in points if p.end == end):
+            receding = p.entry.receding is not None
+            c = color("RH" if receding else p.entry.scheme.method)
+            marker = "^" if receding else "o" if p.entry.scheme.previewed <= 1 else "s"
             filled = p.final_speed <= at_rest
-            ax.plot(
-                p.us_per_step,
-                p.ratio,
-                "o" if p.entry.scheme.previewed <= 1 else "s",
-                color=c,
-                mfc=c if filled else "none",
-                ms=8,
-            )
+            ax.plot(p.us_per_step, p.ratio, marker, color=c, mfc=c if filled else "none", ms=8)
+            offset = (6, 4) if i % 2 == 0 else (6, -10)  # alternate sides: neighbours' labels apart
             ax.annotate(
-                p.entry.label, (p.us_per_step, p.ratio), textcoords="offset points", xytext=(6, 4), fontsize=8
+                p.entry.label, (p.us_per_step, p.ratio), textcoords="offset points", xytext=offset, fontsize=8
             )
         ax.axhline(1.0, color="k", ls=":", lw=1.0)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        for axis in (ax.xaxis, ax.yaxis):  # plain numbers on the log axes
+        for axis, shown in ((ax.xaxis, "25"), (ax.yaxis, "235")):  # plain numbers on the log axes
             axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-            axis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if f"{v:g}"[0] in "235" else ""))
-        ax.set_xlabel("µs per control step (compiled run, median)")
+            axis.set_minor_formatter(
+                FuncFormatter(lambda v, _, s=shown: f"{v:g}" if f"{v:g}"[0] in s else "")
+            )
+        ax.set_xlabel("µs per control step (median run)")
         ax.set_title(title)
         ax.grid(alpha=0.3, which="both")
     axes[0].set_ylabel("cost / whole-trajectory optimum (own W)")

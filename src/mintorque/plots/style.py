@@ -15,6 +15,7 @@ COLORS = {
     "MBSIWP": "#8c564b",
     "MTNB": "#e377c2",
     "MBPB": "#17becf",
+    "RH": "#bcbd22",
     "OPT": "#000000",
 }
 #: instantaneous schemes dashed, preview schemes solid

@@ -78,7 +78,7 @@ def _batchable(e: Experiment) -> bool:
     from mintorque.fast import supports
 
     # the batch runs one window policy for all its rollouts: a changing window runs on its own
-    fixed = e.scheme.window is None
+    fixed = e.scheme.window is None and e.receding is None  # a receding horizon runs on its own too
     return supports(e.robot) and e.plant == "ideal" and fixed and _line(e) is not None
 
 

@@ -77,6 +77,7 @@ from mintorque.experiment import (
     resolve,
 )
 from mintorque.input_limits import MAX_AXIS_VALUES, MAX_CHUNK, MAX_ROLLOUTS, MAX_SEED
+from mintorque.schemes.receding import RECEDING
 from mintorque.schemes.registry import method as lookup_method
 
 #: version of the normalised document stored with the results
@@ -421,6 +422,8 @@ def _axis(where: str, key: str, raw: Any) -> Axis:
         return Axis(key, "float", tuple(np.linspace(spec.start, spec.stop, spec.num).tolist()))
     if key == "control.method":
         for name in spec:
+            if name.upper() == RECEDING:  # the receding horizon, not a closed-form scheme
+                continue
             try:
                 lookup_method(name)
             except KeyError as error:
