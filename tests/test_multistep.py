@@ -237,3 +237,21 @@ def test_the_command_line_runs_n_steps(tmp_path) -> None:
     header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
     row = (out / "metrics.csv").read_text().splitlines()[1].split(",")
     assert row[header.index("preview_steps")] == "4"
+
+
+@pytest.mark.slow  # a second or more
+@pytest.mark.parametrize("space", ["position", "pose"])
+def test_the_panda_previews_n_steps_compiled_as_in_the_reference(space: str) -> None:
+    """The chain kernels too: a URDF arm, gravity compensated, position and full pose."""
+    config = {
+        "robot": {"model": "panda", "space": space},
+        "task": {"length": 0.05},
+        "control": {"method": "MBIWP", "preview": 20, "preview_steps": 3, "damping": 5.0},
+    }
+    e = build(parse_config(config), name="panda")
+    fast = simulate_fast(e.robot, e.task, e.scheme, e.q0)
+    ref = simulate(e.robot, e.task, e.scheme, e.q0)
+    assert fast.samples == ref.samples and not fast.diverged
+    np.testing.assert_allclose(fast.q, ref.q, atol=1e-8)
+    np.testing.assert_allclose(fast.tau, ref.tau, rtol=1e-7, atol=1e-6)
+    assert np.linalg.norm(fast.x_d - fast.x, axis=1).max() < 1e-3

@@ -362,6 +362,7 @@ def test_an_experiment_file_makes_a_receding_horizon() -> None:
         ({"weighting": "B"}, "control.weighting"),
         ({"spacing": 0.0}, "control.spacing"),
         ({"spacing": float("nan")}, "control.spacing"),
+        ({"spacing": 1e100}, "control.spacing: must be at most 10 s"),
         ({"resolve_every": 10_000}, "control.resolve_every"),
         ({"iterations": 0}, "control.iterations"),
         ({"terminal": "stop"}, "control.terminal"),
@@ -428,3 +429,16 @@ def test_the_command_line_runs_it_on_mujoco(tmp_path) -> None:
     row = next(csv.DictReader((out / "metrics.csv").open()))
     assert row["method"] == "RH" and row["plant"] == "mujoco" and row["diverged"] == "False"
     assert float(row["peak_tracking_error"]) < 1e-3 and float(row["peak_deviation_from_ideal"]) < 1e-3
+
+
+@pytest.mark.slow  # a second or more
+def test_a_cold_start_far_from_a_solution_does_not_run_away() -> None:
+    """The first solve's steps are backtracked: on this held-out line (T_f = 0.69 s) full
+    Gauss–Newton steps from U = 0 over a 1 s horizon grow without bound and the run diverged."""
+    from mintorque.learning.tasks import random_tasks
+
+    tasks = random_tasks(20, 0, "evaluate")
+    task, q0 = tasks.task(12), tasks.q0[12]
+    run = simulate_receding(tasks.robot, task, RecedingHorizon(knots=40), q0)
+    assert not run.diverged and run.samples == 687
+    assert np.linalg.norm(run.x_d - run.x, axis=1).max() < 1e-3

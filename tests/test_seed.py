@@ -46,6 +46,9 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
         for name, value in row.items():
             if name in ("path", "method", "damping", "preview", "plant", "bounded", "diverged"):
                 continue
+            if name == "preview_steps":  # the seed previews one step
+                assert value == (1 if row["preview"] else 0)
+                continue
             if name.startswith("preview_"):  # the window's mean and range: p itself for a fixed window
                 assert value == row["preview"]
                 continue

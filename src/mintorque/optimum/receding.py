@@ -53,7 +53,8 @@ linearised torque rows, goes to ProxSuite's dense solver (hessian J_Rᵀ J_R), u
 unbounded step already keeps them.
 
 Warm start: the previous plan shifted by the knots elapsed since it was made, its last knot
-repeated. The first solve runs `first_iterations` SQP iterations from U = 0, later ones
+repeated. The first solve runs `first_iterations` SQP iterations from U = 0, each backtracked on
+an ℓ₁ merit function (from so far away full steps can run away), later ones
 `iterations` (full steps, no line search: one iteration per solve is a real-time iteration).
 
 The terminal condition differs from "Z(q̄_H)ᵀ q̇_H = 0 at the horizon's end" on purpose: a horizon
@@ -99,6 +100,8 @@ from mintorque.tasks.reference import TaskReference
 
 #: accuracy asked of ProxSuite
 QP_EPS = 1e-10
+#: a globalised step's sufficient decrease (Armijo) and its shortest trial
+ARMIJO, MIN_STEP = 1e-4, 1e-6
 #: weight of a relaxed task constraint, relative to the largest entry of M
 SLACK_WEIGHT = 1e4
 #: the weight ω_j of a knot past the run's end (small, not zero: J_R stays invertible)
@@ -332,17 +335,35 @@ class HorizonProblem:
         return QPSolution(np.array(qp.results.x), np.array(qp.results.y), True)
 
     def solve(
-        self, U: Array, q0: Array, qd0: Array, t_s: float, iterations: int
+        self, U: Array, q0: Array, qd0: Array, t_s: float, iterations: int, globalize: bool = False
     ) -> tuple[Array, Linearization]:
-        """`iterations` full Gauss–Newton SQP steps from the plan U (H × n); the new plan and the
-        last linearisation (about the plan before the last step)."""
+        """`iterations` Gauss–Newton SQP steps from the plan U (H × n); the new plan and the last
+        linearisation (about the plan before the last step). Full steps (a real-time iteration
+        from a warm start), or with `globalize` (a cold start, far from any solution, where full
+        steps can run away) each step backtracked on the ℓ₁ merit ½ ‖R‖² + ρ ‖C‖₁, ρ above the
+        largest multiplier, until it decreases enough (Armijo, halving the step)."""
         refs = self.references(t_s)
         knot = self.rest_knot(t_s)
         U = np.array(U, dtype=float)
         lin = None
         for _ in range(iterations):
             lin = self.linearize(U, q0, qd0, t_s, refs, knot)
-            U = U + self.step(lin).delta.reshape(self.H, self.n)
+            qp = self.step(lin)
+            delta = qp.delta.reshape(self.H, self.n)
+            if not globalize:
+                U = U + delta
+                continue
+            rho = 1.1 * float(np.abs(qp.multipliers).max(initial=0.0)) + 1.0
+            merit = 0.5 * lin.R @ lin.R + rho * np.abs(lin.C).sum()
+            slope = float(lin.R @ (lin.JR @ qp.delta)) - rho * np.abs(lin.C).sum()  # J_C δ = −C̄
+            alpha = 1.0
+            while alpha > MIN_STEP:
+                trial = self.linearize(U + alpha * delta, q0, qd0, t_s, refs, knot)
+                value = 0.5 * trial.R @ trial.R + rho * np.abs(trial.C).sum()
+                if np.isfinite(value) and value <= merit + ARMIJO * alpha * min(slope, 0.0):
+                    break
+                alpha *= 0.5
+            U = U + alpha * delta
         assert lin is not None
         return U, lin
 
@@ -396,7 +417,7 @@ class RecedingController:
             U = np.vstack((self.plan[shift:], np.repeat(self.plan[-1:], shift, axis=0)))
             iterations = c.iterations
         started = time.perf_counter()
-        self.plan, _ = self.problem.solve(U, q, qd, t_s, iterations)
+        self.plan, _ = self.problem.solve(U, q, qd, t_s, iterations, globalize=self.plan is None)
         self.solve_time += time.perf_counter() - started
         self.solved_at, self.solves = self.k, self.solves + 1
 

@@ -19,6 +19,8 @@ RECEDING = "RH"
 MAX_KNOTS = 200
 #: most SQP iterations per solve
 MAX_ITERATIONS = 1000
+#: the longest spacing Δ between knots, s
+MAX_SPACING = 10.0
 TERMINALS = ("free", "rest")
 #: its line in `mintorque methods`
 SUMMARY = (
@@ -70,6 +72,8 @@ class RecedingHorizon:
                     f"control.{name}: must be {'positive' if positive else 'non-negative'}, got {value}"
                 )
             object.__setattr__(self, name, float(value))
+        if self.spacing > MAX_SPACING:
+            raise ConfigError(f"control.spacing: must be at most {MAX_SPACING:g} s, got {self.spacing:g}")
         if self.spacing < self.ts * (1 - 1e-9):
             raise ConfigError(f"control.spacing: must be at least ts = {self.ts:g} s, got {self.spacing:g}")
         _integer("knots", self.knots, 2, MAX_KNOTS)
