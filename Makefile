@@ -28,7 +28,7 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix src tests examples
 
 test: lint
-	$(BIN)/python -m pytest -n auto
+	$(BIN)/python -m pytest -n auto --durations=20
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n auto -m "not slow"
