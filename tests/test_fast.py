@@ -63,7 +63,9 @@ def test_compiled_step_equals_reference_step(
     want = scheme.step(arm, q, qd, ref)
     got = CompiledStep(arm, scheme)(q, qd, ref)
     # round-off in either solve grows with the conditioning of Q (M² spans many decades on some arms)
-    tol = 1e-7 + 1e-15 * np.linalg.cond(scheme.problem(arm, q, qd, ref).Q)
+    cond = np.linalg.cond(scheme.problem(arm, q, qd, ref).Q)
+    assume(cond < 1e12)  # beyond, round-off alone may change the step's leading digits
+    tol = 1e-7 + 1e-15 * cond
     scale = 1.0 + np.abs(want.qdd).max()
     np.testing.assert_allclose(got.qdd, want.qdd, rtol=tol, atol=0.1 * tol * scale)
     np.testing.assert_allclose(got.tau, want.tau, rtol=tol, atol=tol * (1.0 + np.abs(want.tau).max()))

@@ -105,20 +105,33 @@ def test_the_step_is_optimal(state: tuple, N: int, seed: int) -> None:
     )
 
 
+def _seed_preview(arm: PlanarArm, q: Array, qd: Array, ref: TaskReference, T: float):
+    """SPEC's MBP, written out as the seed's slides write it: A, b, Q, r of z = (q̈_k, q̈_k+1)."""
+    n = arm.n
+    qp = q + qd * T
+    M, J, Mp, Jp = arm.M(q), arm.J(q), arm.M(qp), arm.J(qp)
+    Sp = arm.S(qp, qd)
+    A = np.block([[J, np.zeros_like(J)], [Jp - J, Jp]])
+    b_k = ref.xdd + 1.0 * (ref.xd - J @ qd) + 10.0 * (ref.x - arm.f(q)) - arm.h(q, qd)
+    b = np.concatenate((b_k, ref.xdd_preview - (Jp - J) @ qd / T))
+    Phi0, Phi1 = np.hstack((M, np.zeros((n, n)))), np.hstack((T * Sp, Mp))
+    e0, e1 = arm.S(q, qd) @ qd + arm.g(q), Sp @ qd + arm.g(qp)
+    return A, b, Phi0.T @ Phi0 + Phi1.T @ Phi1, Phi0.T @ e0 + Phi1.T @ e1
+
+
 def test_one_step_is_the_seeds_preview() -> None:
-    """N = 1 is MBP exactly: the same (Q, r, A, b) and the same run to the last bit."""
+    """N = 1 is MBP: the seed's (Q, r, A, b) written out as its slides write them."""
     arm = PlanarArm.seed()
     q0 = np.radians([-45.0, 135.0, -135.0])
     rng = np.random.default_rng(3)
     qd = rng.normal(size=3)
     ref = _reference(2, 1, 3)
-    one, default = Scheme("MBP", preview_steps=1), Scheme("MBP")
-    for a, b in zip(
-        dataclasses.astuple(one.problem(arm, q0, qd, ref)),
-        dataclasses.astuple(default.problem(arm, q0, qd, ref)),
-        strict=True,
-    ):
-        np.testing.assert_array_equal(a, b)
+    problem = Scheme("MBP", preview_steps=1).problem(arm, q0, qd, ref)
+    A, b, Q, r = _seed_preview(arm, q0, qd, ref, 0.1)
+    np.testing.assert_array_equal(problem.A, A)
+    np.testing.assert_allclose(problem.b, b, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(problem.Q, Q, rtol=1e-12, atol=1e-10)
+    np.testing.assert_allclose(problem.r, r, rtol=1e-12, atol=1e-10)
     e = build(
         parse_config({"task": {"path": "short"}, "control": {"method": "MBP", "preview_steps": 1}}), "a"
     )
@@ -136,7 +149,9 @@ def test_compiled_step_equals_reference_step(name: str, state: tuple, N: int, p:
     ref = _reference(arm.m, N, seed)
     want = scheme.step(arm, q, qd, ref)
     got = CompiledStep(arm, scheme)(q, qd, ref)
-    tol = 1e-7 + 1e-15 * np.linalg.cond(scheme.problem(arm, q, qd, ref).Q)
+    cond = np.linalg.cond(scheme.problem(arm, q, qd, ref).Q)
+    assume(cond < 1e12)  # beyond, round-off alone may change the step's leading digits
+    tol = 1e-7 + 1e-15 * cond
     np.testing.assert_allclose(got.qdd, want.qdd, rtol=tol, atol=0.1 * tol * (1.0 + np.abs(want.qdd).max()))
     np.testing.assert_allclose(got.tau, want.tau, rtol=tol, atol=tol * (1.0 + np.abs(want.tau).max()))
 
@@ -217,6 +232,14 @@ def test_bad_step_counts_are_one_clear_error(value: object, message: str) -> Non
 def test_the_whole_preview_is_bounded() -> None:
     with pytest.raises(ConfigError, match="N p"):
         Scheme("MBP", preview=100_000, preview_steps=20)
+    assert Scheme("MTN", preview=1_000_000, preview_steps=32).previewed == 0  # previews nothing
+    for bad in (float("nan"), float("inf"), 2.5, "2"):
+        with pytest.raises(ConfigError, match="preview_steps"):
+            Scheme("MBP", preview_steps=bad)  # type: ignore[arg-type]
+    q0 = np.radians([[-45.0, 135.0, -135.0]])
+    for bad in (2.5, float("nan"), 1e30, 33):
+        with pytest.raises(ConfigError, match="preview_steps"):
+            run_batch(PlanarArm.seed(), q0, [1.0, 1.0], 0.1, 1.0, preview_steps=bad)
     with pytest.raises(ConfigError, match="preview_steps"):
         run_batch(
             PlanarArm.seed(), np.radians([[-45.0, 135.0, -135.0]]), [1.0, 1.0], 0.1, 1.0, preview_steps=0

@@ -366,6 +366,9 @@ def test_an_experiment_file_makes_a_receding_horizon() -> None:
         ({"resolve_every": 10_000}, "control.resolve_every"),
         ({"iterations": 0}, "control.iterations"),
         ({"terminal": "stop"}, "control.terminal"),
+        ({"preview": 50}, "control.preview: not for method = 'RH'"),
+        ({"preview_steps": 2}, "control.preview_steps: not for method = 'RH'"),
+        ({"weights": [1.0, 2.0]}, "control.weights: not for method = 'RH'"),
     ],
 )
 def test_bad_receding_keys_are_one_line(control: dict, message: str) -> None:
@@ -380,8 +383,9 @@ def test_bad_receding_keys_are_one_line(control: dict, message: str) -> None:
 def test_bounds_need_the_torque_limits() -> None:
     from mintorque.experiment import build, parse_config
 
-    config = {"robot": {"torque_limits": "none"}, "task": {"path": "short"}}
-    with pytest.raises(ConfigError, match=r"control\.bounded"):
+    # a speed limit satisfies the schemes' bounded mode; RH keeps the torque limits, and needs them
+    config = {"robot": {"torque_limits": "none", "velocity_limits": [2.5] * 3}, "task": {"path": "short"}}
+    with pytest.raises(ConfigError, match="RH keeps the torque limits"):
         build(parse_config({**config, "control": {"method": "RH", "bounded": True}}), "bad")
 
 

@@ -45,7 +45,7 @@ from mintorque.input_limits import (
 from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.robots.limits import auto_braking, check_pairs, check_values, defined, start_within
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
-from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.objectives import Weighting, torque_span
 from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
 from mintorque.schemes.window import named_policy
 from mintorque.simulation.loop import check_size, check_start
@@ -170,8 +170,9 @@ class ControlConfig(BaseModel):
     terminal: Literal["free", "rest"] = "free"
 
 
-#: the [control] keys only a receding horizon reads
+#: the [control] keys only a receding horizon reads, and those only the closed-form schemes read
 RECEDING_KEYS = ("weighting", "knots", "spacing", "resolve_every", "iterations", "terminal")
+SCHEME_KEYS = ("preview", "preview_steps", "weights")
 
 
 class ExperimentConfig(BaseModel):
@@ -541,8 +542,8 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
             )
         start_within(robot, q0)
     task.check_reachable(robot)
-    if receding is not None and receding.torque_bounds and not defined(robot.torque_limits):
-        raise ConfigError("control.bounded: RH keeps the torque limits and needs robot.torque_limits")
+    if receding is not None and receding.torque_bounds and torque_span(robot.torque_limits) is None:
+        raise ConfigError("control.bounded: RH keeps the torque limits and needs one for every joint")
     return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded, receding)
 
 
@@ -553,6 +554,9 @@ def _receding(cc: ControlConfig, compensate: bool) -> RecedingHorizon | None:
         if given:
             raise ConfigError(f"control.{given[0]}: only for method = 'RH' (a receding horizon)")
         return None
+    others = [k for k in SCHEME_KEYS if k in cc.model_fields_set]
+    if others:
+        raise ConfigError(f"control.{others[0]}: not for method = 'RH' (its horizon is knots × spacing)")
     return RecedingHorizon(
         Weighting.parse(cc.weighting),
         cc.knots,

@@ -11,11 +11,12 @@ and its µs per control step is the median over `repeat` compiled rollouts of th
 over its samples (a controller that solves a horizon every m samples is amortised the same way).
 
 The entries: the seed's six schemes, the multi-step preview MBP-N (N = 2, 4, 8) with the
-seed's previewed time split into N steps, p = 100 / N (the same 0.1 s, looked at more finely;
+seed's previewed time split into N steps, p = 50, 25, 12 (0.1 s, 0.1 s and 96 ms, looked at more finely;
 with p = 100 each, N T = N × 0.1 s, the extrapolation q_k + j T q̇_k is poor and the cost grows),
 and the receding horizon with W = I at 20 and 40 knots of 25 ms (`RH`, `RH-long`), which needs no
 damping to end at rest: its rest-to-rest point is its terminal condition "rest" (d = 0), its
-free-end point the condition "free". A receding horizon's time is that of its one run.
+free-end point the condition "free". A receding horizon's time is that of its one run's loop
+(`step_time`), without the one-time building of its CasADi functions.
 """
 
 from __future__ import annotations
@@ -133,6 +134,14 @@ def timed_run(e: Experiment, scheme: Scheme, repeat: int) -> tuple[Run, float]:
     return run, 1e6 * statistics.median(times) / max(run.samples, 1)
 
 
+def step_time(run: Run) -> float:
+    """A receding-horizon run's wall time per sample (s): its loop, solves included, from its
+    first sample (building the horizon's CasADi functions is done before, once per controller)."""
+    value = run.extra["step_time"]
+    assert isinstance(value, float)
+    return value
+
+
 def optima(
     e: Experiment, starts: Sequence[Run], progress: Callable[[str], None] | None = None
 ) -> dict[tuple[Weighting, bool], OptimumResult]:
@@ -165,9 +174,8 @@ def frontier(
                 progress(f"{entry.label}, {'rest to rest' if rest else 'free end'}")
             if entry.receding is not None:
                 horizon = replace(entry.receding, terminal="rest" if rest else "free")
-                start = time.perf_counter()
                 run = simulate_receding(e.robot, e.task, horizon, e.q0, e.hold)
-                us = 1e6 * (time.perf_counter() - start) / max(run.samples, 1)
+                us = 1e6 * step_time(run)  # the loop's, without building the horizon's functions
             else:
                 run, us = timed_run(e, replace(entry.scheme, damping=d), repeat)
             runs.append((entry, d, rest, run, us))

@@ -90,7 +90,7 @@ def task_record(task: Task, scheme: Scheme, samples: int) -> kernels.Line | kern
         u = np.concatenate((np.asarray(line.direction, dtype=float), np.zeros(3)))
         return kernels.Line(x0, u, line.length, line.profile.accel)
     longest = scheme.window.p_max if scheme.window is not None else scheme.preview
-    x, xd, xdd = task.sampled(scheme.ts, samples + scheme.preview_steps * int(longest) + 1)
+    x, xd, xdd = task.sampled(scheme.ts, samples + scheme.previewed * int(longest) + 1)
     c = np.ascontiguousarray
     return kernels.Sampled(c(x), c(xd), c(xdd), float(task.duration), float(task.accel))
 
@@ -317,7 +317,11 @@ def run_batch(
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
     p = _column("preview", preview, B, np.int64)
-    steps = _column("preview_steps", preview_steps, B, np.int64)
+    steps_given = _column("preview_steps", preview_steps, B, float)
+    whole = np.isfinite(steps_given) & (steps_given == np.round(steps_given))
+    if not np.all(whole & (steps_given >= 1) & (steps_given <= MAX_PREVIEW_STEPS)):
+        raise ConfigError(f"preview_steps: must be whole numbers 1 … {MAX_PREVIEW_STEPS}")
+    steps = steps_given.astype(np.int64)
     w = check_weights(weights, "weights")
     w = np.broadcast_to(w, (B, 2)) if w.ndim == 1 else w
     if w.shape != (B, 2):
@@ -355,11 +359,7 @@ def run_batch(
         raise ConfigError(f"ts: rollout {i} would have {count[i]:.3g} samples; the limit is {MAX_SAMPLES:,}")
     if (p > MAX_PREVIEW).any():
         raise ConfigError(f"preview: must be ≤ {MAX_PREVIEW:,}, got {int(p.max())}")
-    if ((steps < 1) | (steps > MAX_PREVIEW_STEPS)).any():
-        raise ConfigError(
-            f"preview_steps: must be 1 … {MAX_PREVIEW_STEPS}, got {int(steps.min())} … {int(steps.max())}"
-        )
-    if (steps * p > MAX_PREVIEW).any():
+    if (is_preview & (steps * p > MAX_PREVIEW)).any():
         raise ConfigError(f"preview_steps: N p must be ≤ {MAX_PREVIEW:,} samples previewed")
     samples = (
         np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1

@@ -47,7 +47,7 @@ RANGE_ORDER = ("MTNB", "MBPB")
 #: every scheme
 ALL_ORDER = SEED_ORDER + RANGE_ORDER
 #: the multi-step previews that `mintorque bench` and `mintorque frontier` report, (label, method,
-#: p, N): the seed's previewed 0.1 s (p = 100 at T_s = 1 ms) split into N steps of p = 100 / N
+#: p, N): the seed's previewed 0.1 s (p = 100 at T_s = 1 ms) split into N steps of p = 50, 25, 12
 MULTI_STEP = (("MBP-N2", "MBP", 50, 2), ("MBP-N4", "MBP", 25, 4), ("MBP-N8", "MBP", 12, 8))
 #: the receding horizons (method "RH", W = I) they report, (label, knots H of 25 ms)
 HORIZONS = (("RH", 20), ("RH-long", 40))

@@ -29,7 +29,7 @@ M_j, J_j, S_j = S(q_j, q̇_k), g_j there, and the previewed velocity q̇_j = q̇
 the first j blocks of each row the repeated ones, weighted ω_{k+1} ‖·‖²_{W_j}.
 
 Damping in the null space, D = d I: the torque is measured from τ_D = −D M q̇, i.e.
-S → S + D M in e₀, e₁ and Φ₁. Gravity compensation (for arms whose torque interface adds g(q)
+S → S + D M in every e_j and Φ_j. Gravity compensation (for arms whose torque interface adds g(q)
 itself): the torque is measured from g, i.e. g → 0 in e₀ and e₁. Only q̈_k is applied; the
 torque returned is the real one, τ_k = M_k q̈_k + S_k q̇_k + g_k.
 """
@@ -104,7 +104,7 @@ class Scheme:
             raise ConfigError(f"control.preview: must be an integer ≥ 1, got {self.preview}")
         object.__setattr__(self, "preview", int(self.preview))
         N = self.preview_steps
-        if isinstance(N, bool) or int(N) != N or not 1 <= N <= MAX_PREVIEW_STEPS:
+        if not isinstance(N, int | np.integer) or isinstance(N, bool) or not 1 <= N <= MAX_PREVIEW_STEPS:
             raise ConfigError(f"control.preview_steps: must be an integer 1 … {MAX_PREVIEW_STEPS}, got {N}")
         object.__setattr__(self, "preview_steps", int(N))
         if self.window is not None:

@@ -119,11 +119,11 @@ def simulate(
             try:
                 if variable:
                     p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.accel)
-                    ref = task.reference(t[k], p_k * ts, scheme.preview_steps)
+                    ref = task.reference(t[k], p_k * ts, max(scheme.previewed, 1))
                     step = scheme.step(robot, q, qd, ref, p_k)
                 else:
                     p_k = scheme.window_steps
-                    ref = task.reference(t[k], scheme.horizon, scheme.preview_steps)
+                    ref = task.reference(t[k], scheme.horizon, max(scheme.previewed, 1))
                     step = step_fn(q, qd, ref)
             except (
                 np.linalg.LinAlgError,
