@@ -121,6 +121,22 @@ def test_evaluate_preview_on_three_tasks(tmp_path, capsys) -> None:  # type: ign
     assert "learned" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_evaluate_preview_adds_the_receding_horizons(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Each receding-horizon run satisfies the task constraint of every sample on the ideal plant,
+    so it is a feasible point of the free-end optimum: no ratio below 1."""
+    import csv
+
+    out = tmp_path / "eval"
+    assert run(["evaluate-preview", "--tasks", "2", "--seed", "5", "--out", str(out), "--receding"]) == 0
+    rows = {r["window"]: r for r in csv.DictReader((out / "summary.csv").open())}
+    assert len(rows) == 7 + 2
+    for name in ("RH", "RH-long"):
+        assert rows[name]["diverged"] == "0" and float(rows[name]["mean_cost_ratio"]) >= 1.0 - 1e-6
+    text = capsys.readouterr().out
+    assert "RH: beats the best fixed window" in text and "RH-long: beats" in text
+
+
 def test_policy_file_that_does_not_parse_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
