@@ -9,6 +9,7 @@ results left as they were. `--out` never replaces what mintorque did not write
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -358,7 +359,7 @@ def evaluate_preview(
     check_results_folder(out, [policy] if policy is not None else [])
     trained = load_policy(policy) if policy is not None else None
     if trained is not None:
-        trained = type(trained)("learned", trained.theta, trained.p_min, trained.p_max)
+        trained = dataclasses.replace(trained, name="learned")
     with progress() as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(methods))
         _, rows = evaluate(count, seed, methods, trained, lambda k: bar.advance(job, k), receding)

@@ -27,7 +27,7 @@ from mintorque.fast.planar import SCRATCH_ROWS, Planar, planar_terms
 from mintorque.fast.planar import unpack as unpack_planar
 from mintorque.metrics import METRIC_NAMES
 from mintorque.schemes.objectives import Weighting
-from mintorque.schemes.window import window_size
+from mintorque.schemes.window import NULL_DAMPING, network_window
 from mintorque.simulation.loop import DIVERGENCE_SPEED
 from mintorque.tasks.line import bang_bang
 
@@ -40,8 +40,10 @@ Gains = namedtuple("Gains", ["weight", "preview", "d", "wk", "wk1", "kp", "kd", 
 RANGE_WEIGHT = Weighting.B.value
 #: a fixed preview window p
 Fixed = namedtuple("Fixed", ["p"])
-#: a window that changes from step to step: the policy (θ, p_min, p_max); p is its value at rest
-Window = namedtuple("Window", ["p", "theta", "p_min", "p_max"])
+#: a window that changes from step to step: the policy network (`params` and `dims`, `choices` of
+#: a choice head or empty, p_min, p_max, chosen every `every` samples; `hidden` its scratch of
+#: 2 max(dims) floats; `mintorque.schemes.window`); p is its value at rest
+Window = namedtuple("Window", ["p", "params", "dims", "choices", "p_min", "p_max", "every", "hidden"])
 #: the task: x_d = x0 + s(t) u, s the bang-bang profile of length L and peak acceleration A
 Line = namedtuple("Line", ["x0", "u", "L", "A"])
 #: any other task, sampled at t_k = k T_s: x_d, ẋ_d, ẍ_d (rows k, long enough for the previews,
@@ -256,8 +258,9 @@ def _task_reference(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
     return None
 
 
-def window_at(window, q, qd, t_left, accel, ts, arm, ws, ntok):
-    """p_k: a `Fixed` window's p, or a `Window` policy's choice (`window_policy`)."""
+def window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
+    """p_k: a `Fixed` window's p, or a `Window` policy's choice (`window_policy`) at the samples
+    k = 0, every, 2 every, … (p, the previous p_k, between them)."""
     raise NotImplementedError("compiled only")
 
 
@@ -267,15 +270,19 @@ def window_row(window, i):
 
 
 @overload(window_at)
-def _window_at(window, q, qd, t_left, accel, ts, arm, ws, ntok):
+def _window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
     # a fixed window is its own type, so that a rollout with one never compiles the policy
     kind = _record(window)
     if kind is Fixed:
-        return lambda window, q, qd, t_left, accel, ts, arm, ws, ntok: window.p
+        return lambda window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok: window.p
     if kind is Window:
-        return lambda window, q, qd, t_left, accel, ts, arm, ws, ntok: window_policy(
-            q, qd, t_left, accel, ts, window, arm, ws, ntok
-        )
+
+        def choose(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
+            if k % window.every != 0:
+                return p
+            return window_policy(q, qd, t, Tf, accel, ts, window, arm, ws, ntok)
+
+        return choose
     return None
 
 
@@ -285,7 +292,16 @@ def _window_row(window, i):
     if kind is Fixed:
         return lambda window, i: Fixed(window.p[i])
     if kind is Window:
-        return lambda window, i: Window(window.p[i], window.theta, window.p_min, window.p_max)
+        return lambda window, i: Window(
+            window.p[i],
+            window.params,
+            window.dims,
+            window.choices,
+            window.p_min,
+            window.p_max,
+            window.every,
+            np.empty_like(window.hidden),  # each rollout its own scratch
+        )
     return None
 
 
@@ -451,7 +467,7 @@ def workspace_shapes(arm, n, N):
         (mz, mz),
         (nz, 1),
         (n, 1),
-        (5, 1),
+        (7, 1),
         (m, 1),
         (m, n),
     )
@@ -542,7 +558,7 @@ def make_workspace(arm, n, N):
         np.zeros((mz, mz)),
         np.zeros(nz),
         np.empty(n),
-        np.empty(5),
+        np.empty(7),
         np.empty(m),
         np.empty((m, n)),
     )
@@ -655,18 +671,21 @@ def planar_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, floats, buf, qdd, tau,
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
-def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
-    """p_k = clip(round(θ · φ_k), p_min, p_max), φ_k as in `mintorque.schemes.window`.
+def window_policy(q, qd, t, Tf, accel, ts, window, arm, ws, ntok):
+    """p_k = `network_window`(φ_k), φ_k as in `mintorque.schemes.window`, at t_k = t:
 
-    φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(t_left, T̄)⁺ / T̄, A), T̄ = p_max T_s;
-    uses the k and k+ parts of the workspace as scratch (the control step refills them).
+    φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(T_f − t, T̄)⁺ / T̄, A,
+           ‖q̇ − Jᵀ (J Jᵀ + λ² I)⁻¹ J q̇‖ T̄, min(t / T_f, 1)),  T̄ = p_max T_s;
+
+    uses the k and k+ parts and the Gram factors (G, LG) of the workspace as scratch (the
+    control step refills them).
     """
     M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
     Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
-    scratch, q_plus = ws.scratch, ws.q_plus
-    theta, p_min, p_max = window.theta, window.p_min, window.p_max
+    scratch, q_plus, G, LG = ws.scratch, ws.q_plus, ws.G, ws.LG
     n = len(ntok)
-    T = p_max * ts
+    m = J.shape[0]
+    T = window.p_max * ts
     speed2 = 0.0
     for i in range(n):
         q_plus[i] = q[i] + qd[i] * T
@@ -679,10 +698,37 @@ def window_policy(q, qd, t_left, accel, ts, window, arm, ws, ntok):
             dm = Mp[a, c] - M[a, c]
             num += dm * dm
             den += M[a, c] * M[a, c]
+    # the self-motion: G[:, :m] = J Jᵀ + λ² I, G[:, m] = J q̇ ← (J Jᵀ + λ² I)⁻¹ J q̇
+    for a in range(m):
+        s = 0.0
+        for i in range(n):
+            s += J[a, i] * qd[i]
+        G[a, m] = s
+        for c in range(a + 1):
+            s = NULL_DAMPING if a == c else 0.0
+            for i in range(n):
+                s += J[a, i] * J[c, i]
+            G[a, c] = s
+            G[c, a] = s
+    null2 = 0.0
+    if cholesky(G, LG, m):
+        forward_substitute(LG, m, G, m, m + 1)
+        back_substitute(LG, m, G, m, m + 1)
+        for i in range(n):
+            v = qd[i]
+            for a in range(m):
+                v -= J[a, i] * G[a, m]
+            null2 += v * v
+    else:
+        null2 = math.inf
     phi = ws.phi
     phi[0], phi[1], phi[2] = 1.0, math.sqrt(speed2) * T, math.sqrt(num / den)
-    phi[3], phi[4] = min(max(t_left, 0.0), T) / T, accel
-    return window_size(theta, phi, p_min, p_max)
+    phi[3], phi[4] = min(max(Tf - t, 0.0), T) / T, accel
+    phi[5] = math.sqrt(null2) * T
+    phi[6] = min(max(t, 0.0) / Tf, 1.0) if Tf > 0.0 else 1.0
+    return network_window(
+        window.params, window.dims, window.choices, phi, window.hidden, window.p_min, window.p_max
+    )
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
@@ -715,6 +761,7 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
     tau = np.zeros(n)
     xr, xdr, xddr, xdd_prev = np.empty(m), np.empty(m), np.empty(m), np.empty((max(N, 1), m))
     Tf, Aacc = task_timing(task)
+    pk = window.p
     for c in range(metrics.shape[0]):
         metrics[c] = 0.0
     metrics[PREVIEW_MIN] = math.inf
@@ -733,9 +780,8 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
             diverged = True
             break
         t = k * ts
-        pk = window.p
         if preview:
-            pk = window_at(window, q, qd, Tf - t, Aacc, ts, arm, ws, ntok)
+            pk = window_at(window, k, pk, q, qd, t, Tf, Aacc, ts, arm, ws, ntok)
         T = pk * ts if preview else 0.0
         task_reference(task, k, t, T, pk if preview else 0, xr, xdr, xddr, xdd_prev)
         ok = control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok)

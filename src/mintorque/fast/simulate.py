@@ -109,10 +109,20 @@ def limits_record(robot: Robot, bounded: bool = False) -> Limits | bounds.Bounds
 
 def window_record(window: WindowPolicy | None, p: Any) -> kernels.Fixed | kernels.Window:
     """The kernels' window: `Fixed` p (one value, or one per rollout), or a `Window` with the
-    policy's (θ, p_min, p_max) when it changes the window from step to step."""
+    policy's network, head and interval when it changes the window from step to step."""
     if window is None or window.constant:
         return kernels.Fixed(p)
-    return kernels.Window(p, np.asarray(window.theta, dtype=float), window.p_min, window.p_max)
+    dims = np.array(window.dims, dtype=np.int64)
+    return kernels.Window(
+        p,
+        window.params,
+        dims,
+        np.array(window.choices, dtype=np.int64),
+        window.p_min,
+        window.p_max,
+        window.every,
+        np.empty(2 * int(dims.max())),
+    )
 
 
 def range_weights(scheme: Scheme, robot: Robot) -> np.ndarray:

@@ -45,18 +45,20 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
         self.robot = PlanarArm.seed()
         self.scheme = Scheme(method)
         self.step_fn = CompiledStep(self.robot, self.scheme)
-        self.features = WindowPolicy("features", (0.0,) * 5, 1, max(WINDOWS))
+        self.features = WindowPolicy("features", (0.0,), 1, max(WINDOWS))
         self.interval, self.speed_penalty, self.divergence_penalty = (
             interval,
             speed_penalty,
             divergence_penalty,
         )
         self.action_space = spaces.Discrete(len(WINDOWS))
-        self.observation_space = spaces.Box(0.0, 1e6, shape=(4,), dtype=np.float32)
+        self.observation_space = spaces.Box(0.0, 1e6, shape=(6,), dtype=np.float32)
 
     def _observe(self) -> np.ndarray:
         t_left = self.task.duration - self.k * self.scheme.ts
-        phi = self.features.features(self.robot, self.q, self.qd, t_left, self.task.accel, self.scheme.ts)
+        phi = self.features.features(
+            self.robot, self.q, self.qd, t_left, self.task.accel, self.scheme.ts, self.task.duration
+        )
         return np.clip(phi[1:], 0.0, 1e6).astype(np.float32)
 
     def reset(
@@ -91,7 +93,7 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
         return self._observe(), reward, done, False, {"diverged": False, "window": p}
 
     def _observe_safe(self) -> np.ndarray:
-        return np.zeros(4, dtype=np.float32)
+        return np.zeros(6, dtype=np.float32)
 
 
 def register() -> None:

@@ -85,7 +85,7 @@ def window_rows(
     rows = []
     for policy in policies:
         window = None if policy.constant else policy
-        p = int(policy.theta[0]) if policy.constant else 100
+        p = policy.fixed_window if policy.constant else 100
         if weighting is Weighting.I:
             lines = (tasks.direction, tasks.length, tasks.accel)
             r = run_batch(tasks.robot, tasks.q0, *lines, method, preview=p, window=window)

@@ -109,8 +109,7 @@ class Scheme:
         object.__setattr__(self, "preview_steps", int(N))
         if self.window is not None:
             if self.window.constant:  # a constant policy is the fixed window
-                p = self.window.window(np.array([1.0, 0.0, 0.0, 0.0, 0.0]))
-                object.__setattr__(self, "preview", p)
+                object.__setattr__(self, "preview", self.window.fixed_window)
                 object.__setattr__(self, "window", None)
             else:
                 object.__setattr__(self, "preview", self.window.p_max)
@@ -144,11 +143,14 @@ class Scheme:
             return self.window.name
         return self.window_steps
 
-    def window_at(self, robot: Robot, q: Array, qd: Array, t_left: float, accel: float) -> int:
-        """p_k at the state (q_k, q̇_k), with T_f − t_k = t_left (p for a fixed window)."""
+    def window_at(
+        self, robot: Robot, q: Array, qd: Array, t_left: float, accel: float, duration: float
+    ) -> int:
+        """p_k at the state (q_k, q̇_k), with T_f − t_k = t_left and T_f = duration (p for a fixed
+        window); a policy's p_k is chosen every `window.every` samples, and held between."""
         if self.window is None or not self.info.preview:
             return self.window_steps
-        return self.window.choose(robot, q, qd, t_left, accel, self.ts)
+        return self.window.choose(robot, q, qd, t_left, accel, self.ts, duration)
 
     def label(self) -> str:
         parts = [self.method]

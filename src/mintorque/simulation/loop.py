@@ -97,6 +97,7 @@ def simulate(
     if variable and stepper is not None:
         raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
     windows: list[int] = []
+    every, p_k = scheme.window.every if variable and scheme.window else 1, scheme.window_steps
     ts, K, n = scheme.ts, check_size(robot, task, scheme.ts, hold), robot.n
     t = np.arange(K) * ts
     q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
@@ -118,7 +119,8 @@ def simulate(
                 break
             try:
                 if variable:
-                    p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.accel)
+                    if k % every == 0:  # the policy's p_k, held for `every` samples
+                        p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.accel, task.duration)
                     ref = task.reference(t[k], p_k * ts, max(scheme.previewed, 1))
                     step = scheme.step(robot, q, qd, ref, p_k)
                 else:
