@@ -319,6 +319,8 @@ class WindowPolicy:
                 choices,
                 data.get("every", 1),
             )
+        except ConfigError as error:
+            raise ConfigError(f"{source}: {error}") from None
         except (ValueError, KeyError, TypeError, OverflowError, RecursionError, AttributeError) as error:
             raise ConfigError(f"{source}: not a window policy ({type(error).__name__}: {error})") from None
         inputs = len(policy.theta) if policy.theta else len(policy.layers[0].weight[0])
