@@ -15,7 +15,7 @@ from mintorque.exceptions import ConfigError
 from mintorque.fast import run_batch, simulate_fast
 from mintorque.learning.tasks import random_tasks
 from mintorque.robots import SEED_Q0_DEG
-from mintorque.schemes.window import ADAPTIVE, FEATURES, Layer, WindowPolicy, learned
+from mintorque.schemes.window import ADAPTIVE, FEATURES, LOOKAHEAD, Layer, Lookahead, WindowPolicy, learned
 from mintorque.simulation import simulate
 
 F = len(FEATURES)
@@ -233,3 +233,51 @@ def test_a_bad_policy_file_is_one_line(text: str, words: str) -> None:
     message = str(error.value)
     assert "\n" not in message and message.startswith("p.json: ")
     assert words in message
+
+
+@pytest.mark.slow  # compiles the look-ahead; the NumPy loop runs its candidates too
+def test_lookahead_compiled_equals_reference(seed_short: tuple) -> None:
+    arm, task, q0 = seed_short
+    scheme = Scheme("MBP", window=Lookahead(choices=(20, 100, 200), every=100, horizon=150))
+    a, b = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
+    assert a.extra == b.extra and a.extra["preview_min"] < a.extra["preview_max"]
+    np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_lookahead_to_the_end_costs_no_more_than_any_of_its_candidates_held_fixed() -> None:
+    """Continuing with the current window is a candidate at every decision, and its cost to the end
+    is the run's: so the run's cost never exceeds the best candidate's fixed run, task by task."""
+    tasks = random_tasks(8, 3, "evaluate")
+    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, "MBP")
+    cost = run_batch(*args, window=LOOKAHEAD)["torque_norm_sq_integral"]
+    fixed = np.array([run_batch(*args, preview=p)["torque_norm_sq_integral"] for p in LOOKAHEAD.choices])
+    assert np.all(cost <= fixed.min(axis=0) * (1 + 1e-9))
+    assert np.any(cost < fixed.min(axis=0) * (1 - 1e-3))  # and it does better on some task
+    for i in range(2):
+        single = simulate_fast(tasks.robot, tasks.task(i), Scheme("MBP", window=LOOKAHEAD), tasks.q0[i])
+        assert single.metrics()["torque_norm_sq_integral"] == pytest.approx(cost[i], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"choices": ()},
+        {"choices": (0, 5)},
+        {"choices": (2.5,)},
+        {"every": 0},
+        {"horizon": -1},
+        {"every": 10**7},
+    ],
+)
+def test_a_bad_lookahead_is_one_line(kwargs: dict) -> None:
+    with pytest.raises(ConfigError) as error:
+        Lookahead(**kwargs)
+    assert "\n" not in str(error.value)
+
+
+def test_lookahead_is_a_named_window_of_experiments() -> None:
+    from mintorque.schemes.window import named_policy
+
+    assert named_policy("lookahead") == LOOKAHEAD and not LOOKAHEAD.constant
+    assert Scheme("MBP", window=LOOKAHEAD).preview == 200

@@ -144,8 +144,10 @@ RH_DEFAULTS = RecedingHorizon()
 class ControlConfig(BaseModel):
     model_config = _STRICT
     method: str = Field("MBP", max_length=64)
-    #: the window p (samples), or a policy that changes it each step: "adaptive", "learned" or "rl"
-    preview: Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned", "rl"] = SEED_PREVIEW
+    #: the window p (samples), or a policy that changes it: "adaptive", "learned", "rl" or "lookahead"
+    preview: (
+        Annotated[int, Field(ge=1, le=MAX_PREVIEW)] | Literal["adaptive", "learned", "rl", "lookahead"]
+    ) = SEED_PREVIEW
     #: N, the previewed steps of a preview scheme, each of length T = p T_s (1: the seed's preview)
     preview_steps: int = Field(1, ge=1, le=MAX_PREVIEW_STEPS)
     damping: NonNegative = 0.0

@@ -44,6 +44,10 @@ Fixed = namedtuple("Fixed", ["p"])
 #: a choice head or empty, p_min, p_max, chosen every `every` samples; `hidden` its scratch of
 #: 2 max(dims) floats; `mintorque.schemes.window`); p is its value at rest
 Window = namedtuple("Window", ["p", "params", "dims", "choices", "p_min", "p_max", "every", "hidden"])
+#: a window chosen by look-ahead every `every` samples among the candidate `choices`, by running
+#: the closed loop on for `horizon` samples (0: to the end of the run) with each one
+#: (`lookahead_window`); p is its value at rest
+Lookahead = namedtuple("Lookahead", ["p", "choices", "every", "horizon"])
 #: the task: x_d = x0 + s(t) u, s the bang-bang profile of length L and peak acceleration A
 Line = namedtuple("Line", ["x0", "u", "L", "A"])
 #: any other task, sampled at t_k = k T_s: x_d, ẋ_d, ẍ_d (rows k, long enough for the previews,
@@ -258,9 +262,10 @@ def _task_reference(task, k, t, T, pk, xr, xdr, xddr, xdd_prev):
     return None
 
 
-def window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
-    """p_k: a `Fixed` window's p, or a `Window` policy's choice (`window_policy`) at the samples
-    k = 0, every, 2 every, … (p, the previous p_k, between them)."""
+def window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok, task, samples, gains):
+    """p_k: a `Fixed` window's p, or a `Window` policy's choice (`window_policy`) or a
+    `Lookahead`'s (`lookahead_window`) at the samples k = 0, every, 2 every, … (p, the previous
+    p_k, between them)."""
     raise NotImplementedError("compiled only")
 
 
@@ -270,19 +275,27 @@ def window_row(window, i):
 
 
 @overload(window_at)
-def _window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
+def _window_at(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok, task, samples, gains):
     # a fixed window is its own type, so that a rollout with one never compiles the policy
     kind = _record(window)
     if kind is Fixed:
-        return lambda window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok: window.p
+        return lambda window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok, task, samples, gains: window.p
     if kind is Window:
 
-        def choose(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok):
+        def choose(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok, task, samples, gains):
             if k % window.every != 0:
                 return p
             return window_policy(q, qd, t, Tf, accel, ts, window, arm, ws, ntok)
 
         return choose
+    if kind is Lookahead:
+
+        def look(window, k, p, q, qd, t, Tf, accel, ts, arm, ws, ntok, task, samples, gains):
+            if k % window.every != 0:
+                return p
+            return lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok)
+
+        return look
     return None
 
 
@@ -291,6 +304,8 @@ def _window_row(window, i):
     kind = _record(window)
     if kind is Fixed:
         return lambda window, i: Fixed(window.p[i])
+    if kind is Lookahead:
+        return lambda window, i: Lookahead(window.p[i], window.choices, window.every, window.horizon)
     if kind is Window:
         return lambda window, i: Window(
             window.p[i],
@@ -732,6 +747,51 @@ def window_policy(q, qd, t, Tf, accel, ts, window, arm, ws, ntok):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok):
+    """p_k by look-ahead: from (q_k, q̇_k), the closed loop on the model run on with each candidate
+    fixed window c (the current p first, then `choices`) for the samples k … k + horizon − 1
+    (to the end of the run when horizon = 0); returns the c of least Σ‖τ‖² T_s, a diverged or
+    failed candidate costing inf (p if every candidate failed)."""
+    n = q.shape[0]
+    N = gains.steps
+    m = task_size(arm)
+    ws = make_workspace(arm, n, N)
+    xr, xdr, xddr, xdd_prev = np.empty(m), np.empty(m), np.empty(m), np.empty((max(N, 1), m))
+    q2, qd2, qdd, tau = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    end = samples if window.horizon <= 0 else min(samples, k + window.horizon)
+    best, pick = math.inf, p
+    for ci in range(-1, window.choices.shape[0]):
+        c = p if ci < 0 else window.choices[ci]
+        if ci >= 0 and c == p:
+            continue
+        for i in range(n):
+            q2[i], qd2[i] = q[i], qd[i]
+        cost = 0.0
+        for j in range(k, end):
+            speed2 = 0.0
+            for i in range(n):
+                speed2 += qd2[i] * qd2[i]
+            if not speed2 <= DIVERGENCE_SPEED * DIVERGENCE_SPEED:  # nan included
+                cost = math.inf
+                break
+            task_reference(task, j, j * ts, c * ts, c, xr, xdr, xddr, xdd_prev)
+            if not control_step(q2, qd2, xr, xdr, xddr, xdd_prev, c * ts, gains, arm, ws, qdd, tau, ntok):
+                cost = math.inf
+                break
+            tau2 = 0.0
+            for i in range(n):
+                tau2 += tau[i] * tau[i]
+                q2[i] += qd2[i] * ts + 0.5 * qdd[i] * ts * ts
+                qd2[i] += qdd[i] * ts
+            cost += tau2 * ts
+            if not cost < best:  # no better than the best so far: stop early
+                break
+        if cost < best:
+            best, pick = cost, c
+    return pick
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, metrics, ntok):
     """The closed loop of a scheme (`Gains`, `Window`) on an arm record from rest at q0 along a task
     (a `Line`, or any other `Sampled`; for a pose task x_d = (p_d, r_d)),
@@ -781,7 +841,7 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
             break
         t = k * ts
         if preview:
-            pk = window_at(window, k, pk, q, qd, t, Tf, Aacc, ts, arm, ws, ntok)
+            pk = window_at(window, k, pk, q, qd, t, Tf, Aacc, ts, arm, ws, ntok, task, samples, gains)
         T = pk * ts if preview else 0.0
         task_reference(task, k, t, T, pk if preview else 0, xr, xdr, xddr, xdd_prev)
         ok = control_step(q, qd, xr, xdr, xddr, xdd_prev, T, gains, arm, ws, qdd, tau, ntok)

@@ -21,7 +21,7 @@ from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
-from mintorque.schemes.window import WindowPolicy
+from mintorque.schemes.window import Lookahead, WindowPolicy
 from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
@@ -107,11 +107,15 @@ def limits_record(robot: Robot, bounded: bool = False) -> Limits | bounds.Bounds
     return limits
 
 
-def window_record(window: WindowPolicy | None, p: Any) -> kernels.Fixed | kernels.Window:
+def window_record(
+    window: WindowPolicy | Lookahead | None, p: Any
+) -> kernels.Fixed | kernels.Window | kernels.Lookahead:
     """The kernels' window: `Fixed` p (one value, or one per rollout), or a `Window` with the
     policy's network, head and interval when it changes the window from step to step."""
     if window is None or window.constant:
         return kernels.Fixed(p)
+    if isinstance(window, Lookahead):
+        return kernels.Lookahead(p, np.array(window.choices, dtype=np.int64), window.every, window.horizon)
     dims = np.array(window.dims, dtype=np.int64)
     return kernels.Window(
         p,
@@ -279,7 +283,7 @@ def run_batch(
     hold: Array | float = 0.0,
     gravity_compensation: Array | bool = False,
     threads: int | None = None,
-    window: WindowPolicy | None = None,
+    window: WindowPolicy | Lookahead | None = None,
     bounded: bool = False,
     preview_steps: Array | int = 1,
 ) -> dict[str, np.ndarray]:

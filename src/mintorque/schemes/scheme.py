@@ -47,7 +47,7 @@ from mintorque.robots.base import Array, Robot
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
 from mintorque.schemes.registry import Method, method
-from mintorque.schemes.window import WindowPolicy
+from mintorque.schemes.window import Lookahead, WindowPolicy
 from mintorque.tasks.reference import TaskReference
 
 #: the seed's task gains K_P = 10 I, K_D = I, sample time T_s = 1 ms and window p = 100: the
@@ -81,7 +81,7 @@ class Scheme:
     kd: float = SEED_KD
     ts: float = SEED_TS
     gravity_compensation: bool = False
-    window: WindowPolicy | None = None
+    window: WindowPolicy | Lookahead | None = None
     #: N, the previewed steps of a preview scheme (1: the seed's one step of length T)
     preview_steps: int = 1
     info: Method = field(init=False, repr=False, compare=False)
@@ -150,6 +150,10 @@ class Scheme:
         window); a policy's p_k is chosen every `window.every` samples, and held between."""
         if self.window is None or not self.info.preview:
             return self.window_steps
+        if isinstance(self.window, Lookahead):
+            raise ConfigError(
+                "control.preview: a look-ahead window is chosen by the loop (it needs the task)"
+            )
         return self.window.choose(robot, q, qd, t_left, accel, self.ts, duration)
 
     def label(self) -> str:

@@ -331,6 +331,60 @@ class WindowPolicy:
         return policy
 
 
+@dataclass(frozen=True)
+class Lookahead:
+    """p_k by look-ahead, a planning window rather than a formula: every `every` samples, from
+    the state (q_k, q̇_k), the closed loop is run on the scheme's own model with each candidate
+    fixed window c ∈ {p_{k−1}} ∪ `choices` for `horizon` samples (0: to the end of the run),
+
+        p_k = argmin_c Σ_{j=k}^{k+H−1} ‖τ_j(c)‖² T_s,
+
+    a candidate that diverges costing inf; the current window is tried first, so that a tie
+    keeps it. It costs what those rollouts cost (about len(choices) × the rest of the run at
+    each decision), not a formula's few operations.
+    """
+
+    name: str = "lookahead"
+    choices: tuple[int, ...] = (20, 50, 100, 150, 200)
+    every: int = 50
+    horizon: int = 0
+
+    def __post_init__(self) -> None:
+        ok = all(
+            isinstance(c, int) and not isinstance(c, bool) and 1 <= c <= MAX_PREVIEW for c in self.choices
+        )
+        if not self.choices or not ok:
+            raise ConfigError(
+                f"preview policy {self.name!r}: the choices must be windows 1 … {MAX_PREVIEW:,}"
+            )
+        for label, value, low in (("every", self.every, 1), ("horizon", self.horizon, 0)):
+            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= MAX_PREVIEW:
+                raise ConfigError(
+                    f"preview policy {self.name!r}: {label} must be an integer {low} … {MAX_PREVIEW:,}"
+                )
+
+    @property
+    def p_min(self) -> int:
+        return min(self.choices)
+
+    @property
+    def p_max(self) -> int:
+        return max(self.choices)
+
+    @property
+    def constant(self) -> bool:
+        return len(set(self.choices)) == 1
+
+    @property
+    def fixed_window(self) -> int:
+        return self.choices[0]
+
+
+#: the look-ahead window of `[control] preview = "lookahead"`: five candidates every 50 samples, to the
+#: end of the run. Then its run costs no more than the best of its candidates held fixed: continuing
+#: with the current window is a candidate at every decision, whose cost to the end is that run's.
+LOOKAHEAD = Lookahead()
+
 #: the adaptive rule, θ = (20, 150, 300, 40, 0) on [20, 200]: see `adaptive_rule` for the reasoning
 ADAPTIVE = WindowPolicy("adaptive", (20.0, 150.0, 300.0, 40.0, 0.0), 20, 200)
 
@@ -388,11 +442,11 @@ def rl() -> WindowPolicy:
     return _shipped(RL_FILE, "rl")
 
 
-NAMED = ("adaptive", "learned", "rl")
+NAMED = ("adaptive", "learned", "rl", "lookahead")
 
 
-def named_policy(name: str | int) -> WindowPolicy:
-    """The window of `[control] preview`: an integer p, "adaptive", "learned" or "rl"."""
+def named_policy(name: str | int) -> WindowPolicy | Lookahead:
+    """The window of `[control] preview`: an integer p, "adaptive", "learned", "rl" or "lookahead"."""
     if isinstance(name, int) and not isinstance(name, bool):
         if name < 1:
             raise ConfigError(f"control.preview: must be an integer ≥ 1, got {name}")
@@ -403,4 +457,8 @@ def named_policy(name: str | int) -> WindowPolicy:
         return learned()
     if name == "rl":
         return rl()
-    raise ConfigError(f'control.preview: an integer ≥ 1, "adaptive", "learned" or "rl", got {name!r}')
+    if name == "lookahead":
+        return LOOKAHEAD
+    raise ConfigError(
+        f'control.preview: an integer ≥ 1, "adaptive", "learned", "rl" or "lookahead", got {name!r}'
+    )

@@ -10,6 +10,7 @@ Samples k = 0 … N, N = round(T_f / T_s), plus round(hold / T_s) samples at res
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -18,6 +19,7 @@ from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.input_limits import check_hold, check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
+from mintorque.schemes.window import Lookahead
 from mintorque.simulation.plants import IdealPlant, Plant
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
@@ -119,7 +121,9 @@ def simulate(
                 break
             try:
                 if variable:
-                    if k % every == 0:  # the policy's p_k, held for `every` samples
+                    if k % every == 0 and isinstance(scheme.window, Lookahead):
+                        p_k = lookahead_choice(robot, scheme, task, q, qd, k, K, p_k)
+                    elif k % every == 0:  # the policy's p_k, held for `every` samples
                         p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.accel, task.duration)
                     ref = task.reference(t[k], p_k * ts, max(scheme.previewed, 1))
                     step = scheme.step(robot, q, qd, ref, p_k)
@@ -153,6 +157,39 @@ def simulate(
     origin = Origin.of(scheme, plant.name)
     rotation = None if orientation is None else orientation[:k]
     return Run(robot, task, origin, ts, *series, diverged, extra, scheme, rotation)
+
+
+def lookahead_choice(
+    robot: Robot, scheme: Scheme, task: Task, q: Array, qd: Array, k: int, samples: int, p: int
+) -> int:
+    """p_k of a `Lookahead` window (the NumPy reference of `mintorque.fast.kernels.lookahead_window`):
+    argmin over c ∈ {p} ∪ choices of Σ_{j=k}^{k+H−1} ‖τ_j(c)‖² T_s, the loop run on from (q_k, q̇_k)
+    with the fixed window c on the ideal plant; a candidate that diverges or fails costs inf."""
+    window = scheme.window
+    assert isinstance(window, Lookahead)
+    ts = scheme.ts
+    end = samples if window.horizon == 0 else min(samples, k + window.horizon)
+    best, pick = math.inf, p
+    for c in [p, *(c for c in window.choices if c != p)]:
+        q2, qd2, cost = q.copy(), qd.copy(), 0.0
+        for j in range(k, end):
+            if not np.linalg.norm(qd2) <= DIVERGENCE_SPEED:
+                cost = math.inf
+                break
+            try:
+                step = scheme.step(
+                    robot, q2, qd2, task.reference(j * ts, c * ts, max(scheme.previewed, 1)), c
+                )
+            except (np.linalg.LinAlgError, ValueError):
+                cost = math.inf
+                break
+            cost += float(step.tau @ step.tau) * ts
+            if not cost < best:
+                break
+            q2, qd2 = q2 + qd2 * ts + 0.5 * step.qdd * ts * ts, qd2 + step.qdd * ts
+        if cost < best:
+            best, pick = cost, c
+    return pick
 
 
 def window_stats(windows: list[int]) -> dict[str, float]:
