@@ -27,6 +27,9 @@ def test_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
     assert set(panda["schemes"]) == set(result["schemes"]) and panda["steps_per_rollout"] == 1096
     assert panda["pinocchio_mbp_us_per_step"] > 0 and panda["compiled_step_from_python_us"] > 0
     assert panda["batch"]["steps_per_s_1core"] > 0
+    for row in (result, panda):
+        assert set(row["windows"]) == {"adaptive", "learned", "rl", "lookahead"}
+        assert all(w["us_per_step"] > 0 for w in row["windows"].values())
 
 
 def test_bench_table_shows_both_arms() -> None:
@@ -41,8 +44,10 @@ def test_bench_table_shows_both_arms() -> None:
         "MBP": {"us_per_step": 4.0, "rollouts_per_s": 5.0},
     }
     batch = {"cores": 2, "rollouts": 10, "steps_per_s_1core": 1e5, "steps_per_s_all": 2e5, "scaling": 2.0}
+    windows = {"lookahead": {"us_per_step": 35.25, "policy_us_per_step": 31.25}}
     arm = {
         "schemes": schemes,
+        "windows": windows,
         "pinocchio_mbp_us_per_step": 120.0,
         "numpy_mbp_us_per_step": 300.0,
         "compiled_step_from_python_us": 12.5,
@@ -70,3 +75,4 @@ def test_bench_table_shows_both_arms() -> None:
     assert "seed's 3R, long path (1823 steps)" in text and "Franka Panda (7 joints)" in text
     assert "12.50" in text and "400.0" in text and text.count("MBP, Pinocchio + NumPy") == 2
     assert " 60 " in text and " 30 " in text  # 120 µs / 2 µs and / 4 µs
+    assert text.count("window policies") == 2 and "+31.25" in text

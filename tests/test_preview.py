@@ -112,13 +112,45 @@ def test_training_writes_a_policy_that_loads(tmp_path, capsys) -> None:  # type:
 
 
 @pytest.mark.slow
-def test_evaluate_preview_on_three_tasks(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_evaluate_preview_on_two_sets(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Per set: every fixed window, adaptive, learned and rl, a verdict for each changing window
+    against the set's best fixed one, and a figure."""
+    import csv
+
     out = tmp_path / "eval"
-    assert run(["evaluate-preview", "--tasks", "3", "--seed", "5", "--out", str(out)]) == 0
-    lines = (out / "summary.csv").read_text().splitlines()
-    assert len(lines) == 1 + 7 and lines[0].startswith("method,window,mean_cost_ratio")
+    args = ["evaluate-preview", "--tasks", "2", "--set", "lines:5", "--set", "harder:1", "--out", str(out)]
+    assert run(args) == 0
+    summary = list(csv.DictReader((out / "summary.csv").open()))
+    assert [r["set"] for r in summary] == ["lines:5"] * 10 + ["harder:1"] * 10
+    assert [r["window"] for r in summary[:10]] == [
+        "1",
+        "10",
+        "20",
+        "50",
+        "100",
+        "150",
+        "200",
+        "adaptive",
+        "learned",
+        "rl",
+    ]
+    for r in summary:
+        assert float(r["worst_cost_ratio"]) >= float(r["median_cost_ratio"]) >= 1.0 - 1e-6
+    verdicts = list(csv.DictReader((out / "verdicts.csv").open()))
+    assert [(v["set"], v["window"]) for v in verdicts] == [
+        (s, w) for s in ("lines:5", "harder:1") for w in ("adaptive", "learned", "rl")
+    ]
+    for v in verdicts:
+        fixed = [r for r in summary if r["set"] == v["set"] and r["window"].isdigit()]
+        best = min(fixed, key=lambda r: float(r["mean_cost_ratio"]))
+        assert v["best_fixed_window"] == best["window"]
+        assert float(v["best_fixed_worst_cost_ratio"]) == float(best["worst_cost_ratio"])
+        assert 0 <= int(v["tasks_won"]) <= int(v["tasks"]) == 2
+    tasks = list(csv.DictReader((out / "tasks.csv").open()))
+    assert len(tasks) == 20 * 2
     assert (out / "cost_ratio.png").stat().st_size > 0
-    assert "learned" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "harder:1 MBP rl: beats the best fixed window" in text
 
 
 @pytest.mark.slow
@@ -128,13 +160,37 @@ def test_evaluate_preview_adds_the_receding_horizons(tmp_path, capsys) -> None: 
     import csv
 
     out = tmp_path / "eval"
-    assert run(["evaluate-preview", "--tasks", "2", "--seed", "5", "--out", str(out), "--receding"]) == 0
+    assert run(["evaluate-preview", "--tasks", "2", "--set", "lines:5", "--out", str(out), "--receding"]) == 0
     rows = {r["window"]: r for r in csv.DictReader((out / "summary.csv").open())}
-    assert len(rows) == 7 + 2
+    assert len(rows) == 10 + 2
     for name in ("RH", "RH-long"):
         assert rows[name]["diverged"] == "0" and float(rows[name]["mean_cost_ratio"]) >= 1.0 - 1e-6
     text = capsys.readouterr().out
-    assert "RH: beats the best fixed window" in text and "RH-long: beats" in text
+    assert "lines:5 MBP RH: beats the best fixed window" in text and "MBP RH-long: beats" in text
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--set", "circles:0"], "lines:S or harder:S"),
+        (["--set", "lines:-1"], "lines:S or harder:S"),
+        (["--set", "lines:99999999999"], "lines:S or harder:S"),
+        (["--set", "lines:0\n"], "lines:S or harder:S"),
+    ],
+)
+def test_evaluate_preview_bad_set_is_one_line(tmp_path, capsys, args, words) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "e"
+    assert run(["evaluate-preview", "--tasks", "1", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and words in err and not out.exists()
+
+
+def test_evaluate_preview_policy_named_like_a_row_is_refused(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    policy = tmp_path / "learned.json"
+    policy.write_text(WindowPolicy.fixed(30).to_json())
+    out = tmp_path / "e"
+    assert run(["evaluate-preview", "--tasks", "1", "--policy", str(policy), "--out", str(out)]) == 2
+    assert "exists already" in capsys.readouterr().err and not out.exists()
 
 
 def test_policy_file_that_does_not_parse_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -23,6 +23,7 @@ from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
 from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
+from mintorque.schemes.window import NAMED, named_policy
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
@@ -143,10 +144,10 @@ def _arm_bench(
     free, kept = limits_record(robot), limits_record(limited, bounded=True)
 
     def rollout(
-        name: str, limits: Any = free, logs: Any = empty, p: int = 100, N: int = 1
+        name: str, limits: Any = free, logs: Any = empty, p: int = 100, N: int = 1, policy: Any = None
     ) -> Callable[[], int]:
-        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=compensate)
-        gains, window = gains_record(scheme, robot), window_record(None, scheme.preview)
+        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=compensate, window=policy)
+        gains, window = gains_record(scheme, robot), window_record(scheme.window, scheme.preview)
         record = logs is not empty
         return lambda: int(
             kernels.rollout(q0, line, K, scheme.ts, gains, window, arm, limits, record, logs, metrics, token)
@@ -175,6 +176,15 @@ def _arm_bench(
         rollout(name, p=p, N=N)()
         seconds = _median_time(rollout(name, p=p, N=N), repeat)
         schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
+    windows = {}
+    for label in NAMED:  # MBP with each named window policy; its cost over MBP's at p = 100
+        policy = named_policy(label)
+        rollout("MBP", policy=policy)()
+        seconds = _median_time(rollout("MBP", policy=policy), repeat)
+        windows[label] = {
+            "us_per_step": 1e6 * seconds / K,
+            "policy_us_per_step": 1e6 * seconds / K - schemes["MBP"]["us_per_step"],
+        }
     for label, knots in HORIZONS:  # the receding horizons (W = I), re-solved every 25 samples
         horizon = RecedingHorizon(knots=knots, gravity_compensation=compensate)
 
@@ -212,6 +222,7 @@ def _arm_bench(
     pin_us = 1e6 * _median_time(pin_pass, max(3, repeat // 4)) / len(states)
     return {
         "schemes": schemes,
+        "windows": windows,
         "bounded": bounded,
         "pinocchio_mbp_us_per_step": pin_us,
         "compiled_step_from_python_us": 1e6 * _median_time(compiled_pass, max(3, repeat // 4)) / len(states),
@@ -307,6 +318,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
 
     return {
         "schemes": planar["schemes"],
+        "windows": planar["windows"],
         "bounded": planar["bounded"],
         "pinocchio_mbp_us_per_step": planar["pinocchio_mbp_us_per_step"],
         "compiled_step_from_python_us": planar["compiled_step_from_python_us"],

@@ -305,32 +305,35 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
 
 @main.command("evaluate-preview")
 @click.option(
-    "--tasks",
-    "count",
-    type=click.IntRange(1, 100_000),
-    default=20,
+    "--set",
+    "sets",
+    multiple=True,
+    default=("lines:0", "lines:7", "harder:0"),
     show_default=True,
-    help="Held-out random tasks (never the training ones).",
+    help="Held-out sets (repeatable): lines:S, random lines of stream (S, evaluate); harder:S, "
+    "random circles and waypoint paths. Never the training tasks.",
 )
 @click.option(
-    "--seed",
-    type=click.IntRange(0, 2**32 - 1),
-    default=0,
+    "--tasks",
+    "count",
+    type=click.IntRange(1, 10_000),
+    default=20,
     show_default=True,
-    help="Seed of the held-out tasks.",
+    help="Tasks per set (each one a whole-trajectory optimum).",
 )
 @click.option(
     "--out",
     type=click.Path(path_type=Path),
     default=Path("results/preview"),
     show_default=True,
-    help="Folder for summary.csv, tasks.csv and cost_ratio.png.",
+    help="Folder for summary.csv, tasks.csv, verdicts.csv and cost_ratio.png.",
 )
 @click.option(
     "--policy",
+    "policies",
+    multiple=True,
     type=click.Path(path_type=Path),
-    default=None,
-    help="A policy file from train-preview (default: the shipped learned policy).",
+    help="A policy file from train-preview (repeatable): one more row, named by the file's stem.",
 )
 @click.option(
     "--method",
@@ -347,48 +350,63 @@ def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
     help="Also run the receding horizons RH and RH-long (20 and 40 knots of 25 ms) with each scheme's W.",
 )
 def evaluate_preview(
-    count: int, seed: int, out: Path, policy: Path | None, methods: tuple[str, ...], receding: bool
+    sets: tuple[str, ...],
+    count: int,
+    out: Path,
+    policies: tuple[Path, ...],
+    methods: tuple[str, ...],
+    receding: bool,
 ) -> None:
-    """Fixed, adaptive and learned windows against the whole-trajectory optimum on held-out tasks."""
+    """Fixed windows, adaptive, learned (CMA-ES) and RL against the optimum on held-out task sets."""
     from rich.console import Console
     from rich.table import Table
 
-    from mintorque.learning.evaluate import evaluate, wins, write
+    from mintorque.exceptions import ConfigError
+    from mintorque.learning.evaluate import default_policies, evaluate, held_out, verdicts, write
     from mintorque.schemes.window import load_policy
 
-    check_results_folder(out, [policy] if policy is not None else [])
-    trained = load_policy(policy) if policy is not None else None
-    if trained is not None:
-        trained = dataclasses.replace(trained, name="learned")
+    check_results_folder(out, list(policies))
+    windows = default_policies()
+    taken = {w.name for w in windows}
+    for path in policies:
+        if path.stem in taken:
+            raise ConfigError(f"--policy {path}: the row {path.stem!r} exists already; rename the file")
+        taken.add(path.stem)
+        windows.append(dataclasses.replace(load_policy(path), name=path.stem))
+    held = [held_out(spec, count) for spec in dict.fromkeys(sets)]
     with progress() as bar:
-        job = bar.add_task("whole-trajectory optima", total=count * len(methods))
-        _, rows = evaluate(count, seed, methods, trained, lambda k: bar.advance(job, k), receding)
-    write(out, rows, inputs=[policy] if policy is not None else [])
-    table = Table(title=f"cost ratio against the optimum, {count} held-out tasks (seed {seed})")
-    for header in ("scheme", "window", "mean", "median", "worst", "diverged", "final ‖q̇‖", "mean p"):
-        table.add_column(header, justify="right")
-    for r in rows:
-        s = r.summary()
-        cells = (
-            s["method"],
-            s["window"],
-            f"{s['mean_cost_ratio']:.4f}",
-            f"{s['median_cost_ratio']:.4f}",
-            f"{s['worst_cost_ratio']:.4f}",
-            s["diverged"],
-            f"{s['mean_final_joint_speed']:.3f}",
-            f"{s['mean_window']:.1f}" if s["mean_window"] == s["mean_window"] else "—",  # nan: no window
-        )
-        table.add_row(*(str(c) for c in cells))
-    Console().print(table)
-    for name in ("adaptive", "learned", *(("RH", "RH-long") if receding else ())):
-        best, won, total, gain = wins(rows, name)
-        side = "lower" if gain > 0 else "higher"
+        job = bar.add_task("whole-trajectory optima", total=count * len(held) * len(methods))
+        rows = evaluate(held, methods, windows, lambda k: bar.advance(job, k), receding)
+    write(out, rows, inputs=list(policies))
+    console = Console()
+    for tasks in held:
+        table = Table(title=f"{tasks.name}: cost ratio against the optimum, {len(tasks)} held-out tasks")
+        for header in ("scheme", "window", "mean", "median", "worst", "diverged", "final ‖q̇‖", "mean p"):
+            table.add_column(header, justify="right", no_wrap=True)
+        for r in rows:
+            if r.set != tasks.name:
+                continue
+            s = r.summary()
+            cells = (
+                s["method"],
+                s["window"],
+                f"{s['mean_cost_ratio']:.4g}",
+                f"{s['median_cost_ratio']:.4g}",
+                f"{s['worst_cost_ratio']:.4g}",
+                s["diverged"],
+                f"{s['mean_final_joint_speed']:.3f}",
+                f"{s['mean_window']:.1f}" if s["mean_window"] == s["mean_window"] else "—",  # nan: no window
+            )
+            table.add_row(*(str(c) for c in cells))
+        console.print(table)
+    for v in verdicts(rows):
+        side = "lower" if v.gain > 0 else "higher"
         click.echo(
-            f"{name}: beats the best fixed window (p = {best}) on {won} of {total} tasks; "
-            f"its mean cost ratio is {100 * abs(gain):.2f} % {side}"
+            f"{v.set} {v.method} {v.window}: beats the best fixed window (p = {v.best_fixed}) on {v.won} of "
+            f"{v.scored} tasks; mean {100 * abs(v.gain):.2f} % {side}, worst {v.worst:.3f} against "
+            f"{v.fixed_worst:.3f}" + (" — wins the set" if v.wins else "")
         )
-    click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv, {out}/cost_ratio.png", err=True)
+    click.echo(f"wrote {out}/summary.csv, tasks.csv, verdicts.csv, cost_ratio.png", err=True)
 
 
 @main.command("evaluate-tasks")

@@ -1,35 +1,91 @@
-"""Fixed, adaptive and learned windows on held-out random tasks, against the whole-trajectory optimum.
+"""Fixed, adaptive and learned windows on held-out task sets, against the whole-trajectory optimum.
 
-For every task of the stream (seed, "evaluate") — never the training one — the optimum of
-Σ‖τ‖²_W T_s (W of the scheme, `mintorque.optimum.multistart` from a few local runs) is solved once;
-every window's run is then scored by cost_ratio = its cost / the optimum's.
+A held-out set is drawn from a stream the training never sees (`held_out`):
+
+    lines:S     random lines of the seed's 3R, stream (S, "evaluate") (`mintorque.learning.tasks`)
+    harder:S    random circles and waypoint paths of the seed's 3R, stream (S, "harder")
+                (`mintorque.learning.harder`)
+
+For every task the optimum of Σ‖τ‖²_W T_s (W of the scheme, `mintorque.optimum.multistart` from
+the scheme's own local runs) is solved once; every window's run is scored by
+
+    cost ratio = its cost / the optimum's cost       (≥ 1; inf where the run diverged).
+
+The strongest fixed opponent of a set is the fixed window of least mean cost ratio on that set,
+chosen in hindsight (`best_fixed`); a changing window wins a set when its mean cost ratio is
+below that window's and its worst task is no worse than that window's worst task (`verdict`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mintorque.fast.simulate import run_batch, simulate_fast
+from mintorque.exceptions import ConfigError
+from mintorque.fast.simulate import simulate_fast
 from mintorque.files import PNG_SOFTWARE, results_folder
-from mintorque.learning.tasks import TaskSet, random_tasks
-from mintorque.optimum import OptimumError, TrajectoryProblem, multistart
+from mintorque.optimum import OptimumError, TrajectoryProblem, multistart, run_cost
 from mintorque.report.outputs import write_rows
-from mintorque.schemes.objectives import Weighting
+from mintorque.robots.base import Array, Robot
 from mintorque.schemes.registry import method as lookup_method
-from mintorque.schemes.window import ADAPTIVE, WindowPolicy, learned
+from mintorque.schemes.scheme import Scheme
+from mintorque.schemes.window import ADAPTIVE, LOOKAHEAD, Lookahead, WindowPolicy, learned, rl
+from mintorque.tasks import Task
 
-FIXED_WINDOWS = (1, 10, 50, 100, 200)
+#: the fixed windows every set is run with; the best of them on a set is its strongest fixed opponent
+FIXED_WINDOWS = (1, 10, 20, 50, 100, 150, 200)
+#: the held-out sets of `mintorque evaluate-preview` by default: two of lines, one of harder tasks
+DEFAULT_SETS = ("lines:0", "lines:7", "harder:0")
+#: the most tasks of one set (each one costs a whole-trajectory optimum)
+MAX_TASKS = 10_000
+_SET = re.compile(r"^(lines|harder):(\d{1,10})$")
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """A held-out set: its name, the arm, and each task with its start q0."""
+
+    name: str
+    robot: Robot
+    tasks: tuple[Task, ...]
+    starts: tuple[Array, ...]
+
+    def __len__(self) -> int:
+        return len(self.tasks)
+
+
+def held_out(spec: str, count: int) -> HeldOut:
+    """The set `lines:S` or `harder:S` (see the module docstring) of `count` tasks."""
+    from mintorque.learning.harder import harder_tasks
+    from mintorque.learning.tasks import random_tasks
+
+    match = _SET.fullmatch(spec)
+    if match is None or int(match.group(2)) >= 2**32:
+        raise ConfigError(f"--set: lines:S or harder:S with a seed 0 ≤ S < 2³², got {spec!r}")
+    if not 1 <= count <= MAX_TASKS:
+        raise ConfigError(f"--tasks: 1 … {MAX_TASKS:,} tasks per set, got {count}")
+    kind, seed = match.group(1), int(match.group(2))
+    if kind == "lines":
+        lines = random_tasks(count, seed, "evaluate")
+        tasks = tuple(lines.task(i) for i in range(count))
+        return HeldOut(spec, lines.robot, tasks, tuple(lines.q0))
+    items = harder_tasks(count, seed)
+    from mintorque.robots.planar import PlanarArm
+
+    return HeldOut(spec, PlanarArm.seed(), tuple(t.task for t in items), tuple(t.q0 for t in items))
 
 
 @dataclass(frozen=True)
 class Row:
-    """One window on all tasks: the cost ratios (inf where the run diverged) and final joint speeds."""
+    """One window on one set: the cost ratios (inf where the run diverged, nan where the task has
+    no optimum) and final joint speeds, task by task."""
 
+    set: str
     method: str
     window: str
     ratio: np.ndarray
@@ -37,29 +93,39 @@ class Row:
     preview_mean: float
 
     @property
+    def fixed(self) -> bool:
+        return self.window.isdigit()
+
+    @property
     def diverged(self) -> int:
-        return int(np.sum(~np.isfinite(self.ratio)))
+        return int(np.sum(np.isinf(self.ratio)))
 
     def summary(self) -> dict[str, float | int | str]:
         good = np.isfinite(self.ratio)
+        worst = float(self.ratio[~np.isnan(self.ratio)].max()) if good.any() else float("nan")
+
+        def stat(f: Callable[[np.ndarray], float]) -> float:
+            return float(f(self.ratio[good])) if good.any() else float("nan")
+
         return {
+            "set": self.set,
             "method": self.method,
             "window": self.window,
-            "mean_cost_ratio": float(self.ratio[good].mean()) if good.any() else float("nan"),
-            "median_cost_ratio": float(np.median(self.ratio[good])) if good.any() else float("nan"),
-            "worst_cost_ratio": float(self.ratio[good].max()) if good.any() else float("nan"),
+            "mean_cost_ratio": stat(np.mean) if not self.diverged else float("inf"),
+            "median_cost_ratio": stat(np.median),
+            "worst_cost_ratio": worst,
             "diverged": self.diverged,
             "mean_final_joint_speed": float(self.final_speed[good].mean()) if good.any() else float("nan"),
             "mean_window": self.preview_mean,
         }
 
 
-def optimum_costs(tasks: TaskSet, method: str, progress: Callable[[int], None] | None = None) -> np.ndarray:
-    """The whole-trajectory optimum's cost of every task (W of `method`), nan where no start converged."""
+def optimum_costs(tasks: HeldOut, method: str, progress: Callable[[int], None] | None = None) -> np.ndarray:
+    """The whole-trajectory optimum's cost of every task (W of `method`), from the method's runs
+    undamped and damped (d = 10) and MTN's; nan where no start converged."""
     weighting = lookup_method(method).weighting
     costs = np.full(len(tasks), np.nan)
-    for i in range(len(tasks)):
-        task, q0 = tasks.task(i), tasks.q0[i]
+    for i, (task, q0) in enumerate(zip(tasks.tasks, tasks.starts, strict=True)):
         problem = TrajectoryProblem(tasks.robot, task, tuple(q0), weighting)
         starts = [
             simulate_fast(tasks.robot, task, problem.scheme(m, d), q0)
@@ -73,40 +139,31 @@ def optimum_costs(tasks: TaskSet, method: str, progress: Callable[[int], None] |
 
 
 def window_rows(
-    tasks: TaskSet, optimum: np.ndarray, method: str, policies: Sequence[WindowPolicy]
+    tasks: HeldOut, optimum: np.ndarray, method: str, policies: Sequence[WindowPolicy | Lookahead]
 ) -> list[Row]:
-    """Each window's run on every task, scored against the optimum: one compiled batch per window
-    when W = I (its cost is a metric of the batch), else one compiled run per task (whose weighted
-    cost needs the time series)."""
-    from mintorque.optimum import run_cost
-    from mintorque.schemes.scheme import Scheme
-
+    """Each window's compiled run on every task of the set, scored against the optimum."""
     weighting = lookup_method(method).weighting
     rows = []
     for policy in policies:
-        window = None if policy.constant else policy
-        p = policy.fixed_window if policy.constant else 100
-        if weighting is Weighting.I:
-            lines = (tasks.direction, tasks.length, tasks.accel)
-            r = run_batch(tasks.robot, tasks.q0, *lines, method, preview=p, window=window)
-            cost, diverged = r["torque_norm_sq_integral"], r["diverged"]
-            final, windows = r["final_joint_speed"], r["preview_mean"]
-        else:
-            scheme = Scheme(method, preview=p, window=window)
-            runs = [simulate_fast(tasks.robot, tasks.task(i), scheme, tasks.q0[i]) for i in range(len(tasks))]
-            cost = np.array([run_cost(run, weighting) for run in runs])
-            diverged = np.array([run.diverged for run in runs])
-            final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
-            windows = np.array([run.extra["preview_mean"] for run in runs], dtype=float)
+        scheme = Scheme(method, window=policy)
+        runs = [
+            simulate_fast(tasks.robot, t, scheme, q0) for t, q0 in zip(tasks.tasks, tasks.starts, strict=True)
+        ]
+        cost = np.array([run_cost(run, weighting) for run in runs])
+        diverged = np.array([run.diverged for run in runs])
+        final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
+        windows = [run.extra.get("preview_mean", scheme.preview) for run in runs]
         ratio = np.where(diverged, np.inf, cost / optimum)
-        rows.append(Row(method, policy.name, ratio, final, float(np.mean(windows))))
+        rows.append(
+            Row(tasks.name, method, policy.name, ratio, final, float(np.mean(np.asarray(windows, float))))
+        )
     return rows
 
 
-def receding_rows(tasks: TaskSet, optimum: np.ndarray, method: str) -> list[Row]:
+def receding_rows(tasks: HeldOut, optimum: np.ndarray, method: str) -> list[Row]:
     """The receding horizons of `mintorque.schemes.registry.HORIZONS` with the W of `method` (free
     end), one run per task, scored against the same optimum; their window is their label."""
-    from mintorque.optimum import run_cost, simulate_receding
+    from mintorque.optimum import simulate_receding
     from mintorque.schemes.receding import RecedingHorizon
     from mintorque.schemes.registry import HORIZONS
 
@@ -115,52 +172,129 @@ def receding_rows(tasks: TaskSet, optimum: np.ndarray, method: str) -> list[Row]
     for label, knots in HORIZONS:
         horizon = RecedingHorizon(weighting, knots)
         runs = [
-            simulate_receding(tasks.robot, tasks.task(i), horizon, tasks.q0[i]) for i in range(len(tasks))
+            simulate_receding(tasks.robot, t, horizon, q0)
+            for t, q0 in zip(tasks.tasks, tasks.starts, strict=True)
         ]
         cost = np.array([run_cost(run, weighting) for run in runs])
         diverged = np.array([run.diverged for run in runs])
         final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
-        rows.append(Row(method, label, np.where(diverged, np.inf, cost / optimum), final, float("nan")))
+        ratio = np.where(diverged, np.inf, cost / optimum)
+        rows.append(Row(tasks.name, method, label, ratio, final, float("nan")))
     return rows
 
 
+def default_policies() -> list[WindowPolicy | Lookahead]:
+    """The fixed windows, the adaptive rule, the CMA-ES policy, the RL agent's and the look-ahead."""
+    fixed: list[WindowPolicy | Lookahead] = [WindowPolicy.fixed(p) for p in FIXED_WINDOWS]
+    return [*fixed, ADAPTIVE, learned(), rl(), LOOKAHEAD]
+
+
 def evaluate(
-    count: int = 20,
-    seed: int = 0,
+    sets: Sequence[HeldOut],
     methods: Sequence[str] = ("MBP",),
-    policy: WindowPolicy | None = None,
+    policies: Sequence[WindowPolicy | Lookahead] | None = None,
     progress: Callable[[int], None] | None = None,
     receding: bool = False,
-) -> tuple[TaskSet, list[Row]]:
-    """All rows of the evaluation on `count` held-out tasks; with `receding`, the receding
-    horizons of each method's W too."""
-    tasks = random_tasks(count, seed, "evaluate")
-    policies = [WindowPolicy.fixed(p) for p in FIXED_WINDOWS] + [ADAPTIVE, policy or learned()]
+) -> list[Row]:
+    """Every window (default `default_policies`) on every set and method; with `receding`, the
+    receding horizons of each method's W too. `progress` counts the optima solved."""
+    policies = list(policies) if policies is not None else default_policies()
     rows: list[Row] = []
-    for method in methods:
-        optimum = optimum_costs(tasks, method, progress)
-        rows += window_rows(tasks, optimum, method, policies)
-        if receding:
-            rows += receding_rows(tasks, optimum, method)
-    return tasks, rows
+    for tasks in sets:
+        for method in methods:
+            optimum = optimum_costs(tasks, method, progress)
+            rows += window_rows(tasks, optimum, method, policies)
+            if receding:
+                rows += receding_rows(tasks, optimum, method)
+    return rows
+
+
+def best_fixed(rows: Sequence[Row], set_name: str, method: str) -> Row:
+    """The fixed window of least mean cost ratio on the set (chosen in hindsight)."""
+    fixed = [r for r in rows if r.fixed and r.set == set_name and r.method == method]
+    return min(fixed, key=lambda r: float(r.summary()["mean_cost_ratio"]))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A changing window against the best fixed one of its set: tasks won (of those both scored),
+    the relative gain of the mean cost ratio, both worst tasks, and whether it wins the set."""
+
+    set: str
+    method: str
+    window: str
+    best_fixed: str
+    won: int
+    scored: int
+    gain: float
+    worst: float
+    fixed_worst: float
+    diverged: int
+
+    @property
+    def wins(self) -> bool:
+        return self.diverged == 0 and self.gain > 0 and self.worst <= self.fixed_worst
+
+    def row(self) -> dict[str, object]:
+        return {
+            "set": self.set,
+            "method": self.method,
+            "window": self.window,
+            "best_fixed_window": self.best_fixed,
+            "tasks_won": self.won,
+            "tasks": self.scored,
+            "mean_gain": self.gain,
+            "worst_cost_ratio": self.worst,
+            "best_fixed_worst_cost_ratio": self.fixed_worst,
+            "diverged": self.diverged,
+            "wins_set": self.wins,
+        }
+
+
+def verdicts(rows: Sequence[Row]) -> list[Verdict]:
+    """Every changing window (and receding horizon) against the best fixed window of its set."""
+    out = []
+    for row in rows:
+        if row.fixed:
+            continue
+        best = best_fixed(rows, row.set, row.method)
+        both = np.isfinite(best.ratio) & np.isfinite(row.ratio)
+        mean_best = float(best.ratio[both].mean()) if both.any() else float("nan")
+        gain = 1.0 - float(row.ratio[both].mean()) / mean_best if both.any() else float("nan")
+        worst, fixed_worst = (float(r.summary()["worst_cost_ratio"]) for r in (row, best))
+        won = int(np.sum(row.ratio[both] < best.ratio[both]))
+        out.append(
+            Verdict(
+                row.set,
+                row.method,
+                row.window,
+                best.window,
+                won,
+                int(both.sum()),
+                gain,
+                worst,
+                fixed_worst,
+                row.diverged,
+            )
+        )
+    return out
 
 
 def write(out: Path, rows: Sequence[Row], inputs: Sequence[Path] = ()) -> None:
-    """summary.csv (one line per window), tasks.csv (every task's ratio) and cost_ratio.png, as a
-    results folder (`mintorque.files.results_folder`)."""
+    """summary.csv (one line per set and window), tasks.csv (every task's ratio), verdicts.csv
+    (each changing window against its set's best fixed one) and cost_ratio.png, as a results
+    folder (`mintorque.files.results_folder`)."""
     with results_folder(out, {"command": "evaluate-preview"}, inputs) as tmp:
         _write(tmp, rows)
 
 
 def _write(out: Path, rows: Sequence[Row]) -> None:
-    import matplotlib.pyplot as plt
-
-    summaries = [r.summary() for r in rows]
-    write_rows(out / "summary.csv", summaries)
+    write_rows(out / "summary.csv", [r.summary() for r in rows])
     write_rows(
         out / "tasks.csv",
         [
             {
+                "set": r.set,
                 "method": r.method,
                 "window": r.window,
                 "task": i,
@@ -171,30 +305,40 @@ def _write(out: Path, rows: Sequence[Row]) -> None:
             for i, (v, s) in enumerate(zip(r.ratio, r.final_speed, strict=True))
         ],
     )
-    fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
-    labels = [f"{r.method} p={r.window}" if r.window.isdigit() else f"{r.method} {r.window}" for r in rows]
-    means = [float(s["mean_cost_ratio"]) for s in summaries]
-    worst = [float(s["worst_cost_ratio"]) for s in summaries]
-    x = np.arange(len(rows))
-    ax.bar(x, means, color="#1f77b4", label="mean")
-    ax.scatter(x, worst, color="#d62728", marker="_", s=200, label="worst", zorder=3)
-    ax.axhline(1.0, color="black", linestyle=":", linewidth=1, label="optimum")
-    ax.set_xticks(x, labels, rotation=30, ha="right")
-    ax.set_ylabel("cost ratio (run / optimum)")
-    ax.set_yscale("log")
-    ax.set_ylim(bottom=min(0.95, *means))
-    ax.legend()
-    fig.savefig(out / "cost_ratio.png", dpi=120, metadata={"Software": PNG_SOFTWARE})
-    plt.close(fig)
+    write_rows(out / "verdicts.csv", [v.row() for v in verdicts(rows)])
+    figure(rows).savefig(out / "cost_ratio.png", dpi=120, metadata={"Software": PNG_SOFTWARE})
 
 
-def wins(rows: Sequence[Row], name: str) -> tuple[str, int, int, float]:
-    """(the best fixed window by mean ratio, tasks where `name` beats it, tasks, relative mean gain)."""
-    fixed = [r for r in rows if r.window.isdigit()]
-    best = min(fixed, key=lambda r: float(r.summary()["mean_cost_ratio"]))
-    row = next(r for r in rows if r.window == name and r.method == best.method)
-    both = np.isfinite(best.ratio) & np.isfinite(row.ratio)
-    gain = (
-        1.0 - float(row.ratio[both].mean()) / float(best.ratio[both].mean()) if both.any() else float("nan")
+def figure(rows: Sequence[Row]):  # type: ignore[no-untyped-def]
+    """One panel per set and method: each changing window's and the best fixed window's cost
+    ratio task by task, sorted (a diverged run drawn at the top of the panel)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator, NullFormatter, ScalarFormatter
+
+    from mintorque.plots.style import WINDOW_COLORS
+
+    panels = list(dict.fromkeys((r.set, r.method) for r in rows))
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(4.2 * len(panels), 3.6), layout="constrained", squeeze=False
     )
-    return best.window, int(np.sum(row.ratio[both] < best.ratio[both])), len(row.ratio), gain
+    palette = plt.get_cmap("tab10")
+    for ax, (set_name, method) in zip(axes[0], panels, strict=True):
+        best = best_fixed(rows, set_name, method)
+        shown = [best] + [r for r in rows if (r.set, r.method) == (set_name, method) and not r.fixed]
+        top = max(float(np.nanmax(np.where(np.isinf(r.ratio), np.nan, r.ratio), initial=1.0)) for r in shown)
+        for i, r in enumerate(shown):
+            values = np.sort(np.where(np.isinf(r.ratio), 1.05 * top, r.ratio)[~np.isnan(r.ratio)])
+            label = f"best fixed p = {r.window}" if r is best else r.window
+            color = "black" if r is best else WINDOW_COLORS.get(r.window, palette(i % 10))
+            style = "--" if r is best else "-"
+            ax.plot(np.arange(1, len(values) + 1), values, style, color=color, label=label, linewidth=1.4)
+        ax.axhline(1.0, color="grey", linestyle=":", linewidth=1)
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set_title(f"{set_name} ({method})")
+        ax.set_xlabel("task (sorted by its cost ratio)")
+        ax.set_ylabel("cost ratio (run / optimum)")
+        ax.legend(fontsize=7)
+    return fig

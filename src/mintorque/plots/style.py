@@ -18,6 +18,14 @@ COLORS = {
     "RH": "#bcbd22",
     "OPT": "#000000",
 }
+#: the changing windows of `mintorque evaluate-preview` (the best fixed window is black, dashed)
+WINDOW_COLORS = {
+    "adaptive": "#ff7f0e",
+    "learned": "#2ca02c",
+    "rl": "#d62728",
+    "RH": "#bcbd22",
+    "RH-long": "#8c564b",
+}
 #: instantaneous schemes dashed, preview schemes solid
 LINESTYLES = {
     **{m: "--" for m in ("MTN", "MTIWN", "MTSIWN", "MTNB")},

@@ -108,6 +108,16 @@ def _scheme_table(title: str, arm: dict[str, Any], extra: list[tuple[str, str]])
     return table
 
 
+def _window_table(title: str, windows: dict[str, dict[str, float]]) -> Table:
+    """µs per step of MBP with each window policy, and what the policy adds to MBP at p = 100."""
+    table = Table(title=title, header_style="bold")
+    for header in ("window", "µs / step", "the policy's µs / step"):
+        table.add_column(header, justify="right")
+    for name, row in windows.items():
+        table.add_row(name, f"{row['us_per_step']:.2f}", f"{row['policy_us_per_step']:+.2f}")
+    return table
+
+
 def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     """The benchmark as tables: per scheme on the 3R, batch throughput, per scheme on the Panda."""
     console = console or Console()
@@ -118,6 +128,7 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     )
     title = f"control step, seed's 3R, long path ({result['steps_per_rollout']} steps)"
     console.print(_scheme_table(title, result, [bounded]))
+    console.print(_window_table("MBP's window policies, seed's 3R", result["windows"]))
     b = result["batch"]
     batch = Table(title=f"batch of {b['rollouts']} long-path MBP rollouts", header_style="bold")
     for header in ("cores", "steps / s", "rollouts / s"):
@@ -130,6 +141,7 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     title = f"control step, Franka Panda (7 joints), its default line ({arm['steps_per_rollout']} steps)"
     step = ("MBP, CompiledStep from Python", f"{arm['compiled_step_from_python_us']:.2f}")
     console.print(_scheme_table(title, arm, [step]))
+    console.print(_window_table("MBP's window policies, Franka Panda", arm["windows"]))
     pb = arm["batch"]
     console.print(
         f"Panda batch of {pb['rollouts']} MBP rollouts: {pb['steps_per_s_1core']:,.0f} steps/s on 1 core, "
