@@ -3,9 +3,10 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+RL_STAMP := $(VENV)/.installed-rl
 OUT    ?= results
 
-.PHONY: setup reproduce test test-fast lint format bench clean lock
+.PHONY: setup setup-rl reproduce test test-rl test-fast lint format bench clean lock
 
 setup: $(STAMP)
 
@@ -14,6 +15,13 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	touch $(STAMP)
+
+# the optional extra `rl` (PPO: stable-baselines3 and the CPU build of PyTorch), pinned
+setup-rl: $(RL_STAMP)
+
+$(RL_STAMP): $(STAMP) requirements-rl.lock
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements-rl.lock
+	touch $(RL_STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/mintorque reproduce --out $(OUT)
@@ -29,6 +37,10 @@ format: $(STAMP)
 
 test: lint
 	$(BIN)/python -m pytest -n auto --durations=20
+
+# the checks that need the rl extra (a short PPO training among them)
+test-rl: setup-rl
+	$(BIN)/python -m pytest -m rl --durations=10
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n auto -m "not slow"

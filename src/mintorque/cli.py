@@ -1,5 +1,5 @@
 """The command line: `mintorque reproduce | simulate | optimal | bench | methods | train-preview |
-evaluate-preview | evaluate-tasks | frontier | sweep | plot-sweep`.
+train-compare | evaluate-preview | evaluate-tasks | frontier | sweep | plot-sweep`.
 
 Exit statuses: 0 done; 2 bad input, one line on stderr, before anything is written; 1 an
 internal error, one line (the traceback with --debug); 130 interrupted (Ctrl-C), earlier
@@ -252,55 +252,138 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
 
 @main.command("train-preview")
 @click.option(
+    "--algorithm",
+    type=click.Choice(["cma", "ppo"]),
+    default="cma",
+    show_default=True,
+    help="cma: CMA-ES over the linear θ; ppo: the RL agent (PPO, needs the rl extra), a tanh network.",
+)
+@click.option(
     "--steps",
     type=click.IntRange(1, 1_000_000),
-    default=600,
-    show_default=True,
-    help="Candidate policies evaluated by CMA-ES (each one a batch of compiled rollouts).",
+    default=None,
+    help="cma: candidate policies evaluated (each one a batch of compiled rollouts; default 600); "
+    "ppo: environment steps (each one window held for 25 samples; default 300,000).",
 )
 @click.option(
     "--seed",
     type=click.IntRange(0, 2**32 - 1),
     default=0,
     show_default=True,
-    help="Seed of the training tasks and of CMA-ES.",
+    help="Seed of the training tasks and of the algorithm.",
 )
 @click.option(
     "--tasks",
     type=click.IntRange(1, 100_000),
     default=192,
     show_default=True,
-    help="Random training tasks each candidate is scored on.",
+    help="cma: random training tasks each candidate is scored on (ppo draws a new task every episode).",
 )
 @click.option(
     "--out",
     type=click.Path(path_type=Path),
-    default=Path("learned.json"),
-    show_default=True,
-    help="JSON file for the trained window policy θ.",
+    default=None,
+    help="JSON file for the trained window policy (default: learned.json, or rl.json with ppo).",
 )
-def train_preview(steps: int, seed: int, tasks: int, out: Path) -> None:
-    """Train the preview-window policy with CMA-ES on random line tasks of the seed's 3R."""
+def train_preview(algorithm: str, steps: int | None, seed: int, tasks: int, out: Path | None) -> None:
+    """Train the preview-window policy (CMA-ES or PPO) on random line tasks of the seed's 3R."""
 
     from mintorque.files import write_file
-    from mintorque.learning.train import train
     from mintorque.schemes.window import is_policy_file
 
+    if out is None:
+        out = Path("rl.json" if algorithm == "ppo" else "learned.json")
+    if algorithm == "ppo":
+        from mintorque.learning.rl import require, train_ppo
+
+        require()
     check_output_file(out, is_policy_file)
-    with progress() as bar:
-        job = bar.add_task("CMA-ES over the window policy", total=steps)
-        result = train(steps, seed, tasks, progress=lambda k: bar.advance(job, k))
-    text = result.policy.to_json()
+    if algorithm == "ppo":
+        total = 300_000 if steps is None else steps
+        with progress() as bar:
+            job = bar.add_task("PPO over the window network", total=total)
+            trained = train_ppo(total, seed, progress=lambda k: bar.advance(job, k))
+        policy = trained.policy
+        tail = [e.cost_ratio for e in trained.episodes[-100:]]
+        mean = sum(tail) / len(tail) if tail else float("nan")
+        line = (
+            f"{trained.steps:,} steps, {len(trained.episodes):,} episodes: the last {len(tail)} cost "
+            f"{mean:.4f} of the fixed p = 100"
+        )
+    else:
+        from mintorque.learning.train import train
+
+        total = 600 if steps is None else steps
+        with progress() as bar:
+            job = bar.add_task("CMA-ES over the window policy", total=total)
+            result = train(total, seed, tasks, progress=lambda k: bar.advance(job, k))
+        policy = result.policy
+        line = (
+            f"{result.evaluations} candidates: score {result.score:.4f} "
+            f"(fixed p = 100: {result.baseline:.4f}), θ = {[round(v, 3) for v in result.policy.theta]}"
+        )
+    text = policy.to_json()
 
     def write(path: Path) -> None:
         path.write_text(text)
 
     write_file(out, write, is_policy_file)
-    click.echo(
-        f"{result.evaluations} candidates: score {result.score:.4f} (fixed p = 100: {result.baseline:.4f}), "
-        f"θ = {[round(v, 3) for v in result.policy.theta]}; wrote {out}",
-        err=True,
-    )
+    click.echo(f"{line}; wrote {out}", err=True)
+
+
+@main.command("train-compare")
+@click.option(
+    "--rollouts",
+    type=click.IntRange(1, 1_000_000),
+    default=4000,
+    show_default=True,
+    help="Rollouts (episodes) each algorithm gets with each seed; a CMA-ES candidate costs --tasks.",
+)
+@click.option(
+    "--seeds", type=click.IntRange(1, 100), default=3, show_default=True, help="Seeds 0 … seeds − 1."
+)
+@click.option(
+    "--tasks",
+    type=click.IntRange(1, 100_000),
+    default=25,
+    show_default=True,
+    help="Random training tasks each CMA-ES candidate is scored on.",
+)
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=Path("results/compare"),
+    show_default=True,
+    help="Folder for curves.csv, summary.csv, learning_curves.png and the policies.",
+)
+def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
+    """PPO against CMA-ES at equal rollouts, with several seeds (needs the rl extra)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from mintorque.learning.rl import compare, require, write_compare
+
+    require()
+    check_results_folder(out, [])
+    with progress() as bar:
+        job = bar.add_task("PPO and CMA-ES, rollouts", total=2 * seeds * rollouts)
+        runs = compare(rollouts, seeds, tasks, lambda k: bar.advance(job, k))
+    rows = write_compare(out, runs, tasks)
+    table = Table(title=f"cost ratio to the fixed p = 100 after {rollouts:,} rollouts")
+    for header in ("algorithm", "seed", "rollouts", "training", "held-out mean", "held-out worst"):
+        table.add_column(header, justify="right")
+    for r in rows:
+        cells = (
+            r["algorithm"],
+            r["seed"],
+            f"{r['rollouts']:,}",
+            f"{r['final_train_ratio']:.4f}",
+            f"{r['held_out_mean_ratio']:.4f}",
+            f"{r['held_out_worst_ratio']:.4f}",
+        )
+        table.add_row(*(str(c) for c in cells))
+    Console().print(table)
+    click.echo(f"wrote {out}/curves.csv, {out}/summary.csv, {out}/learning_curves.png", err=True)
 
 
 @main.command("evaluate-preview")
