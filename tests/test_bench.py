@@ -44,7 +44,10 @@ def test_bench_table_shows_both_arms() -> None:
         "MBP": {"us_per_step": 4.0, "rollouts_per_s": 5.0},
     }
     batch = {"cores": 2, "rollouts": 10, "steps_per_s_1core": 1e5, "steps_per_s_all": 2e5, "scaling": 2.0}
-    windows = {"lookahead": {"us_per_step": 35.25, "policy_us_per_step": 31.25}}
+    windows = {
+        "lookahead": {"us_per_step": 35.25, "policy_us_per_step": 31.25},
+        "rl": {"us_per_step": 2.5, "policy_us_per_step": 0.04, "policy_us_per_evaluation": 1.0},
+    }
     arm = {
         "schemes": schemes,
         "windows": windows,
@@ -75,4 +78,4 @@ def test_bench_table_shows_both_arms() -> None:
     assert "seed's 3R, long path (1823 steps)" in text and "Franka Panda (7 joints)" in text
     assert "12.50" in text and "400.0" in text and text.count("MBP, Pinocchio + NumPy") == 2
     assert " 60 " in text and " 30 " in text  # 120 µs / 2 µs and / 4 µs
-    assert text.count("window policies") == 2 and "+31.25" in text
+    assert text.count("window policies") == 2 and "31.25" in text and "1.00" in text and "0.04" in text

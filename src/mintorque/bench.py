@@ -10,6 +10,7 @@ for the rest), timed over the states of a run, as is the compiled step called fr
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import statistics
@@ -23,7 +24,7 @@ from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
 from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
-from mintorque.schemes.window import NAMED, named_policy
+from mintorque.schemes.window import NAMED, Lookahead, named_policy
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
 
@@ -177,14 +178,24 @@ def _arm_bench(
         seconds = _median_time(rollout(name, p=p, N=N), repeat)
         schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
     windows = {}
-    for label in NAMED:  # MBP with each named window policy; its cost over MBP's at p = 100
+    run = simulate_fast(robot, task, Scheme("MBP", gravity_compensation=compensate), q0)
+    Q, QD, T = (np.ascontiguousarray(v) for v in (run.q, run.qd, run.t))
+    for label in NAMED:  # MBP with each named window policy, and what choosing the window costs
         policy = named_policy(label)
         rollout("MBP", policy=policy)()
         seconds = _median_time(rollout("MBP", policy=policy), repeat)
-        windows[label] = {
-            "us_per_step": 1e6 * seconds / K,
-            "policy_us_per_step": 1e6 * seconds / K - schemes["MBP"]["us_per_step"],
-        }
+        row = {"us_per_step": 1e6 * seconds / K}
+        if isinstance(policy, Lookahead):  # a planner: its cost is its rollouts, the run's difference
+            row["policy_us_per_step"] = row["us_per_step"] - schemes["MBP"]["us_per_step"]
+        else:  # one evaluation (features and network) timed over the states of an MBP run
+            record = window_record(policy, policy.p_max)
+            args = (record, Q, QD, T, task.duration, task.accel, 1e-3, arm, token)
+            evaluate = functools.partial(kernels.policy_loop, *args)
+            evaluate()
+            evaluation = _median_time(evaluate, repeat) / len(T)
+            row["policy_us_per_evaluation"] = 1e6 * evaluation
+            row["policy_us_per_step"] = 1e6 * evaluation / policy.every
+        windows[label] = row
     for label, knots in HORIZONS:  # the receding horizons (W = I), re-solved every 25 samples
         horizon = RecedingHorizon(knots=knots, gravity_compensation=compensate)
 

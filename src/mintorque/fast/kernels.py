@@ -747,6 +747,17 @@ def window_policy(q, qd, t, Tf, accel, ts, window, arm, ws, ntok):
 
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
+def policy_loop(window, Q, QD, T, Tf, accel, ts, arm, ntok):
+    """Σ p_k of `window_policy` at the states (Q[i], QD[i]) at t = T[i], each evaluated in turn:
+    what the benchmark times to measure one evaluation of a policy (features and network)."""
+    ws = make_workspace(arm, Q.shape[1], 1)
+    total = 0
+    for i in range(Q.shape[0]):
+        total += window_policy(Q[i], QD[i], T[i], Tf, accel, ts, window, arm, ws, ntok)
+    return total
+
+
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok):
     """p_k by look-ahead: from (q_k, q̇_k), the closed loop on the model run on with each candidate
     fixed window c (the current p first, then `choices`) for the samples k … k + horizon − 1

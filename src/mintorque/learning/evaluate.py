@@ -7,9 +7,12 @@ A held-out set is drawn from a stream the training never sees (`held_out`):
                 (`mintorque.learning.harder`)
 
 For every task the optimum of Σ‖τ‖²_W T_s (W of the scheme, `mintorque.optimum.multistart` from
-the scheme's own local runs) is solved once; every window's run is scored by
+four local runs, `optimum_costs`) is solved once; every window's run is scored by
 
-    cost ratio = its cost / the optimum's cost       (≥ 1; inf where the run diverged).
+    cost ratio = its cost / the optimum's cost       (inf where the run diverged).
+
+The problem is not convex: the optimum is the best local optimum from those starts, and a run
+that finds a better one (a receding horizon can) scores below 1.
 
 The strongest fixed opponent of a set is the fixed window of least mean cost ratio on that set,
 chosen in hindsight (`best_fixed`); a changing window wins a set when its mean cost ratio is
@@ -121,8 +124,9 @@ class Row:
 
 
 def optimum_costs(tasks: HeldOut, method: str, progress: Callable[[int], None] | None = None) -> np.ndarray:
-    """The whole-trajectory optimum's cost of every task (W of `method`), from the method's runs
-    undamped and damped (d = 10) and MTN's; nan where no start converged."""
+    """The whole-trajectory optimum's cost of every task (W of `method`): the best local optimum
+    from four starts, the method's runs undamped and damped (d = 10), MTN's and the method's with
+    the look-ahead window; nan where no start converged."""
     weighting = lookup_method(method).weighting
     costs = np.full(len(tasks), np.nan)
     for i, (task, q0) in enumerate(zip(tasks.tasks, tasks.starts, strict=True)):
@@ -131,6 +135,7 @@ def optimum_costs(tasks: HeldOut, method: str, progress: Callable[[int], None] |
             simulate_fast(tasks.robot, task, problem.scheme(m, d), q0)
             for m, d in ((method, 0.0), (method, 10.0), ("MTN", 0.0))
         ]
+        starts.append(simulate_fast(tasks.robot, task, Scheme(method, window=LOOKAHEAD), q0))
         with contextlib.suppress(OptimumError):  # left nan: that task has no optimum to compare with
             costs[i] = multistart(problem, starts=starts).cost
         if progress is not None:
@@ -333,9 +338,10 @@ def figure(rows: Sequence[Row]):  # type: ignore[no-untyped-def]
             style = "--" if r is best else "-"
             ax.plot(np.arange(1, len(values) + 1), values, style, color=color, label=label, linewidth=1.4)
         ax.axhline(1.0, color="grey", linestyle=":", linewidth=1)
-        ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(ScalarFormatter())
-        ax.yaxis.set_minor_formatter(NullFormatter())
+        if top > 10.0:  # ratios over decades on a log scale, else a linear one
+            ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(ScalarFormatter())
+            ax.yaxis.set_minor_formatter(NullFormatter())
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_title(f"{set_name} ({method})")
         ax.set_xlabel("task (sorted by its cost ratio)")

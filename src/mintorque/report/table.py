@@ -109,12 +109,16 @@ def _scheme_table(title: str, arm: dict[str, Any], extra: list[tuple[str, str]])
 
 
 def _window_table(title: str, windows: dict[str, dict[str, float]]) -> Table:
-    """µs per step of MBP with each window policy, and what the policy adds to MBP at p = 100."""
+    """µs per step of MBP with each window policy, and what choosing the window costs: one
+    evaluation of a policy (features and network, timed alone) over its interval, or a
+    look-ahead's rollouts (its run's time over MBP's at p = 100)."""
     table = Table(title=title, header_style="bold")
-    for header in ("window", "µs / step", "the policy's µs / step"):
+    for header in ("window", "µs / step", "choosing p_k, µs / step", "one evaluation, µs"):
         table.add_column(header, justify="right")
     for name, row in windows.items():
-        table.add_row(name, f"{row['us_per_step']:.2f}", f"{row['policy_us_per_step']:+.2f}")
+        once = row.get("policy_us_per_evaluation")
+        cells = (f"{row['us_per_step']:.2f}", f"{row['policy_us_per_step']:.2f}")
+        table.add_row(name, *cells, "—" if once is None else f"{once:.2f}")
     return table
 
 
