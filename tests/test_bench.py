@@ -78,4 +78,7 @@ def test_bench_table_shows_both_arms() -> None:
     assert "seed's 3R, long path (1823 steps)" in text and "Franka Panda (7 joints)" in text
     assert "12.50" in text and "400.0" in text and text.count("MBP, Pinocchio + NumPy") == 2
     assert " 60 " in text and " 30 " in text  # 120 µs / 2 µs and / 4 µs
-    assert text.count("window policies") == 2 and "31.25" in text and "1.00" in text and "0.04" in text
+    assert text.count("window policies") == 2
+    rows = [[c.strip() for c in line.split("│")[1:-1]] for line in text.splitlines() if line.count("│") == 5]
+    assert [r for r in rows if r[0] == "rl"] == [["rl", "2.50", "0.04", "1.00"]] * 2
+    assert [r for r in rows if r[0] == "lookahead"] == [["lookahead", "35.25", "31.25", "—"]] * 2

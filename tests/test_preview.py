@@ -153,7 +153,10 @@ def test_evaluate_preview_on_two_sets(tmp_path, capsys) -> None:  # type: ignore
     assert len(tasks) == 22 * 2
     assert (out / "cost_ratio.png").stat().st_size > 0
     text = capsys.readouterr().out
-    assert "harder:1 MBP rl: beats the best fixed window" in text
+    for v in verdicts:  # the printed verdict says what verdicts.csv holds
+        line = next(x for x in text.splitlines() if x.startswith(f"{v['set']} MBP {v['window']}: "))
+        assert f"(p = {v['best_fixed_window']}) on {v['tasks_won']} of 2 tasks" in line
+        assert line.endswith("wins the set") == (v["wins_set"] == "True")
 
 
 @pytest.mark.slow
@@ -168,8 +171,17 @@ def test_evaluate_preview_adds_the_receding_horizons(tmp_path, capsys) -> None: 
     assert len(rows) == 11 + 2
     for name in ("RH", "RH-long"):
         assert rows[name]["diverged"] == "0" and 0 < float(rows[name]["mean_cost_ratio"]) < 10
+    verdicts = {v["window"]: v for v in csv.DictReader((out / "verdicts.csv").open())}
     text = capsys.readouterr().out
-    assert "lines:5 MBP RH: beats the best fixed window" in text and "MBP RH-long: beats" in text
+    for name in ("RH", "RH-long"):
+        v = verdicts[name]
+        assert (
+            f"lines:5 MBP {name}: beats the best fixed window "
+            f"(p = {v['best_fixed_window']}) on {v['tasks_won']} of 2" in text
+        )
+        assert float(v["mean_gain"]) == pytest.approx(
+            1 - float(rows[name]["mean_cost_ratio"]) / float(rows[v["best_fixed_window"]]["mean_cost_ratio"])
+        )
 
 
 @pytest.mark.parametrize(
@@ -193,7 +205,28 @@ def test_evaluate_preview_policy_named_like_a_row_is_refused(tmp_path, capsys) -
     policy.write_text(WindowPolicy.fixed(30).to_json())
     out = tmp_path / "e"
     assert run(["evaluate-preview", "--tasks", "1", "--policy", str(policy), "--out", str(out)]) == 2
-    assert "exists already" in capsys.readouterr().err and not out.exists()
+    assert "already" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("stem", ["30", "RH", "lookahead"])
+def test_evaluate_preview_policy_named_like_a_fixed_window_or_a_horizon_is_refused(
+    tmp_path, capsys, stem
+) -> None:  # type: ignore[no-untyped-def]
+    policy = tmp_path / f"{stem}.json"
+    policy.write_text(WindowPolicy("x", (30.0, 1.0), 10, 200).to_json())
+    out = tmp_path / "e"
+    assert run(["evaluate-preview", "--tasks", "1", "--policy", str(policy), "--out", str(out)]) == 2
+    assert "already" in capsys.readouterr().err and not out.exists()
+
+
+def test_set_names_are_canonical() -> None:
+    from mintorque.exceptions import ConfigError
+    from mintorque.learning.evaluate import set_name
+
+    assert set_name("lines:07") == set_name("lines:7") == "lines:7"
+    for bad in ("lines:\u0663", "lines:\uff13", "lines:", "harder:4294967296"):
+        with pytest.raises(ConfigError):
+            set_name(bad)
 
 
 def test_policy_file_that_does_not_parse_is_one_line_and_status_2(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]

@@ -98,6 +98,17 @@ def test_a_linear_policy_is_the_network_without_hidden_layers() -> None:
     assert five.window(phi) == int(np.clip(np.floor(np.dot(ADAPTIVE.theta, phi[:5]) + 0.5), 20, 200))
 
 
+@pytest.mark.parametrize(
+    ("bias", "p"),
+    [(1e30, 90), (9.3e18, 90), (1e150, 90), (-1e30, 3), (-9.3e18, 3), (2.5, 3), (89.5, 90), (47.49, 47)],
+)
+def test_value_head_clips_any_finite_output(bias: float, p: int) -> None:
+    """An output past the range of an int64 still clips to p_max (or p_min): compared as a float."""
+    policy = WindowPolicy("lin", (bias,), 3, 90)
+    assert policy.window(np.eye(F)[0]) == p
+    assert policy.fixed_window == p and Scheme("MBP", window=policy).preview == p
+
+
 def test_non_finite_output_gives_the_longest_window() -> None:
     policy = WindowPolicy("lin", (1.0, 1e150), 3, 90)
     assert policy.window(np.array([1.0, 1e300, 0, 0, 0, 0, 0])) == 90
@@ -172,6 +183,10 @@ def test_holding_changes_the_window_only_every_samples(seed_short: tuple) -> Non
         min(max(np.floor(10 + 190 * (k - k % 100) * ts / task.duration + 0.5), 10), 200) for k in range(K)
     ]
     assert run.extra["preview_mean"] == pytest.approx(np.mean(stairs), rel=1e-12)
+    every = simulate(arm, task, Scheme("MBP", window=WindowPolicy("each", theta, 10, 200)), q0)
+    ramp = [min(max(np.floor(10 + 190 * k * ts / task.duration + 0.5), 10), 200) for k in range(K)]
+    assert every.extra["preview_mean"] == pytest.approx(np.mean(ramp), rel=1e-12)
+    assert abs(np.mean(ramp) - np.mean(stairs)) > 1.0
 
 
 def test_policy_file_round_trip_and_the_shipped_policies(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -187,7 +202,7 @@ def test_policy_file_round_trip_and_the_shipped_policies(tmp_path) -> None:  # t
 
 BAD = [
     ("{not json", "Expecting"),
-    ('{"name": "x", "theta": [1, "a"], "p_min": 1, "p_max": 2}', "could not convert"),
+    ('{"name": "x", "theta": [1, "a"], "p_min": 1, "p_max": 2}', "numbers"),
     ('{"name": "x", "theta": [1, NaN], "p_min": 1, "p_max": 2}', "finite"),
     ('{"name": "x", "theta": [1, 1e200], "p_min": 1, "p_max": 2}', "finite"),
     ('{"name": "x", "theta": [1, 2, 3, 4, 5, 6, 7, 8], "p_min": 1, "p_max": 2}', "one per feature"),
@@ -199,7 +214,7 @@ BAD = [
     ('{"name": "x", "layers": [{"weight": [[1, 2]], "bias": [1, 2]}], "p_min": 1, "p_max": 2}', "biases"),
     (
         '{"name": "x", "layers": [{"weight": [[1], [2]], "bias": [0, 0]}], "choices": [3], "p_min": 1}',
-        "choices",
+        "least",
     ),
     (
         '{"name": "x", "layers": [{"weight": [[1], [2]], "bias": [0, 0]}], "p_min": 1, "p_max": 2}',
@@ -223,6 +238,17 @@ BAD = [
         "either",
     ),
     ("[1, 2]", "not a window policy"),
+    ('{"name": "x", "layers": [{"weight": [[1], [2]], "bias": [0, 0]}], "choices": [3]}', "choices"),
+    ('{"name": "x", "theta": "12", "p_min": 1, "p_max": 2}', "list"),
+    ('{"name": "x", "theta": {"1": 2}, "p_min": 1, "p_max": 2}', "list"),
+    ('{"name": "x", "theta": [true, false], "p_min": 1, "p_max": 2}', "numbers"),
+    ('{"name": "x", "theta": [1], "choices": [3, 4]}', "layers"),
+    (
+        '{"name": "x", "layers": [{"weight": [[1], [2]], "bias": [0, 0]}], "choices": [3, 9], "p_min": 1}',
+        "least",
+    ),
+    ('{"name": "x", "layers": [{"weight": [[]], "bias": [0]}], "p_min": 1, "p_max": 2}', "input"),
+    ('{"name": "x", "layers": {"weight": [[1]], "bias": [0]}, "p_min": 1, "p_max": 2}', "list"),
 ]
 
 
@@ -242,6 +268,25 @@ def test_lookahead_compiled_equals_reference(seed_short: tuple) -> None:
     a, b = simulate_fast(arm, task, scheme, q0), simulate(arm, task, scheme, q0)
     assert a.extra == b.extra and a.extra["preview_min"] < a.extra["preview_max"]
     np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["MBIWP", "MBSIWP"])
+def test_lookahead_measures_the_schemes_own_cost(method: str) -> None:
+    """With W = M⁻¹ or M⁻², the look-ahead compares its candidates in that W: its run's weighted
+    cost is no more than any candidate's held fixed."""
+    from mintorque.optimum import run_cost
+
+    tasks = random_tasks(4, 3, "evaluate")
+    weighting = Scheme(method).info.weighting
+    for i in range(4):
+        task, q0 = tasks.task(i), tasks.q0[i]
+        look = run_cost(simulate_fast(tasks.robot, task, Scheme(method, window=LOOKAHEAD), q0), weighting)
+        fixed = [
+            run_cost(simulate_fast(tasks.robot, task, Scheme(method, preview=p), q0), weighting)
+            for p in LOOKAHEAD.choices
+        ]
+        assert look <= min(fixed) * (1 + 1e-9)
 
 
 @pytest.mark.slow
@@ -274,6 +319,40 @@ def test_a_bad_lookahead_is_one_line(kwargs: dict) -> None:
     with pytest.raises(ConfigError) as error:
         Lookahead(**kwargs)
     assert "\n" not in str(error.value)
+
+
+class _OtherPlant:
+    """A plant that is not the ideal one (it integrates as the ideal one does)."""
+
+    name = "other"
+
+    def __init__(self) -> None:
+        from mintorque.simulation.plants import IdealPlant
+
+        self._plant = IdealPlant()
+
+    def reset(self, q0: np.ndarray) -> None:
+        self._plant.reset(q0)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._plant.state()
+
+    def advance(self, tau: np.ndarray, qdd: np.ndarray, ts: float) -> None:
+        self._plant.advance(tau, qdd, ts)
+
+
+def test_a_changing_window_with_bounds_or_another_plant_is_refused(seed_short: tuple) -> None:
+    arm, task, q0 = seed_short
+    tasks = random_tasks(2, 0, "evaluate")
+    lines = (tasks.direction, tasks.length, tasks.accel)
+    for window in (LOOKAHEAD, ADAPTIVE):
+        scheme = Scheme("MBP", window=window)
+        with pytest.raises(ConfigError, match="ideal plant"):
+            simulate_fast(arm, task, scheme, q0, bounded=True)
+        with pytest.raises(ConfigError, match="ideal plant"):
+            run_batch(arm, tasks.q0, *lines, "MBP", window=window, bounded=True)
+        with pytest.raises(ConfigError, match="ideal plant"):
+            simulate(arm, task, scheme, q0, plant=_OtherPlant())
 
 
 def test_lookahead_is_a_named_window_of_experiments() -> None:

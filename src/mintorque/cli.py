@@ -440,23 +440,28 @@ def evaluate_preview(
     methods: tuple[str, ...],
     receding: bool,
 ) -> None:
-    """Fixed windows, adaptive, learned (CMA-ES) and RL against the optimum on held-out task sets."""
+    """Fixed windows, adaptive, learned (CMA-ES), RL and look-ahead against the optimum on held-out sets."""
     from rich.console import Console
     from rich.table import Table
 
     from mintorque.exceptions import ConfigError
-    from mintorque.learning.evaluate import default_policies, evaluate, held_out, verdicts, write
+    from mintorque.learning.evaluate import default_policies, evaluate, held_out, set_name, verdicts, write
+    from mintorque.schemes.registry import HORIZONS
     from mintorque.schemes.window import load_policy
 
     check_results_folder(out, list(policies))
+    names = list(dict.fromkeys(set_name(spec) for spec in sets))
+    methods = tuple(dict.fromkeys(methods))
     windows = default_policies()
-    taken = {w.name for w in windows}
+    taken = {w.name for w in windows} | {label for label, _ in HORIZONS}
     for path in policies:
-        if path.stem in taken:
-            raise ConfigError(f"--policy {path}: the row {path.stem!r} exists already; rename the file")
+        if path.stem in taken or path.stem.isdigit():
+            raise ConfigError(
+                f"--policy {path}: a row is named {path.stem!r} already (or a fixed window); rename the file"
+            )
         taken.add(path.stem)
         windows.append(dataclasses.replace(load_policy(path), name=path.stem))
-    held = [held_out(spec, count) for spec in dict.fromkeys(sets)]
+    held = [held_out(name, count) for name in names]
     with progress() as bar:
         job = bar.add_task("whole-trajectory optima", total=count * len(held) * len(methods))
         rows = evaluate(held, methods, windows, lambda k: bar.advance(job, k), receding)

@@ -757,11 +757,35 @@ def policy_loop(window, Q, QD, T, Tf, accel, ts, arm, ntok):
     return total
 
 
+@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+def objective_torque(tau, gains, ws, n):
+    """‖τ − γ g‖²_W at the state of the last `control_step` (its M and g in the workspace): W = I,
+    M⁻¹, M⁻² or W_B = diag(wb)², γ = `gains.gobj` (0 when gravity is compensated); uses the
+    workspace's LM and the first column of H as scratch."""
+    weight, H, LM = gains.weight, ws.H, ws.LM
+    for i in range(n):
+        H[i, 0] = tau[i] - (1.0 - gains.gobj) * ws.g[i]
+    if weight == RANGE_WEIGHT:
+        for i in range(n):
+            H[i, 0] *= gains.wb[i]
+    elif weight > 0:
+        if not cholesky(ws.M, LM, n):
+            return math.inf
+        forward_substitute(LM, n, H, 0, 1)
+        if weight == 2:
+            back_substitute(LM, n, H, 0, 1)
+    s = 0.0
+    for i in range(n):
+        s += H[i, 0] * H[i, 0]
+    return s
+
+
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"})
 def lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok):
     """p_k by look-ahead: from (q_k, q̇_k), the closed loop on the model run on with each candidate
     fixed window c (the current p first, then `choices`) for the samples k … k + horizon − 1
-    (to the end of the run when horizon = 0); returns the c of least Σ‖τ‖² T_s, a diverged or
+    (to the end of the run when horizon = 0); returns the c of least Σ ‖τ_j − γ g_j‖²_W T_s, the
+    scheme's own measure (W = M⁻ʷ or W_B, γ = 0 when gravity is compensated), a diverged or
     failed candidate costing inf (p if every candidate failed)."""
     n = q.shape[0]
     N = gains.steps
@@ -789,12 +813,10 @@ def lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok):
             if not control_step(q2, qd2, xr, xdr, xddr, xdd_prev, c * ts, gains, arm, ws, qdd, tau, ntok):
                 cost = math.inf
                 break
-            tau2 = 0.0
+            cost += objective_torque(tau, gains, ws, n) * ts
             for i in range(n):
-                tau2 += tau[i] * tau[i]
                 q2[i] += qd2[i] * ts + 0.5 * qdd[i] * ts * ts
                 qd2[i] += qdd[i] * ts
-            cost += tau2 * ts
             if not cost < best:  # no better than the best so far: stop early
                 break
         if cost < best:
@@ -811,7 +833,8 @@ def rollout(q0, task, samples, ts, gains, window, arm, limits, record, logs, met
     Fills `metrics` (see the column constants) and, when `record`, the `Logs` (`stage`: the stage of
     each bounded step, `mintorque.fast.bounds`). Returns the number of samples kept (fewer than
     `samples` when the run diverged). With a `Window` (and a preview scheme) the window p_k comes
-    from the policy at each step; with a `Fixed` one p_k = p.
+    from the policy every `window.every` samples, with a `Lookahead` from its candidates' rollouts
+    every `window.every` samples (held between); with a `Fixed` one p_k = p.
     """
     preview = gains.preview
     N = gains.steps if preview else 0
@@ -948,8 +971,9 @@ def batch(Q0, lines, samples, ts, gains, window, arm, limits, out, ntok):
     """Rollouts b = 0 … B−1 in parallel, one row of `out` (metrics) each; logs are not kept.
 
     `lines` and `gains` hold one value per rollout in each field (arrays of B), as do `samples`
-    and `ts`; one window for all rollouts (`Fixed` or a `Window` policy) whose `p` holds one value
-    per rollout (B); one `Limits` or `Bounds` record for all.
+    and `ts`; one window for all rollouts (`Fixed`, a `Window` policy or a `Lookahead`) whose `p`
+    holds one value per rollout (B), each rollout with its own scratch; one `Limits` or `Bounds`
+    record for all.
     """
     B, n = Q0.shape
     m = task_size(arm)

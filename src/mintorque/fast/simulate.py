@@ -163,6 +163,8 @@ def simulate_fast(
 ) -> Run:
     """`mintorque.simulation.simulate`, run by the compiled kernels (see `supports`); with
     `bounded`, the scheme keeps the robot's limits each step (`mintorque.schemes.bounded`)."""
+    if bounded and scheme.window is not None and scheme.info.preview:
+        raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
     arm = arm_record(robot)
     q0 = check_run(robot, task, q0, hold)
     K, n, m = check_size(robot, task, scheme.ts, hold), robot.n, robot.m
@@ -330,6 +332,12 @@ def run_batch(
     weight = np.array([i.weighting.value for i in infos], dtype=np.int64)
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
+    if window is not None and not window.constant:
+        if bounded:
+            raise ConfigError(
+                "control.preview: a changing window runs on the ideal plant without torque bounds"
+            )
+        preview = window.p_max  # its value at rest, and the longest preview the rollouts sample
     p = _column("preview", preview, B, np.int64)
     steps_given = _column("preview_steps", preview_steps, B, float)
     whole = np.isfinite(steps_given) & (steps_given == np.round(steps_given))

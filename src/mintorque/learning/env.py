@@ -2,7 +2,8 @@
 
 An episode is one closed-loop run of MBP (W = I) on a random line task of the seed's 3R arm
 (random well-conditioned start, direction, length and acceleration from the stream (seed, "train")
-of `mintorque.learning.tasks`), exactly as the compiled rollout runs it with a choice-head window
+of `mintorque.learning.tasks`), as the compiled rollout runs it (to round-off; the agent sees φ as
+float32, clipped to [0, 10⁶]) with a choice-head window
 policy (`mintorque.schemes.window`, `choices` = `CHOICES`, `every` = `interval`):
 
     at k = 0, interval, 2 interval, …   observe φ_k without its bias (T̄ = max(CHOICES) T_s),

@@ -46,7 +46,7 @@ FIXED_WINDOWS = (1, 10, 20, 50, 100, 150, 200)
 DEFAULT_SETS = ("lines:0", "lines:7", "harder:0")
 #: the most tasks of one set (each one costs a whole-trajectory optimum)
 MAX_TASKS = 10_000
-_SET = re.compile(r"^(lines|harder):(\d{1,10})$")
+_SET = re.compile(r"(lines|harder):([0-9]{1,10})")
 
 
 @dataclass(frozen=True)
@@ -62,17 +62,23 @@ class HeldOut:
         return len(self.tasks)
 
 
+def set_name(spec: str) -> str:
+    """The one name of the set `lines:S` or `harder:S` (lines:07 is lines:7)."""
+    match = _SET.fullmatch(spec)
+    if match is None or int(match.group(2)) >= 2**32:
+        raise ConfigError(f"--set: lines:S or harder:S with a seed 0 ≤ S < 2³², got {spec!r}")
+    return f"{match.group(1)}:{int(match.group(2))}"
+
+
 def held_out(spec: str, count: int) -> HeldOut:
     """The set `lines:S` or `harder:S` (see the module docstring) of `count` tasks."""
     from mintorque.learning.harder import harder_tasks
     from mintorque.learning.tasks import random_tasks
 
-    match = _SET.fullmatch(spec)
-    if match is None or int(match.group(2)) >= 2**32:
-        raise ConfigError(f"--set: lines:S or harder:S with a seed 0 ≤ S < 2³², got {spec!r}")
+    spec = set_name(spec)
     if not 1 <= count <= MAX_TASKS:
         raise ConfigError(f"--tasks: 1 … {MAX_TASKS:,} tasks per set, got {count}")
-    kind, seed = match.group(1), int(match.group(2))
+    kind, seed = spec.split(":")[0], int(spec.split(":")[1])
     if kind == "lines":
         lines = random_tasks(count, seed, "evaluate")
         tasks = tuple(lines.task(i) for i in range(count))
@@ -94,10 +100,8 @@ class Row:
     ratio: np.ndarray
     final_speed: np.ndarray
     preview_mean: float
-
-    @property
-    def fixed(self) -> bool:
-        return self.window.isdigit()
+    #: a fixed window (the opponents a changing one is measured against)
+    fixed: bool = False
 
     @property
     def diverged(self) -> int:
@@ -159,9 +163,8 @@ def window_rows(
         final = np.array([run.metrics()["final_joint_speed"] for run in runs], dtype=float)
         windows = [run.extra.get("preview_mean", scheme.preview) for run in runs]
         ratio = np.where(diverged, np.inf, cost / optimum)
-        rows.append(
-            Row(tasks.name, method, policy.name, ratio, final, float(np.mean(np.asarray(windows, float))))
-        )
+        mean_window = float(np.mean(np.asarray(windows, float)))
+        rows.append(Row(tasks.name, method, policy.name, ratio, final, mean_window, policy.constant))
     return rows
 
 

@@ -98,10 +98,26 @@ def network_window(
             if v > best:
                 best, pick = v, j
         return choices[pick]
-    v = hidden[out]
-    if not math.isfinite(v):
+    v = hidden[out] + 0.5  # rounding half up: p = floor(v), compared as a float (no overflow)
+    if not math.isfinite(v) or v >= p_max:
         return p_max
-    return min(max(math.floor(v + 0.5), p_min), p_max)
+    if v < p_min:
+        return p_min
+    return math.floor(v)
+
+
+def _list(value: object, what: str) -> list:
+    if not isinstance(value, list):
+        raise TypeError(f"{what} must be a list, got {type(value).__name__}")
+    return value
+
+
+def _numbers(value: object, what: str) -> tuple[float, ...]:
+    """A JSON list of numbers (not booleans) as floats."""
+    items = _list(value, what)
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in items):
+        raise TypeError(f"{what} must be a list of numbers")
+    return tuple(float(v) for v in items)
 
 
 @dataclass(frozen=True)
@@ -159,12 +175,19 @@ class WindowPolicy:
         for i, layer in enumerate(layers):
             rows = len(layer.weight)
             cols = {len(row) for row in layer.weight}
-            if rows < 1 or len(cols) != 1 or len(layer.bias) != rows or max(rows, *cols) > MAX_WIDTH:
+            if (
+                rows < 1
+                or len(cols) != 1
+                or len(layer.bias) != rows
+                or not 1 <= max(rows, *cols) <= MAX_WIDTH
+            ):
                 raise ConfigError(
                     f"preview policy {name!r}: layer {i + 1} needs an r × c weight (r, c ≤ {MAX_WIDTH}) "
                     "and r biases"
                 )
             (c,) = cols
+            if c < 1:
+                raise ConfigError(f"preview policy {name!r}: layer {i + 1} takes no input")
             if d_in is not None and c != d_in:
                 raise ConfigError(
                     f"preview policy {name!r}: layer {i + 1} takes {c} inputs, layer {i} gives {d_in}"
@@ -300,19 +323,28 @@ class WindowPolicy:
             if data.get("activation", "tanh") != "tanh":
                 raise ValueError("the only activation is tanh")
             layers = tuple(
-                Layer(tuple(map(tuple, L["weight"])), tuple(L["bias"])) for L in data.get("layers", ())
+                Layer(
+                    tuple(_numbers(row, "weight") for row in _list(L["weight"], "weight")),
+                    _numbers(L["bias"], "bias"),
+                )
+                for L in _list(data.get("layers", []), "layers")
             )
+            theta = _numbers(data.get("theta", []), "theta")
             choices = tuple(data.get("choices", ()))
             for c in choices:
                 if not isinstance(c, int) or isinstance(c, bool):
                     raise ValueError(f"a choice must be an integer, got {c!r}")
+            if choices and theta:
+                raise ValueError("choices need the layers of a network, not θ")
             p_min = data.get("p_min", min(choices) if choices else None)
             p_max = data.get("p_max", max(choices) if choices else None)
             if p_min is None or p_max is None:
                 raise KeyError("p_min and p_max")
+            if choices and (p_min, p_max) != (min(choices), max(choices)):
+                raise ValueError("p_min and p_max of a choice head are its least and largest choice")
             policy = cls(
                 str(data["name"]),
-                tuple(data.get("theta", ())),
+                theta,
                 p_min,
                 p_max,
                 layers,
@@ -337,7 +369,9 @@ class Lookahead:
     the state (q_k, q̇_k), the closed loop is run on the scheme's own model with each candidate
     fixed window c ∈ {p_{k−1}} ∪ `choices` for `horizon` samples (0: to the end of the run),
 
-        p_k = argmin_c Σ_{j=k}^{k+H−1} ‖τ_j(c)‖² T_s,
+        p_k = argmin_c Σ_{j=k}^{k+H−1} ‖τ_j(c) − γ g_j‖²_W T_s
+
+    (the scheme's own measure: its W, and γ = 0 when it compensates gravity),
 
     a candidate that diverges costing inf; the current window is tried first, so that a tie
     keeps it. It costs what those rollouts cost (about len(choices) × the rest of the run at

@@ -96,7 +96,7 @@ def simulate(
     plant = plant or IdealPlant()
     step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     variable = scheme.window is not None and scheme.info.preview
-    if variable and stepper is not None:
+    if variable and (stepper is not None or not isinstance(plant, IdealPlant)):
         raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
     windows: list[int] = []
     every, p_k = scheme.window.every if variable and scheme.window else 1, scheme.window_steps
@@ -163,11 +163,12 @@ def lookahead_choice(
     robot: Robot, scheme: Scheme, task: Task, q: Array, qd: Array, k: int, samples: int, p: int
 ) -> int:
     """p_k of a `Lookahead` window (the NumPy reference of `mintorque.fast.kernels.lookahead_window`):
-    argmin over c ∈ {p} ∪ choices of Σ_{j=k}^{k+H−1} ‖τ_j(c)‖² T_s, the loop run on from (q_k, q̇_k)
-    with the fixed window c on the ideal plant; a candidate that diverges or fails costs inf."""
+    argmin over c ∈ {p} ∪ choices of Σ_{j=k}^{k+H−1} ‖τ_j(c) − γ g_j‖²_W T_s (the scheme's own W,
+    γ = 0 when it compensates gravity), the loop run on from (q_k, q̇_k) with the fixed window c on
+    the ideal plant; a candidate that diverges or fails costs inf."""
     window = scheme.window
     assert isinstance(window, Lookahead)
-    ts = scheme.ts
+    ts, weighting, span = scheme.ts, scheme.info.weighting, scheme.torque_span(robot)
     end = samples if window.horizon == 0 else min(samples, k + window.horizon)
     best, pick = math.inf, p
     for c in [p, *(c for c in window.choices if c != p)]:
@@ -183,7 +184,8 @@ def lookahead_choice(
             except (np.linalg.LinAlgError, ValueError):
                 cost = math.inf
                 break
-            cost += float(step.tau @ step.tau) * ts
+            u = step.tau - robot.g(q2) if scheme.gravity_compensation else step.tau
+            cost += float(u @ weighting.W(robot.M(q2), span) @ u) * ts
             if not cost < best:
                 break
             q2, qd2 = q2 + qd2 * ts + 0.5 * step.qdd * ts * ts, qd2 + step.qdd * ts
