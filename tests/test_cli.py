@@ -261,3 +261,35 @@ def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.Captur
     assert err.count("\n") == 1 and "none of" in err and "converged" in err
     assert not out.exists()
     assert run(["optimal", str(exp), "--weight", "Mfoo"]) == 2
+
+
+def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A Ctrl-C sent to the whole process group can land again while the first one is reported:
+    the exit status stays 130 (the interpreter is not left to die of the signal), with no traceback."""
+    import io
+    import signal
+
+    import mintorque.cli
+    from mintorque import entry
+
+    def interrupted() -> int:
+        raise KeyboardInterrupt
+
+    class Stderr(io.StringIO):
+        def write(self, text: str) -> int:
+            if not self.getvalue():
+                super().write(text)
+                raise KeyboardInterrupt  # the second Ctrl-C, as the first is reported
+            return super().write(text)
+
+    err = Stderr()
+    monkeypatch.setattr(mintorque.cli, "run", interrupted)
+    monkeypatch.setattr("sys.stderr", err)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as stop:
+            entry.entry()
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    assert stop.value.code == 130 and err.getvalue() == entry.INTERRUPTED

@@ -18,19 +18,37 @@ def _terminate(signum: int, frame: object) -> None:
     raise Terminated
 
 
+def _ignore_signals() -> None:
+    """SIGINT and SIGTERM ignored from now on; a signal that lands while this is being done (its
+    Python handler runs between two statements) is absorbed, and the ignoring done again."""
+    while True:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            return
+        except (KeyboardInterrupt, Terminated):
+            continue
+
+
 def entry() -> None:
     signal.signal(signal.SIGTERM, _terminate)
+    code = 130
     try:
-        from mintorque.cli import run
+        try:
+            from mintorque.cli import run
 
-        code = run()
-    except KeyboardInterrupt:
-        sys.stderr.write(INTERRUPTED)
-        code = 130
-    except Terminated:
-        sys.stderr.write(TERMINATED)
-        code = 143
+            code = run()
+        except KeyboardInterrupt:
+            code = 130
+            sys.stderr.write(INTERRUPTED)
+        except Terminated:
+            code = 143
+            sys.stderr.write(TERMINATED)
+    except (KeyboardInterrupt, Terminated):
+        # a second signal while the first was being reported, or one that lands just as the work
+        # returns (a Ctrl-C sent to the whole process group can reach this process late): the
+        # status already says what happened, and nothing more is written
+        pass
     # the work is over (done or given up): a Ctrl-C while the interpreter shuts down changes nothing
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _ignore_signals()
     sys.exit(code)
