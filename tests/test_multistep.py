@@ -4,14 +4,13 @@ accelerations, N = 1 against the seed's preview, and the compiled path against t
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from commands import simulate_in_a_process
 from mintorque import PlanarArm, Scheme, TaskReference, simulate
 from mintorque.exceptions import ConfigError
 from mintorque.experiment import build, parse_config
@@ -248,18 +247,8 @@ def test_the_whole_preview_is_bounded() -> None:
 
 @pytest.mark.slow  # a process of its own
 def test_the_command_line_runs_n_steps(tmp_path) -> None:
-    toml = tmp_path / "n4.toml"
-    toml.write_text('[task]\npath = "short"\n[control]\nmethod = "MBP"\npreview = 25\npreview_steps = 4\n')
-    out = tmp_path / "out"
-    done = subprocess.run(
-        [sys.executable, "-m", "mintorque", "simulate", str(toml), "--out", str(out), "--no-animation"],
-        capture_output=True,
-        text=True,
-    )
-    assert done.returncode == 0, done.stderr
-    header = (out / "metrics.csv").read_text().splitlines()[0].split(",")
-    row = (out / "metrics.csv").read_text().splitlines()[1].split(",")
-    assert row[header.index("preview_steps")] == "4"
+    experiment = '[task]\npath = "short"\n[control]\nmethod = "MBP"\npreview = 25\npreview_steps = 4\n'
+    assert simulate_in_a_process(tmp_path, experiment)["preview_steps"] == "4"
 
 
 @pytest.mark.slow  # a second or more

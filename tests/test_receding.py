@@ -417,20 +417,10 @@ def test_the_runner_and_a_sweep_run_it_as_a_single_run(monkeypatch: pytest.Monke
 
 @pytest.mark.slow  # MuJoCo and a process of its own
 def test_the_command_line_runs_it_on_mujoco(tmp_path) -> None:
-    import csv
-    import subprocess
-    import sys
+    from commands import simulate_in_a_process
 
-    toml = tmp_path / "rh.toml"
-    toml.write_text('[task]\npath = "short"\n[control]\nmethod = "RH"\nknots = 10\nplant = "mujoco"\n')
-    out = tmp_path / "out"
-    done = subprocess.run(
-        [sys.executable, "-m", "mintorque", "simulate", str(toml), "--out", str(out), "--no-animation"],
-        capture_output=True,
-        text=True,
-    )
-    assert done.returncode == 0, done.stderr
-    row = next(csv.DictReader((out / "metrics.csv").open()))
+    experiment = '[task]\npath = "short"\n[control]\nmethod = "RH"\nknots = 10\nplant = "mujoco"\n'
+    row = simulate_in_a_process(tmp_path, experiment)
     assert row["method"] == "RH" and row["plant"] == "mujoco" and row["diverged"] == "False"
     assert float(row["peak_tracking_error"]) < 1e-3 and float(row["peak_deviation_from_ideal"]) < 1e-3
 

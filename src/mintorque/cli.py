@@ -35,6 +35,25 @@ def main(debug: bool) -> None:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def out_option(default: Path | None, help: str) -> Callable[[F], F]:
+    """--out: where a command writes (never over what mintorque did not write, `mintorque.files`)."""
+    return click.option(
+        "--out", type=click.Path(path_type=Path), default=default, show_default=default is not None, help=help
+    )
+
+
+def tasks_option(default: int, maximum: int, help: str, dest: str = "tasks") -> Callable[[F], F]:
+    """--tasks: how many random tasks, 1 … maximum."""
+    return click.option(
+        "--tasks", dest, type=click.IntRange(1, maximum), default=default, show_default=True, help=help
+    )
+
+
+def seed_option(help: str) -> Callable[[F], F]:
+    """--seed: a seed 0 … 2³² − 1 (NumPy's and CMA-ES's range)."""
+    return click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True, help=help)
+
+
 def robot_option(help: str) -> Callable[[F], F]:
     """--robot planar | panda: the seed's 3R or the Franka Panda."""
     return click.option(
@@ -59,13 +78,7 @@ ANIMATION = click.option(
 
 
 @main.command()
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=Path("results"),
-    show_default=True,
-    help="Folder for metrics.csv, figures, time series and index.html (replaced whole).",
-)
+@out_option(Path("results"), "Folder for metrics.csv, figures, time series and index.html (replaced whole).")
 @robot_option("planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.")
 @click.option(
     "--plant",
@@ -114,12 +127,7 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
 
 @main.command()
 @click.argument("experiment", type=click.Path(path_type=Path))
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="Folder for the results (default: runs/<experiment name>).",
-)
+@out_option(None, "Folder for the results (default: runs/<experiment name>).")
 @ENGINE
 @ANIMATION
 def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -> None:
@@ -154,12 +162,7 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
     show_default=True,
     help="IPOPT iterations per start.",
 )
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="Folder for the results (default: runs/<experiment name>_opt).",
-)
+@out_option(None, "Folder for the results (default: runs/<experiment name>_opt).")
 def optimal(
     experiment: Path, rest: bool, weight: str | None, bounded: bool, max_iter: int, out: Path | None
 ) -> None:
@@ -265,26 +268,13 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
     help="cma: candidate policies evaluated (each one a batch of compiled rollouts; default 600); "
     "ppo: environment steps (each one window held for 25 samples; default 300,000).",
 )
-@click.option(
-    "--seed",
-    type=click.IntRange(0, 2**32 - 1),
-    default=0,
-    show_default=True,
-    help="Seed of the training tasks and of the algorithm.",
+@seed_option("Seed of the training tasks and of the algorithm.")
+@tasks_option(
+    192,
+    100_000,
+    "cma: random training tasks each candidate is scored on (ppo draws a new task every episode).",
 )
-@click.option(
-    "--tasks",
-    type=click.IntRange(1, 100_000),
-    default=192,
-    show_default=True,
-    help="cma: random training tasks each candidate is scored on (ppo draws a new task every episode).",
-)
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="JSON file for the trained window policy (default: learned.json, or rl.json with ppo).",
-)
+@out_option(None, "JSON file for the trained window policy (default: learned.json, or rl.json with ppo).")
 def train_preview(algorithm: str, steps: int | None, seed: int, tasks: int, out: Path | None) -> None:
     """Train the preview-window policy (CMA-ES or PPO) on random line tasks of the seed's 3R."""
 
@@ -342,19 +332,9 @@ def train_preview(algorithm: str, steps: int | None, seed: int, tasks: int, out:
 @click.option(
     "--seeds", type=click.IntRange(1, 100), default=3, show_default=True, help="Seeds 0 … seeds − 1."
 )
-@click.option(
-    "--tasks",
-    type=click.IntRange(1, 100_000),
-    default=25,
-    show_default=True,
-    help="Random training tasks each CMA-ES candidate is scored on.",
-)
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=Path("results/compare"),
-    show_default=True,
-    help="Folder for curves.csv, summary.csv, learning_curves.png and the policies.",
+@tasks_option(25, 100_000, "Random training tasks each CMA-ES candidate is scored on.")
+@out_option(
+    Path("results/compare"), "Folder for curves.csv, summary.csv, learning_curves.png and the policies."
 )
 def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
     """PPO against CMA-ES at equal rollouts, with several seeds (needs the rl extra)."""
@@ -396,21 +376,8 @@ def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
     help="Held-out sets (repeatable): lines:S, random lines of stream (S, evaluate); harder:S, "
     "random circles and waypoint paths. Never the training tasks.",
 )
-@click.option(
-    "--tasks",
-    "count",
-    type=click.IntRange(1, 10_000),
-    default=20,
-    show_default=True,
-    help="Tasks per set (each one a whole-trajectory optimum).",
-)
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=Path("results/preview"),
-    show_default=True,
-    help="Folder for summary.csv, tasks.csv, verdicts.csv and cost_ratio.png.",
-)
+@tasks_option(20, 10_000, "Tasks per set (each one a whole-trajectory optimum).", dest="count")
+@out_option(Path("results/preview"), "Folder for summary.csv, tasks.csv, verdicts.csv and cost_ratio.png.")
 @click.option(
     "--policy",
     "policies",
@@ -498,24 +465,9 @@ def evaluate_preview(
 
 
 @main.command("evaluate-tasks")
-@click.option(
-    "--tasks",
-    "count",
-    type=click.IntRange(1, 10_000),
-    default=20,
-    show_default=True,
-    help="Random tasks: circles and waypoint paths in turn.",
-)
-@click.option(
-    "--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True, help="Seed of the tasks."
-)
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=Path("results/harder"),
-    show_default=True,
-    help="Folder for summary.csv and tasks.csv.",
-)
+@tasks_option(20, 10_000, "Random tasks: circles and waypoint paths in turn.", dest="count")
+@seed_option("Seed of the tasks.")
+@out_option(Path("results/harder"), "Folder for summary.csv and tasks.csv.")
 @robot_option("planar: the seed's 3R (Ts = 1 ms); panda: the Franka Panda in space (Ts = 5 ms, p = 20).")
 def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
     """Every scheme against the whole-trajectory optimum on random circles and waypoint paths."""
@@ -554,13 +506,7 @@ def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
 
 
 @main.command()
-@click.option(
-    "--out",
-    type=click.Path(path_type=Path),
-    default=Path("results/frontier"),
-    show_default=True,
-    help="Folder for frontier.csv and frontier.png.",
-)
+@out_option(Path("results/frontier"), "Folder for frontier.csv and frontier.png.")
 @click.option(
     "--repeat", type=click.IntRange(1, 1000), default=5, show_default=True, help="Timed runs per scheme."
 )

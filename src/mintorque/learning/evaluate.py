@@ -78,7 +78,8 @@ def held_out(spec: str, count: int) -> HeldOut:
     spec = set_name(spec)
     if not 1 <= count <= MAX_TASKS:
         raise ConfigError(f"--tasks: 1 … {MAX_TASKS:,} tasks per set, got {count}")
-    kind, seed = spec.split(":")[0], int(spec.split(":")[1])
+    kind, _, number = spec.partition(":")
+    seed = int(number)
     if kind == "lines":
         lines = random_tasks(count, seed, "evaluate")
         tasks = tuple(lines.task(i) for i in range(count))
