@@ -131,3 +131,28 @@ def test_the_seed_page_shows_mtn_and_mbp_moving(animation: bool, tmp_path: Path)
             assert image.width > 1.5 * image.height  # two panels side by side
     else:
         assert not gif.exists() and "gif" not in page
+
+
+@pytest.mark.parametrize("frame", [1, 3])
+def test_a_ctrl_c_while_the_frames_are_drawn_stays_a_ctrl_c(
+    frame: int, short_run: Run, tmp_path: Path, monkeypatch
+) -> None:  # type: ignore[no-untyped-def]
+    """matplotlib finishes the writer on the way out of the save whatever happened: a Ctrl-C at the
+    first frame (none grabbed yet) or a later one goes on as the KeyboardInterrupt it is, and no
+    GIF is written."""
+    from mintorque.plots import animation
+
+    grab = animation._GifWriter.grab_frame
+    grabbed: list[int] = []
+
+    def interrupted(self, **kwargs):  # type: ignore[no-untyped-def]
+        grabbed.append(1)
+        if len(grabbed) == frame:
+            raise KeyboardInterrupt
+        grab(self, **kwargs)
+
+    monkeypatch.setattr(animation._GifWriter, "grab_frame", interrupted)
+    path = tmp_path / "motion.gif"
+    with pytest.raises(KeyboardInterrupt):
+        animation.animate([short_run], "short", path)
+    assert not path.exists()

@@ -9,6 +9,7 @@ GIF can say), so that a run of a few seconds plays in its real duration.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -50,8 +51,12 @@ class _GifWriter(PillowWriter):
         self._frames.append(image.convert("RGB"))  # type: ignore[attr-defined]  # PillowWriter's frames
 
     def finish(self) -> None:
+        """Write the GIF, unless the save was cut short: matplotlib calls this on the way out of
+        `saving` whatever happened, and a Ctrl-C before the first frame left none to write."""
         from mintorque.files import PNG_SOFTWARE
 
+        if sys.exc_info()[0] is not None or not self._frames:  # type: ignore[attr-defined]
+            return  # the interruption (or error) goes on; the half-made file is not written
         frames = _one_palette(self._frames)  # type: ignore[attr-defined]
         frames[0].save(
             self.outfile,
