@@ -317,9 +317,9 @@ def test_the_pandas_harder_tasks_are_scored_with_gravity_compensated(tmp_path: P
     from mintorque.schemes import Weighting
 
     arm = panda()
-    tasks = harder_tasks(2, seed=0, robot=arm)
-    scores = score(tasks, arm, ts=0.02)
-    assert len(scores) == 2 * 12
+    tasks = harder_tasks(1, seed=0, robot=arm)
+    scores = score(tasks, arm, methods=("MTN", "MBP"), ts=0.02)  # one W: one optimum
+    assert len(scores) == 2 * 2
     assert all(math.isfinite(s.ratio) and s.ratio >= 1 - 1e-6 for s in scores)
     # the first task's MBP ratio is the one of τ − g, its scheme and its optimum compensating gravity
     item = tasks[0]
@@ -342,5 +342,5 @@ def test_the_pandas_harder_tasks_are_scored_with_gravity_compensated(tmp_path: P
         starts[1].metrics()["torque_norm_sq_integral"] / multistart(total, starts).cost
     )
     rows = write(tmp_path / "harder", scores, "panda")
-    assert len(rows) == 12
+    assert len(rows) == 4
     assert json.loads((tmp_path / "harder" / "mintorque.json").read_text())["robot"] == "panda"

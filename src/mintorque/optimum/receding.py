@@ -221,7 +221,7 @@ class HorizonProblem:
         f = ca.Function(
             "linearize", inputs, outputs, ["U", "q0", "qd0", "x_d", "xd_d", "xdd_d", "select", "Z"], names
         )
-        return f.expand()
+        return f  # SX already: no expansion to do
 
     def knot_times(self, t_s: float) -> Array:
         return t_s + np.arange(self.H) * self.controller.spacing
