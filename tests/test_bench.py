@@ -10,7 +10,11 @@ from mintorque.cli import run
 
 
 @pytest.mark.slow
-def test_bench_json(capsys: pytest.CaptureFixture[str]) -> None:
+def test_bench_json(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    import mintorque.bench
+
+    # short receding horizons: building the Panda's 40-knot linearisation alone takes half a minute
+    monkeypatch.setattr(mintorque.bench, "HORIZONS", (("RH", 4), ("RH-long", 6)))
     assert run(["bench", "--json", "--repeat", "3", "--batch-size", "20"]) == 0
     result = json.loads(capsys.readouterr().out)
     eight = {"MTN", "MTIWN", "MTSIWN", "MBP", "MBIWP", "MBSIWP", "MTNB", "MBPB"}

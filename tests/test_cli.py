@@ -263,6 +263,45 @@ def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.Captur
     assert run(["optimal", str(exp), "--weight", "Mfoo"]) == 2
 
 
+def test_a_ctrl_c_that_lands_again_while_the_work_unwinds_is_absorbed(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Only the first SIGINT of a process raises: one sent to the whole process group can land
+    again while a sweep reports the first and stops its workers, and must not raise anew there
+    (nor leave the interpreter to die of it)."""
+    import io
+    import os
+    import signal
+
+    import mintorque.cli
+    from mintorque import entry
+
+    seen = []
+
+    def interrupted_twice() -> int:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs between two bytecodes
+                pass
+        except KeyboardInterrupt:
+            seen.append("first")
+        os.kill(os.getpid(), signal.SIGINT)  # the late one, while the command cleans up
+        for _ in range(1000):
+            pass
+        seen.append("cleaned up")
+        return 130
+
+    err = io.StringIO()
+    monkeypatch.setattr(mintorque.cli, "run", interrupted_twice)
+    monkeypatch.setattr("sys.stderr", err)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as stop:
+            entry.entry()
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    assert seen == ["first", "cleaned up"] and stop.value.code == 130 and err.getvalue() == ""
+
+
 def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """A Ctrl-C sent to the whole process group can land again while the first one is reported:
     the exit status stays 130 (the interpreter is not left to die of the signal), with no traceback."""

@@ -23,6 +23,7 @@ def seed_pairs(seed_reference_runs: list) -> list[tuple]:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
+@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         a, b = run_row(fast), run_row(ref)
@@ -34,6 +35,7 @@ def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
+@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_seed_time_series_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         assert fast.samples == ref.samples

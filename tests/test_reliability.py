@@ -9,6 +9,7 @@ import io
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -537,16 +538,32 @@ def test_a_commands_own_exit_status_is_returned(tmp_path: Path, monkeypatch: pyt
 LONG_RUN = SHORT + "[control]\nhold = 4.0\n"
 
 
+def _long_run(file: Path, out: Path) -> list[str]:
+    """The command a user runs (its console script) to simulate `file` into `out`."""
+    script = Path(sys.executable).parent / "mintorque"
+    return [str(script), "simulate", str(file), "--out", str(out), "--engine", "reference"]
+
+
+@pytest.fixture(scope="module")
+def previous_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder holding exp.toml and the results of its run, `out`: made once, copied by each test."""
+    folder = tmp_path_factory.mktemp("previous")
+    subprocess.run(_long_run(write(folder, LONG_RUN), folder / "out"), check=True, capture_output=True)
+    return folder
+
+
 @pytest.mark.slow
+@pytest.mark.xdist_group("ctrl_c")  # one worker: the previous results made once
 @pytest.mark.parametrize("delay", [0.15, 0.4, 1.5, 3.0, 4.5, 6.0])
-def test_ctrl_c_at_any_moment_keeps_the_previous_results(delay: float, tmp_path: Path) -> None:
+def test_ctrl_c_at_any_moment_keeps_the_previous_results(
+    delay: float, previous_results: Path, tmp_path: Path
+) -> None:
     """SIGINT at start-up (while the libraries load), mid-run or while writing: exit 130 and one
     line, the previous results whole, no temporary folder; or, if the signal came after the end,
     the new results whole. (The interpreter's own first milliseconds are before any of mintorque.)"""
-    file, out = write(tmp_path, LONG_RUN), tmp_path / "out"
-    script = Path(sys.executable).parent / "mintorque"  # the console script a user runs
-    command = [str(script), "simulate", str(file), "--out", str(out), "--engine", "reference"]
-    subprocess.run(command, check=True, capture_output=True)
+    shutil.copytree(previous_results, tmp_path, dirs_exist_ok=True)
+    file, out = tmp_path / "exp.toml", tmp_path / "out"
+    command = _long_run(file, out)
     before = snapshot(out)
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)

@@ -14,24 +14,32 @@ class Terminated(BaseException):
     """SIGTERM: unwinds like Ctrl-C, so that what was half written is removed."""
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise Terminated
+#: whether a signal has been turned into an exception already (one per process)
+_signalled = False
+
+
+def _signal(signum: int, frame: object) -> None:
+    """The first SIGINT raises KeyboardInterrupt, the first SIGTERM Terminated; any signal after
+    that is absorbed: the program is already unwinding, and a Ctrl-C sent to a whole process group
+    can reach this process again while it reports the first or shuts its workers down."""
+    global _signalled
+    if _signalled:
+        return
+    _signalled = True
+    raise KeyboardInterrupt if signum == signal.SIGINT else Terminated
 
 
 def _ignore_signals() -> None:
-    """SIGINT and SIGTERM ignored from now on; a signal that lands while this is being done (its
-    Python handler runs between two statements) is absorbed, and the ignoring done again."""
-    while True:
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            return
-        except (KeyboardInterrupt, Terminated):
-            continue
+    """SIGINT and SIGTERM ignored from now on."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def entry() -> None:
-    signal.signal(signal.SIGTERM, _terminate)
+    global _signalled
+    _signalled = False
+    signal.signal(signal.SIGINT, _signal)
+    signal.signal(signal.SIGTERM, _signal)
     code = 130
     try:
         try:
@@ -45,10 +53,9 @@ def entry() -> None:
             code = 143
             sys.stderr.write(TERMINATED)
     except (KeyboardInterrupt, Terminated):
-        # a second signal while the first was being reported, or one that lands just as the work
-        # returns (a Ctrl-C sent to the whole process group can reach this process late): the
-        # status already says what happened, and nothing more is written
+        # raised by other code than the handler (which raises once) while the first was reported:
+        # the status already says what happened, and nothing more is written
         pass
-    # the work is over (done or given up): a Ctrl-C while the interpreter shuts down changes nothing
+    # the work is over (done or given up): a signal while the interpreter shuts down changes nothing
     _ignore_signals()
     sys.exit(code)
