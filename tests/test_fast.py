@@ -23,7 +23,6 @@ def seed_pairs(seed_reference_runs: list) -> list[tuple]:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         a, b = run_row(fast), run_row(ref)
@@ -35,7 +34,6 @@ def test_seed_metrics_equal_the_reference(seed_pairs: list[tuple]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_seed_time_series_equal_the_reference(seed_pairs: list[tuple]) -> None:
     for fast, ref in seed_pairs:
         assert fast.samples == ref.samples
@@ -128,6 +126,46 @@ def test_batch_equals_single_runs() -> None:
     one = run_batch(arm, q0, direction, length, accel, methods, damping, preview, hold=0.1, threads=1)
     for key in cols:
         np.testing.assert_array_equal(one[key], cols[key])
+
+
+def test_a_batch_compiles_once_whatever_arrays_it_is_given() -> None:
+    """One rollout or many, read-only, Fortran-ordered or strided inputs, lists or scalars: the
+    kernels see the same types, so no call compiles the batch again."""
+    from mintorque.fast import kernels
+
+    arm = PlanarArm.seed()
+    q0 = np.radians([[-45.0, 135.0, -135.0], [-40.0, 130.0, -130.0], [-50.0, 140.0, -140.0]])
+    run_batch(arm, q0, (1.0, 1.0), 0.05, 1.0, damping=[0.0, 10.0, 0.0])
+    before = set(kernels.batch.overloads)
+    frozen = q0.copy()
+    frozen.flags.writeable = False
+    weights, damping = np.array([[1.0, 1.0]] * 3), np.zeros(3)
+    weights.flags.writeable = damping.flags.writeable = False
+    calls = [
+        dict(q0=q0[:1]),  # one rollout: a view of one pair of weights is read-only
+        dict(q0=frozen, damping=damping),
+        dict(q0=np.asfortranarray(q0), weights=weights),
+        dict(q0=q0.tolist(), kp=np.full(6, 100.0)[::2], ts=1e-3),
+    ]
+    for kwargs in calls:
+        inputs = {"direction": (1.0, 1.0), "length": 0.05, "accel": 1.0, **kwargs}
+        run_batch(arm, **inputs)  # type: ignore[arg-type]
+    assert set(kernels.batch.overloads) == before
+
+
+def test_a_rollout_compiles_once_whatever_start_it_is_given() -> None:
+    from mintorque.fast import kernels
+
+    arm = PlanarArm.seed()
+    q0 = np.radians([-45.0, 135.0, -135.0])
+    task = LineTask.from_start(arm.f(q0), (1.0, 1.0), 0.02, 1.0)
+    simulate_fast(arm, task, Scheme("MBP"), q0)
+    before = set(kernels.rollout.overloads)
+    frozen = q0.copy()
+    frozen.flags.writeable = False
+    for start in (frozen, np.repeat(q0, 2)[::2], q0.tolist()):
+        simulate_fast(arm, task, Scheme("MBP"), start)  # type: ignore[arg-type]
+    assert set(kernels.rollout.overloads) == before
 
 
 def test_batch_rejects_bad_rows() -> None:

@@ -35,9 +35,6 @@ from mintorque.simulation import Run
 from mintorque.tasks import PoseTask
 from strategies import arm_states, speeds
 
-# the module's fixtures solve the optima once: its tests run on one worker
-pytestmark = pytest.mark.xdist_group("optimum")
-
 TS = 2e-3  # short tasks at 2 ms keep N ≈ 150–220 samples
 CASES = {
     # name: (arm, q0 in degrees, direction, length)

@@ -553,7 +553,6 @@ def previous_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("ctrl_c")  # one worker: the previous results made once
 @pytest.mark.parametrize("delay", [0.15, 0.4, 1.5, 3.0, 4.5, 6.0])
 def test_ctrl_c_at_any_moment_keeps_the_previous_results(
     delay: float, previous_results: Path, tmp_path: Path

@@ -29,7 +29,6 @@ def by_key(rows: list[dict]) -> dict[tuple, dict]:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_24_runs(seed_rows: list[dict]) -> None:
     assert len(seed_rows) == 24
     assert len(by_key(seed_rows)) == 24
@@ -37,7 +36,6 @@ def test_24_runs(seed_rows: list[dict]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
     with REFERENCE.open() as handle:
         reference = by_key(list(csv.DictReader(handle)))
@@ -67,7 +65,6 @@ def test_matches_independent_implementation(seed_rows: list[dict]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_mtn_whips_on_the_long_path(seed_rows: list[dict]) -> None:
     rows = by_key(seed_rows)
     mtn, mbp = rows[("long", "MTN", 0.0)], rows[("long", "MBP", 0.0)]
@@ -76,7 +73,6 @@ def test_mtn_whips_on_the_long_path(seed_rows: list[dict]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_damping_stops_the_self_motion_on_the_long_path(seed_rows: list[dict]) -> None:
     rows = by_key(seed_rows)
     for method in ("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP"):
@@ -85,7 +81,6 @@ def test_damping_stops_the_self_motion_on_the_long_path(seed_rows: list[dict]) -
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_short_path_tracks_within_a_millimetre(seed_rows: list[dict]) -> None:
     for row in seed_rows:
         if row["path"] == "short":
@@ -93,7 +88,6 @@ def test_short_path_tracks_within_a_millimetre(seed_rows: list[dict]) -> None:
 
 
 @pytest.mark.slow  # the 24 NumPy reference runs
-@pytest.mark.xdist_group("seed_runs")  # made once: on one worker
 def test_every_run_tracks_the_line(seed_rows: list[dict]) -> None:
     assert max(r["peak_tracking_error"] for r in seed_rows) < 1e-3
 

@@ -166,7 +166,7 @@ def simulate_fast(
     if bounded and scheme.window is not None and scheme.info.preview:
         raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
     arm = arm_record(robot)
-    q0 = check_run(robot, task, q0, hold)
+    q0 = np.array(check_run(robot, task, q0, hold))  # a copy: writable and contiguous, one type
     K, n, m = check_size(robot, task, scheme.ts, hold), robot.n, robot.m
     t = np.empty(K)
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
@@ -216,7 +216,8 @@ def _window_stats(out: Array) -> dict[str, Array]:
 
 def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
     try:
-        array: np.ndarray = np.asarray(value, dtype=dtype)
+        # a copy: the kernels see one array type (writable, contiguous) whatever the caller passed
+        array: np.ndarray = np.array(value, dtype=dtype)
     except (OverflowError, ValueError, TypeError):
         raise ConfigError(f"{name}: needs numbers that fit a {np.dtype(dtype).name}, got {value!r}") from None
     if array.ndim == 0:
@@ -299,7 +300,7 @@ def run_batch(
     metrics plus `samples`, preview_mean, _min and _max, and (bounded) `relaxed_steps`.
     """
     arm = arm_record(robot)
-    q0 = np.atleast_2d(np.asarray(q0, dtype=float))
+    q0 = np.array(np.atleast_2d(np.asarray(q0, dtype=float)), order="C")  # writable and contiguous
     B, n = q0.shape
     m = robot.position_rows  # a pose task's lines move the position and hold the orientation
     if n != robot.n:
@@ -393,7 +394,7 @@ def run_batch(
         numba.set_num_threads(max(1, min(threads, available)))
     try:
         gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
-        wk, wk1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+        wk, wk1 = np.array(w[:, 0]), np.array(w[:, 1])  # copies: a view of one pair is read-only
         wb = np.ones((B, n))
         ranged = weight == kernels.RANGE_WEIGHT
         if ranged.any():
