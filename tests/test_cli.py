@@ -302,6 +302,38 @@ def test_a_ctrl_c_that_lands_again_while_the_work_unwinds_is_absorbed(monkeypatc
     assert seen == ["first", "cleaned up"] and stop.value.code == 130 and err.getvalue() == ""
 
 
+def test_a_sigterm_after_a_ctrl_c_still_ends_a_clean_up_that_hangs(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import io
+    import os
+    import signal
+
+    import mintorque.cli
+    from mintorque import entry
+
+    def hangs_after_ctrl_c() -> int:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):
+                pass
+        except KeyboardInterrupt:
+            os.kill(os.getpid(), signal.SIGTERM)  # the user's kill, as the clean-up hangs
+            for _ in range(1000):
+                pass
+        return 130
+
+    err = io.StringIO()
+    monkeypatch.setattr(mintorque.cli, "run", hangs_after_ctrl_c)
+    monkeypatch.setattr("sys.stderr", err)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as stop:
+            entry.entry()
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    assert stop.value.code == 143 and err.getvalue() == entry.TERMINATED
+
+
 def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """A Ctrl-C sent to the whole process group can land again while the first one is reported:
     the exit status stays 130 (the interpreter is not left to die of the signal), with no traceback."""

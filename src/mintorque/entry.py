@@ -14,18 +14,18 @@ class Terminated(BaseException):
     """SIGTERM: unwinds like Ctrl-C, so that what was half written is removed."""
 
 
-#: whether a signal has been turned into an exception already (one per process)
-_signalled = False
+#: the signals already turned into an exception (each one once per process)
+_raised: set[int] = set()
 
 
 def _signal(signum: int, frame: object) -> None:
-    """The first SIGINT raises KeyboardInterrupt, the first SIGTERM Terminated; any signal after
-    that is absorbed: the program is already unwinding, and a Ctrl-C sent to a whole process group
-    can reach this process again while it reports the first or shuts its workers down."""
-    global _signalled
-    if _signalled:
+    """The first SIGINT raises KeyboardInterrupt, the first SIGTERM Terminated; a signal of a
+    kind already raised is absorbed: the program is unwinding, and a Ctrl-C sent to a whole
+    process group can reach this process again while it reports the first or shuts its workers
+    down. A SIGTERM after a Ctrl-C still ends a clean-up that hangs."""
+    if signum in _raised:
         return
-    _signalled = True
+    _raised.add(signum)
     raise KeyboardInterrupt if signum == signal.SIGINT else Terminated
 
 
@@ -36,8 +36,7 @@ def _ignore_signals() -> None:
 
 
 def entry() -> None:
-    global _signalled
-    _signalled = False
+    _raised.clear()
     signal.signal(signal.SIGINT, _signal)
     signal.signal(signal.SIGTERM, _signal)
     code = 130
