@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import csv
+import io
+import os
+import signal
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -263,84 +267,71 @@ def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.Captur
     assert run(["optimal", str(exp), "--weight", "Mfoo"]) == 2
 
 
-def test_a_ctrl_c_that_lands_again_while_the_work_unwinds_is_absorbed(monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    """Only the first SIGINT of a process raises: one sent to the whole process group can land
-    again while a sweep reports the first and stops its workers, and must not raise anew there
-    (nor leave the interpreter to die of it)."""
-    import io
-    import os
-    import signal
-
+def _entry_with(monkeypatch: pytest.MonkeyPatch, work: Callable[[], int], err: io.StringIO) -> object:
+    """The console script's exit status with `work` in place of the commands, its stderr in `err`
+    (the process's signal handlers restored after)."""
     import mintorque.cli
     from mintorque import entry
 
+    monkeypatch.setattr(mintorque.cli, "run", work)
+    monkeypatch.setattr("sys.stderr", err)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with pytest.raises(SystemExit) as stop:
+            entry.entry()
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+    return stop.value.code
+
+
+def _signal_self(signum: int) -> None:
+    """Send this process `signum`; its Python handler runs between two bytecodes, within the loop."""
+    os.kill(os.getpid(), signum)
+    for _ in range(1000):
+        pass
+
+
+def test_a_ctrl_c_that_lands_again_while_the_work_unwinds_is_absorbed(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Only the first SIGINT of a process raises: one sent to the whole process group can land
+    again while a sweep reports the first and stops its workers, and must not raise anew there
+    (nor leave the interpreter to die of it)."""
     seen = []
 
     def interrupted_twice() -> int:
         try:
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(1000):  # the handler runs between two bytecodes
-                pass
+            _signal_self(signal.SIGINT)
         except KeyboardInterrupt:
             seen.append("first")
-        os.kill(os.getpid(), signal.SIGINT)  # the late one, while the command cleans up
-        for _ in range(1000):
-            pass
+        _signal_self(signal.SIGINT)  # the late one, while the command cleans up
         seen.append("cleaned up")
         return 130
 
     err = io.StringIO()
-    monkeypatch.setattr(mintorque.cli, "run", interrupted_twice)
-    monkeypatch.setattr("sys.stderr", err)
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with pytest.raises(SystemExit) as stop:
-            entry.entry()
-    finally:
-        for s, handler in handlers.items():
-            signal.signal(s, handler)
-    assert seen == ["first", "cleaned up"] and stop.value.code == 130 and err.getvalue() == ""
+    assert _entry_with(monkeypatch, interrupted_twice, err) == 130
+    assert seen == ["first", "cleaned up"] and err.getvalue() == ""
 
 
-def test_a_sigterm_after_a_ctrl_c_still_ends_a_clean_up_that_hangs(monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    import io
-    import os
-    import signal
-
-    import mintorque.cli
+def test_a_sigterm_after_a_ctrl_c_still_ends_a_clean_up_that_hangs(monkeypatch: pytest.MonkeyPatch) -> None:
     from mintorque import entry
 
     def hangs_after_ctrl_c() -> int:
         try:
-            os.kill(os.getpid(), signal.SIGINT)
-            for _ in range(1000):
-                pass
+            _signal_self(signal.SIGINT)
         except KeyboardInterrupt:
-            os.kill(os.getpid(), signal.SIGTERM)  # the user's kill, as the clean-up hangs
-            for _ in range(1000):
-                pass
+            _signal_self(signal.SIGTERM)  # the user's kill, as the clean-up hangs
         return 130
 
     err = io.StringIO()
-    monkeypatch.setattr(mintorque.cli, "run", hangs_after_ctrl_c)
-    monkeypatch.setattr("sys.stderr", err)
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with pytest.raises(SystemExit) as stop:
-            entry.entry()
-    finally:
-        for s, handler in handlers.items():
-            signal.signal(s, handler)
-    assert stop.value.code == 143 and err.getvalue() == entry.TERMINATED
+    assert _entry_with(monkeypatch, hangs_after_ctrl_c, err) == 143
+    assert err.getvalue() == entry.TERMINATED
 
 
-def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch: pytest.MonkeyPatch) -> None:
     """A Ctrl-C sent to the whole process group can land again while the first one is reported:
     the exit status stays 130 (the interpreter is not left to die of the signal), with no traceback."""
-    import io
-    import signal
-
-    import mintorque.cli
     from mintorque import entry
 
     def interrupted() -> int:
@@ -354,13 +345,5 @@ def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch
             return super().write(text)
 
     err = Stderr()
-    monkeypatch.setattr(mintorque.cli, "run", interrupted)
-    monkeypatch.setattr("sys.stderr", err)
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with pytest.raises(SystemExit) as stop:
-            entry.entry()
-    finally:
-        for s, handler in handlers.items():
-            signal.signal(s, handler)
-    assert stop.value.code == 130 and err.getvalue() == entry.INTERRUPTED
+    assert _entry_with(monkeypatch, interrupted, err) == 130
+    assert err.getvalue() == entry.INTERRUPTED

@@ -759,8 +759,8 @@ def policy_loop(window, Q, QD, T, Tf, accel, ts, arm, ntok):
 
 @njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
 def objective_torque(tau, gains, ws, n):
-    """‖τ − γ g‖²_W at the state of the last `control_step` (its M and g in the workspace): W = I,
-    M⁻¹, M⁻² or W_B = diag(wb)², γ = `gains.gobj` (0 when gravity is compensated); uses the
+    """‖τ − (1 − γ) g‖²_W at the state of the last `control_step` (its M and g in the workspace):
+    W = I, M⁻¹, M⁻² or W_B = diag(wb)², γ = `gains.gobj` (0 when gravity is compensated: τ − g); uses the
     workspace's LM and the first column of H as scratch."""
     weight, H, LM = gains.weight, ws.H, ws.LM
     for i in range(n):
@@ -785,7 +785,7 @@ def lookahead_window(window, k, p, q, qd, task, samples, ts, gains, arm, ntok):
     """p_k by look-ahead: from (q_k, q̇_k), the closed loop on the model run on with each candidate
     fixed window c (the current p first, then `choices`) for the samples k … k + horizon − 1
     (to the end of the run when horizon = 0); returns the c of least Σ ‖τ_j − γ g_j‖²_W T_s, the
-    scheme's own measure (W = M⁻ʷ or W_B, γ = 0 when gravity is compensated), a diverged or
+    scheme's own measure (W = M⁻ʷ or W_B, γ = 1 when gravity is compensated, else 0), a diverged or
     failed candidate costing inf (p if every candidate failed)."""
     n = q.shape[0]
     N = gains.steps

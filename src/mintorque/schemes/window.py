@@ -371,7 +371,7 @@ class Lookahead:
 
         p_k = argmin_c Σ_{j=k}^{k+H−1} ‖τ_j(c) − γ g_j‖²_W T_s
 
-    (the scheme's own measure: its W, and γ = 0 when it compensates gravity),
+    (the scheme's own measure: its W, and γ = 1 when it compensates gravity, else 0),
 
     a candidate that diverges costing inf; the current window is tried first, so that a tie
     keeps it. It costs what those rollouts cost (about len(choices) × the rest of the run at

@@ -164,7 +164,7 @@ def lookahead_choice(
 ) -> int:
     """p_k of a `Lookahead` window (the NumPy reference of `mintorque.fast.kernels.lookahead_window`):
     argmin over c ∈ {p} ∪ choices of Σ_{j=k}^{k+H−1} ‖τ_j(c) − γ g_j‖²_W T_s (the scheme's own W,
-    γ = 0 when it compensates gravity), the loop run on from (q_k, q̇_k) with the fixed window c on
+    γ = 1 when it compensates gravity, else 0), the loop run on from (q_k, q̇_k) with the fixed window c on
     the ideal plant; a candidate that diverges or fails costs inf."""
     window = scheme.window
     assert isinstance(window, Lookahead)
