@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from mintorque import PlanarArm
-from strategies import angles, arm_states, speeds
+from mintorque.robots.base import Robot, matvec
+from strategies import angles, arm_states, arms, speeds
 
 EPS = 1e-6
 
@@ -128,3 +131,56 @@ def test_end_effector_is_last_joint_position(qd: np.ndarray, q: np.ndarray) -> N
 
 def test_seed_start_position(arm: PlanarArm, q0: np.ndarray) -> None:
     np.testing.assert_allclose(arm.f(q0), [np.sqrt(2), 1 - np.sqrt(2)], atol=1e-12)
+
+
+@given(arms(), st.integers(1, 6), st.data())
+def test_a_stack_of_states_gives_each_states_model(arm: PlanarArm, K: int, data: st.DataObject) -> None:
+    """M, dM, S, g, f, J, h, τ and n of K × n states are those of each state, row by row; a single
+    state is computed exactly as before (no stack axis)."""
+    values = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+    q, qd, qdd = (data.draw(arrays(np.float64, (K, arm.n), elements=values)) for _ in range(3))
+    quantities = {
+        "M": (arm.M, (q,)),
+        "dM": (arm.dM, (q,)),
+        "S": (arm.S, (q, qd)),
+        "g": (arm.g, (q,)),
+        "f": (arm.f, (q,)),
+        "J": (arm.J, (q,)),
+        "h": (arm.h, (q, qd)),
+        "tau": (arm.tau, (q, qd, qdd)),
+        "n": (arm.n_vec, (q, qd)),
+    }
+    for name, (quantity, series) in quantities.items():
+        stacked = quantity(*series)
+        each = np.array([quantity(*state) for state in zip(*series, strict=True)])
+        assert stacked.shape == each.shape, name
+        np.testing.assert_allclose(stacked, each, rtol=1e-13, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(arm.along(quantity, *series), each, rtol=1e-13, atol=1e-12, err_msg=name)
+
+
+def test_along_calls_a_model_that_does_not_stack_once_per_sample() -> None:
+    """A robot whose model takes one state at a time (`stacks` false) is evaluated sample by sample."""
+
+    class OneAtATime(PlanarArm):
+        stacks = False
+        calls = 0
+
+        def g(self, q: np.ndarray) -> np.ndarray:
+            assert q.ndim == 1
+            type(self).calls += 1
+            return super().g(q)
+
+    arm = OneAtATime.uniform(3, gravity_vector=(0.0, -9.81))
+    q = np.random.default_rng(1).normal(size=(7, 3))
+    assert isinstance(arm, Robot)
+    np.testing.assert_allclose(
+        arm.along(arm.g, q), PlanarArm.uniform(3, gravity_vector=(0.0, -9.81)).g(q), rtol=1e-14
+    )
+    assert OneAtATime.calls == 7
+
+
+def test_matvec_multiplies_each_matrix_of_a_stack_by_its_own_vector() -> None:
+    rng = np.random.default_rng(2)
+    A, x = rng.normal(size=(4, 2, 3)), rng.normal(size=(4, 3))
+    np.testing.assert_allclose(matvec(A, x), [A[k] @ x[k] for k in range(4)], rtol=1e-14)
+    np.testing.assert_array_equal(matvec(A[0], x[0]), A[0] @ x[0])

@@ -53,7 +53,7 @@ from mintorque.exceptions import ConfigError, MintorqueError
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES, check_hold
 from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
-from mintorque.robots.base import Array, Robot
+from mintorque.robots.base import Array, Robot, matvec
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.objectives import Weighting, range_weights, torque_span
@@ -61,6 +61,7 @@ from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 from mintorque.simulation.loop import check_start, sample_count
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
+from mintorque.tasks.reference import TaskReference
 
 #: the IPOPT statuses that count as converged
 CONVERGED = ("Solve_Succeeded",)
@@ -177,8 +178,7 @@ class TrajectoryProblem:
 
     def reference(self) -> tuple[Array, Array, Array]:
         """x_d(t_k), ẋ_d(t_k), ẍ_d(t_k) at every sample, each K × m."""
-        rows = [self.task.desired(t) for t in self.t]
-        return tuple(np.array([r[i] for r in rows]) for i in range(3))  # type: ignore[return-value]
+        return self.task.desired_many(self.t)
 
 
 @dataclass(frozen=True)
@@ -252,7 +252,7 @@ def weighted_cost(
     with W = I and γ = 1 it is the metric torque_norm_sq_integral; W_B is made from the robot's
     torque limits."""
     if gravity_compensation:
-        tau = tau - np.array([robot.g(q_k) for q_k in q])
+        tau = tau - robot.along(robot.g, q)
     if weighting is Weighting.I:
         return float(np.sum(tau * tau) * ts)
     if weighting is Weighting.B:
@@ -262,10 +262,8 @@ def weighted_cost(
                 "the torque-range weighting W_B needs robot.torque_limits (finite, every joint)"
             )
         return float(np.sum((tau * range_weights(span)) ** 2) * ts)
-    total = 0.0
-    for q_k, tau_k in zip(q, tau, strict=True):
-        total += float(tau_k @ weighting.W(robot.M(q_k)) @ tau_k)
-    return total * ts
+    W = robot.along(lambda q_k: weighting.W(robot.M(q_k)), q)
+    return float(np.einsum("ki,kij,kj->", tau, W, tau) * ts)
 
 
 def run_cost(run: Run, weighting: Weighting) -> float:
@@ -297,16 +295,17 @@ def residuals(problem: TrajectoryProblem, q: Array, qd: Array, qdd: Array) -> di
             )
         ),
     }
-    task = 0.0
-    for k, t in enumerate(problem.t):
-        b = scheme.task_rhs(robot, q[k], qd[k], problem.task.reference(t))
-        task = max(task, float(np.abs(robot.J(q[k]) @ qdd[k] - b).max()))
-    out["task"] = task
+
+    def task(q_k: Array, qd_k: Array, qdd_k: Array, x: Array, xd: Array, xdd: Array) -> Array:
+        b = scheme.task_rhs(robot, q_k, qd_k, TaskReference(x, xd, xdd, xdd))
+        return matvec(robot.J(q_k), qdd_k) - b
+
+    out["task"] = float(np.abs(robot.along(task, q, qd, qdd, *problem.reference())).max())
     if problem.rest:
         J = robot.J(q[-1])
         out["rest"] = float(np.abs(qd[-1] - np.linalg.pinv(J) @ (J @ qd[-1])).max())
     if problem.torque_limits is not None:
-        tau = np.array([robot.tau(*state) for state in zip(q, qd, qdd, strict=True)])
+        tau = robot.along(robot.tau, q, qd, qdd)
         out["torque"] = float(np.maximum(np.abs(tau) - np.asarray(problem.torque_limits), 0.0).max())
     return out
 
@@ -448,12 +447,12 @@ class TrajectoryNLP:
         z = np.asarray(sol["x"]).ravel()
         q, qd, qdd = self.unpack(z)
         robot = p.robot
-        tau = np.array([robot.tau(*state) for state in zip(q, qd, qdd, strict=True)])
+        tau = robot.along(robot.tau, q, qd, qdd)
         finite = bool(np.all(np.isfinite(z)) and np.all(np.isfinite(tau)))
         violation = constraint_violation(p, q, qd, qdd) if finite else math.inf
         cost = weighted_cost(robot, q, tau, p.ts, p.weighting, p.gravity_compensation) if finite else math.inf
         P = robot.position_rows  # a pose task's run records the positions and the orientation error
-        x = np.array([robot.f(q_k)[:P] for q_k in q])
+        x = robot.along(robot.f, q)[:, :P]
         x_d = p.reference()[0]
         orientation = (
             np.array([np.linalg.norm(robot.task_error(q_k, r)[P:]) for q_k, r in zip(q, x_d, strict=True)])

@@ -19,12 +19,19 @@ e = (p_d − p, log(R_d Rᵀ)) (`task_error`) in place of x_d − f(q).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.floating[Any]]
+
+
+def matvec(A: Array, x: Array) -> Array:
+    """A x, or A_k x_k for each k of a stack (A: K × r × c, x: K × c); `A @ x` would read a stack
+    of vectors as one matrix."""
+    return A @ x if x.ndim == 1 else np.einsum("...ij,...j->...i", A, x)
 
 
 class Robot(ABC):
@@ -42,6 +49,9 @@ class Robot(ABC):
     position_limits: tuple[tuple[float, float], ...] | None = None
     #: the deceleration (rad/s²) each joint counts on to stop before a position limit, or None
     acceleration_limits: tuple[float, ...] | None = None
+    #: whether the model takes a stack of states: q, q̇, q̈ of K × n give every quantity with a
+    #: leading axis of K (see :meth:`along`)
+    stacks: bool = False
 
     @abstractmethod
     def M(self, q: Array) -> Array:
@@ -83,11 +93,19 @@ class Robot(ABC):
 
     def n_vec(self, q: Array, qd: Array) -> Array:
         """Nonlinear torque n(q, q̇) = S(q, q̇) q̇ + g(q)."""
-        return self.S(q, qd) @ qd + self.g(q)
+        return matvec(self.S(q, qd), qd) + self.g(q)
 
     def tau(self, q: Array, qd: Array, qdd: Array) -> Array:
         """Inverse dynamics τ = M(q) q̈ + S(q, q̇) q̇ + g(q)."""
-        return self.M(q) @ qdd + self.n_vec(q, qd)
+        return matvec(self.M(q), qdd) + self.n_vec(q, qd)
+
+    def along(self, quantity: Callable[..., Array], *series: Array) -> Array:
+        """quantity(s_1[k], s_2[k], …) at every sample k of the series (each K × …), stacked K × …:
+        one call on the whole series when the model `stacks` (and `quantity` is written with
+        stack-safe products such as :func:`matvec`), else one call per sample."""
+        if self.stacks:
+            return np.asarray(quantity(*series))
+        return np.array([quantity(*sample) for sample in zip(*series, strict=True)])
 
     @abstractmethod
     def joint_positions(self, q: Array) -> Array:

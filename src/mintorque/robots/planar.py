@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintorque.exceptions import ConfigError
-from mintorque.robots.base import Array, Robot
+from mintorque.robots.base import Array, Robot, matvec
 from mintorque.robots.limits import check_pairs, check_values
 
 #: the seed's 3R arm: start configuration and the original paper's torque limits
@@ -44,7 +44,10 @@ def _per_link(name: str, value: float | Sequence[float], links: int) -> tuple[fl
 
 @dataclass(frozen=True)
 class PlanarArm(Robot):
-    """Planar n-link arm; the task is the end-effector position x = f(q) ∈ R²."""
+    """Planar n-link arm; the task is the end-effector position x = f(q) ∈ R². Its model takes
+    stacks of states (q: K × n gives M: K × n × n, …)."""
+
+    stacks = True
 
     masses: tuple[float, ...]
     lengths: tuple[float, ...]
@@ -136,15 +139,15 @@ class PlanarArm(Robot):
     # ------------------------------------------------------------- kinematics
     @staticmethod
     def _angles(q: Array) -> tuple[Array, Array]:
-        theta = np.cumsum(q)
-        e = np.stack((np.cos(theta), np.sin(theta)))  # 2 × n, columns e(θ_j)
-        e_perp = np.stack((-e[1], e[0]))  # 2 × n, columns e⊥(θ_j)
+        theta = np.cumsum(q, axis=-1)
+        e = np.stack((np.cos(theta), np.sin(theta)), axis=-2)  # 2 × n, columns e(θ_j)
+        e_perp = np.stack((-e[..., 1, :], e[..., 0, :]), axis=-2)  # 2 × n, columns e⊥(θ_j)
         return e, e_perp
 
     def _point_jacobians(self, q: Array) -> Array:
         """∂p/∂q of every lever row: (n + 1) × 2 × n, J[:, k] = Σ_{j ≥ k} a_j e⊥(θ_j)."""
         _, e_perp = self._angles(q)
-        return np.einsum("dj,ij,jk->idk", e_perp, self._lever, self._tril)
+        return np.einsum("...dj,ij,jk->...idk", e_perp, self._lever, self._tril)
 
     def _point_hessians(self, q: Array) -> Array:
         """∂²p/∂q_k∂q_l of every lever row: (n + 1) × 2 × n × n, −Σ_{j ≥ max(k,l)} a_j e(θ_j)."""
@@ -153,7 +156,7 @@ class PlanarArm(Robot):
         reach = (np.arange(n)[:, None, None] >= np.maximum.outer(np.arange(n), np.arange(n))).astype(
             float
         )  # reach[j, k, l] = 1 if j ≥ max(k, l)
-        return -np.einsum("dj,ij,jkl->idkl", e, self._lever, reach)
+        return -np.einsum("...dj,ij,jkl->...idkl", e, self._lever, reach)
 
     def f(self, q: Array) -> Array:
         """x = Σ_j l_j e(θ_j)."""
@@ -162,13 +165,13 @@ class PlanarArm(Robot):
 
     def J(self, q: Array) -> Array:
         """J[:, k] = Σ_{j ≥ k} l_j e⊥(θ_j)."""
-        return self._point_jacobians(q)[self.n]
+        return self._point_jacobians(q)[..., self.n, :, :]
 
     def h(self, q: Array, qd: Array) -> Array:
         """h = J̇ q̇ = −Σ_j l_j e(θ_j) θ̇_j², θ̇_j = q̇_1 + … + q̇_j."""
         e, _ = self._angles(q)
-        theta_dot = np.cumsum(qd)
-        return -(e @ (np.asarray(self.lengths) * theta_dot**2))
+        theta_dot = np.cumsum(qd, axis=-1)
+        return -matvec(e, np.asarray(self.lengths) * theta_dot**2)
 
     def joint_positions(self, q: Array) -> Array:
         e, _ = self._angles(q)
@@ -178,28 +181,28 @@ class PlanarArm(Robot):
     # ---------------------------------------------------------------- dynamics
     def M(self, q: Array) -> Array:
         """M = Σ_i m_i J_ciᵀ J_ci + I_i 1_iᵀ 1_i."""
-        Jc = self._point_jacobians(q)[: self.n]
-        M = np.einsum("i,idk,idl->kl", np.asarray(self.masses), Jc, Jc)
+        Jc = self._point_jacobians(q)[..., : self.n, :, :]
+        M = np.einsum("i,...idk,...idl->...kl", np.asarray(self.masses), Jc, Jc)
         ones = self._tril  # row i is 1_i
         return M + np.einsum("i,ik,il->kl", np.asarray(self.inertias), ones, ones)
 
     def dM(self, q: Array) -> Array:
         """∂M/∂q: dM[a, b, c] = ∂M_ab/∂q_c = Σ_i m_i (H_i[:, a, c]·J_ci[:, b] + J_ci[:, a]·H_i[:, b, c])."""
-        Jc = self._point_jacobians(q)[: self.n]
-        Hc = self._point_hessians(q)[: self.n]
-        half = np.einsum("i,idac,idb->abc", np.asarray(self.masses), Hc, Jc)
-        return half + half.transpose(1, 0, 2)
+        Jc = self._point_jacobians(q)[..., : self.n, :, :]
+        Hc = self._point_hessians(q)[..., : self.n, :, :, :]
+        half = np.einsum("i,...idac,...idb->...abc", np.asarray(self.masses), Hc, Jc)
+        return half + np.swapaxes(half, -3, -2)
 
     def S(self, q: Array, qd: Array) -> Array:
         """S_ik = Σ_j Γ_ijk q̇_j, Γ_ijk = ½ (∂M_ik/∂q_j + ∂M_ij/∂q_k − ∂M_jk/∂q_i)."""
-        dM = self.dM(q)
-        gamma = 0.5 * (dM.transpose(0, 2, 1) + dM - dM.transpose(2, 0, 1))  # gamma[i, j, k]
-        return np.einsum("ijk,j->ik", gamma, qd)
+        dM = self.dM(q)  # dM[..., a, b, c] = ∂M_ab/∂q_c
+        gamma = 0.5 * (np.swapaxes(dM, -1, -2) + dM - np.moveaxis(dM, -1, -3))  # gamma[..., i, j, k]
+        return np.einsum("...ijk,...j->...ik", gamma, qd)
 
     def g(self, q: Array) -> Array:
         """g = −Σ_i m_i J_ciᵀ g₀ for the gravity vector g₀ in the plane of motion."""
-        Jc = self._point_jacobians(q)[: self.n]
-        return -np.einsum("i,idk,d->k", np.asarray(self.masses), Jc, np.asarray(self.gravity_vector))
+        Jc = self._point_jacobians(q)[..., : self.n, :, :]
+        return -np.einsum("i,...idk,d->...k", np.asarray(self.masses), Jc, np.asarray(self.gravity_vector))
 
     # ---------------------------------------------------------------- workspace
     @property

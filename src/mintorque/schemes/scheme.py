@@ -43,7 +43,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, check_weights
-from mintorque.robots.base import Array, Robot
+from mintorque.robots.base import Array, Robot, matvec
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
 from mintorque.schemes.registry import Method, method
@@ -184,10 +184,11 @@ class Scheme:
         return span
 
     def task_rhs(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Array:
-        """b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P e − h, e = x_d − f(q) (`Robot.task_error`)."""
+        """b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P e − h, e = x_d − f(q) (`Robot.task_error`); for a
+        stack of states too (see `Robot.along`)."""
         J = robot.J(q)
         error = robot.task_error(q, ref.x)
-        return ref.xdd + self.kd * (ref.xd - J @ qd) + self.kp * error - robot.h(q, qd)
+        return ref.xdd + self.kd * (ref.xd - matvec(J, qd)) + self.kp * error - robot.h(q, qd)
 
     def problem(
         self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None
