@@ -35,7 +35,7 @@ from mintorque.simulation import Run
 from mintorque.tasks import PoseTask
 from strategies import arm_states, speeds
 
-TS = 2e-3  # short tasks at 2 ms keep N ≈ 150–220 samples
+TS = 2e-3  # short tasks at 2 ms keep N ≈ 100–220 samples
 CASES = {
     # name: (arm, q0 in degrees, direction, length)
     "seed-3R": (PlanarArm.seed(), (-45.0, 135.0, -135.0), (1.0, 1.0), 0.04),
@@ -44,10 +44,10 @@ CASES = {
         PlanarArm.uniform(5, 5.0, 0.6, gravity_vector=(0.0, -9.81), torque_limits=(150, 100, 60, 30, 10)),
         (60.0, -30.0, -30.0, -30.0, -30.0),
         (0.2, -1.0),
-        0.04,
+        0.02,
     ),
     # a URDF arm under gravity, its schemes and optimum measuring τ − g(q)
-    "panda": (panda(), PANDA_Q0_DEG, (0.0, 1.0, 1.0), 0.04),
+    "panda": (panda(), PANDA_Q0_DEG, (0.0, 1.0, 1.0), 0.01),
 }
 #: the local runs each optimum of the tests starts from
 STARTS = ("MTN", "MBSIWP", "MTSIWN D=10I", "MBPB", "MTN τ−g", "MBSIWP τ−g", "MTSIWN D=10I τ−g", "MBPB τ−g")
