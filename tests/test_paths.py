@@ -335,12 +335,10 @@ def test_the_pandas_harder_tasks_are_scored_with_gravity_compensated(tmp_path: P
         for m in ("MTN", "MBP")
     ]
     mbp = next(s for s in scores if (s.task, s.method, s.damping) == (0, "MBP", 0.0))
-    compensated = run_cost(starts[1], Weighting.I) / multistart(problem, starts).cost
-    assert mbp.ratio == pytest.approx(compensated, rel=1e-9)
-    total = TrajectoryProblem(arm, item.task, tuple(item.q0), Weighting.I, ts=0.02)
-    assert mbp.ratio != pytest.approx(
-        starts[1].metrics()["torque_norm_sq_integral"] / multistart(total, starts).cost
-    )
+    optimum = multistart(problem, starts)
+    assert mbp.ratio == pytest.approx(run_cost(starts[1], Weighting.I) / optimum.cost, rel=1e-9)
+    # and that optimum is of Σ‖τ − g‖² T_s, far below the Σ‖τ‖² T_s of its own motion (gravity dominates)
+    assert optimum.cost < 0.1 * optimum.run.metrics()["torque_norm_sq_integral"]
     rows = write(tmp_path / "harder", scores, "panda")
     assert len(rows) == 4
     assert json.loads((tmp_path / "harder" / "mintorque.json").read_text())["robot"] == "panda"
