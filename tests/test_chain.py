@@ -58,7 +58,9 @@ def random_chain(seed: int, n: int, tree: bool = False, axes: tuple[int, ...] = 
     return PinocchioArm(model, frame, axes)
 
 
-def _terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray) -> dict[str, np.ndarray]:
+def _terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, rolled: bool = False) -> dict[str, np.ndarray]:
+    """The compiled terms, unrolled for this n (a tuple of n, as the kernels run it) or `rolled`
+    (an array: one compiled version for every n)."""
     n, m = arm.n, arm.m
     out = {
         "M": np.empty((n, n)),
@@ -69,12 +71,12 @@ def _terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray) -> dict[str, np.nda
         "x": np.empty(m),
     }
     scratch = np.full((n, SCRATCH_COLUMNS), np.nan)  # nothing may be read before it is written
-    chain_terms(q, qd, chain_record(arm), *out.values(), scratch, (0.0,) * n)
+    chain_terms(q, qd, chain_record(arm), *out.values(), scratch, np.zeros(n) if rolled else (0.0,) * n)
     return out
 
 
-def _check_terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray) -> None:
-    got = _terms(arm, q, qd)
+def _check_terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, rolled: bool = False) -> None:
+    got = _terms(arm, q, qd, rolled)
     want = {"M": arm.M(q), "S": arm.S(q, qd), "g": arm.g(q), "J": arm.J(q), "h": arm.h(q, qd), "x": arm.f(q)}
     for name, value in want.items():
         scale = max(1.0, float(np.abs(value).max()))
@@ -97,9 +99,10 @@ def test_urdf_arm_terms_equal_pinocchio(name: str, seed: int, speed: float) -> N
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 9), axes=st.sampled_from([(0, 1, 2), (0, 1), (2,)]))
 def test_random_chain_terms_equal_pinocchio(tree: bool, seed: int, n: int, axes: tuple[int, ...]) -> None:
+    """Rolled loops, one compiled version for all n; the unrolled ones are those of the URDF arms."""
     arm = random_chain(seed, n, tree, axes)
     rng = np.random.default_rng(seed + 1)
-    _check_terms(arm, rng.uniform(-np.pi, np.pi, n), 3.0 * rng.normal(size=n))
+    _check_terms(arm, rng.uniform(-np.pi, np.pi, n), 3.0 * rng.normal(size=n), rolled=True)
 
 
 def test_chain_coriolis_is_the_christoffel_factorisation() -> None:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 from mintorque.cli import run
 from mintorque.experiment import build, parse_config
-from mintorque.frontier import COLUMNS, entries, frontier
+from mintorque.frontier import COLUMNS, entries, seed_long_path
 from mintorque.optimum import run_cost
 from mintorque.schemes import SEED_ORDER
 from mintorque.schemes.registry import MULTI_STEP
@@ -25,10 +26,35 @@ def test_the_entries_are_the_six_and_the_multi_step_previews() -> None:
     assert [x.receding.knots for x in found[-2:] if x.receding is not None] == [20, 40]
 
 
+@pytest.fixture(scope="module")
+def long_path(tmp_path_factory: pytest.TempPathFactory, monkeypatch_module: pytest.MonkeyPatch) -> tuple:
+    """`mintorque frontier --repeat 1` once (the seed's long path, its six optima): its folder and
+    the points it measured."""
+    import mintorque.frontier as module
+
+    measured: list = []
+    measure = module.frontier
+
+    def recording(*args: object, **kwargs: object) -> list:
+        measured.extend(measure(*args, **kwargs))  # type: ignore[arg-type]
+        return measured
+
+    monkeypatch_module.setattr(module, "frontier", recording)
+    out = tmp_path_factory.mktemp("frontier") / "frontier"
+    assert run(["frontier", "--out", str(out), "--repeat", "1"]) == 0
+    return out, measured
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module() -> Iterator[pytest.MonkeyPatch]:
+    with pytest.MonkeyPatch.context() as patch:
+        yield patch
+
+
 @pytest.mark.slow  # six optima
-def test_every_point_is_scored_against_the_optimum_of_its_own_weighting() -> None:
-    e = build(parse_config({"task": {"path": "short"}}), name="short")
-    points = frontier(e, repeat=1)
+def test_every_point_is_scored_against_the_optimum_of_its_own_weighting(long_path: tuple) -> None:
+    _, points = long_path
+    e = seed_long_path()
     assert len(points) == 2 * len(entries(e.scheme))
     for p in points:
         if p.entry.receding is None:  # a scheme ends at rest by damping, a receding horizon by its condition
@@ -49,11 +75,10 @@ def test_every_point_is_scored_against_the_optimum_of_its_own_weighting() -> Non
 
 
 @pytest.mark.slow  # the seed's long path and its six optima
-def test_the_command_writes_its_table_and_figure(tmp_path) -> None:
-    out = tmp_path / "frontier"
-    assert run(["frontier", "--out", str(out), "--repeat", "1"]) == 0
+def test_the_command_writes_its_table_and_figure(long_path: tuple) -> None:
+    out, points = long_path
     rows = list(csv.DictReader((out / "frontier.csv").open()))
-    assert tuple(rows[0]) == COLUMNS and len(rows) == 22
+    assert tuple(rows[0]) == COLUMNS and len(rows) == 22 == len(points)
     assert (out / "frontier.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     mbp = next(r for r in rows if r["scheme"] == "MBP" and r["end"] == "free")
     assert float(mbp["cost_ratio"]) == pytest.approx(1.330, abs=2e-3)  # the README's table

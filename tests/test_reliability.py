@@ -582,7 +582,8 @@ def test_ctrl_c_at_any_moment_keeps_the_previous_results(
 
 
 def spatial_urdf(mass: str | None = "1.0") -> str:
-    """A 4-joint arm in space (z, then y axes), each link's inertial given or left out."""
+    """A 7-joint arm in space (z and y axes), each link's inertial given or left out; seven joints
+    as the Panda's, so that its compiled rollout is one the suite compiles anyway."""
 
     def inertial() -> str:
         if mass is None:
@@ -592,21 +593,22 @@ def spatial_urdf(mass: str | None = "1.0") -> str:
             '<inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial>'
         )
 
-    links = "".join(f'<link name="l{i}">{inertial()}</link>' for i in range(1, 5))
-    axes = ["0 0 1", "0 1 0", "0 1 0", "0 1 0"]
+    links = "".join(f'<link name="l{i}">{inertial()}</link>' for i in range(1, 8))
+    axes = ["0 0 1", "0 1 0", "0 1 0", "0 0 1", "0 1 0", "0 1 0", "0 0 1"]
     joints = "".join(
         f'<joint name="j{i}" type="revolute"><parent link="{"base" if i == 1 else f"l{i - 1}"}"/>'
         f'<child link="l{i}"/><origin xyz="0 0 {0 if i == 1 else 0.5}"/><axis xyz="{axes[i - 1]}"/>'
         '<limit effort="50" velocity="2" lower="-3" upper="3"/></joint>'
-        for i in range(1, 5)
+        for i in range(1, 8)
     )
-    tip = '<link name="tip"/><joint name="t" type="fixed"><parent link="l4"/><child link="tip"/>'
+    tip = '<link name="tip"/><joint name="t" type="fixed"><parent link="l7"/><child link="tip"/>'
     tip += '<origin xyz="0 0 0.5"/></joint>'
     return f'<robot name="r"><link name="base"/>{links}{joints}{tip}</robot>'
 
 
 SPATIAL = (
-    '[robot]\nmodel = "urdf"\nurdf = "arm.urdf"\nframe = "tip"\nq0_deg = [10.0, 30.0, 40.0, 30.0]\n'
+    '[robot]\nmodel = "urdf"\nurdf = "arm.urdf"\nframe = "tip"\n'
+    "q0_deg = [10.0, 30.0, 40.0, 0.0, 30.0, 20.0, 0.0]\n"
     '[task]\npath = "line"\ndirection = [0.0, 1.0, 0.0]\nlength = 0.05\n'
 )
 
