@@ -50,13 +50,16 @@ def _rotation(arm: PinocchioArm, q: np.ndarray) -> np.ndarray:
     return np.array(arm.data.oMf[arm.frame].rotation)
 
 
-def _compiled(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, x_d: np.ndarray | None = None) -> dict:
+def _compiled(
+    arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, x_d: np.ndarray | None = None, rolled: bool = False
+) -> dict:
+    """The compiled terms, unrolled for this n or `rolled` (one compiled version for every n)."""
     n, m = arm.n, arm.m
     out = {"M": np.empty((n, n)), "S": np.empty((n, n)), "g": np.empty(n)}
     out.update(J=np.empty((m, n)), h=np.empty(m), x=np.empty(m))
     scratch = np.full((n, SCRATCH_COLUMNS), np.nan)
     record = chain_record(arm)
-    chain_terms(q, qd, record, *out.values(), scratch, (0.0,) * n)
+    chain_terms(q, qd, record, *out.values(), scratch, np.zeros(n) if rolled else (0.0,) * n)
     if x_d is not None:
         out["e"] = np.empty(m)
         task_error(record, np.asarray(x_d, dtype=float), out["x"], out["e"], scratch)
@@ -116,12 +119,14 @@ def test_compiled_pose_terms_equal_pinocchio(name: str, seed: int, speed: float)
 
 
 def test_random_pose_chains_and_trees_equal_pinocchio() -> None:
+    """Rolled loops for these 3 to 9 joints; the unrolled terms of a pose task are checked on the
+    URDF arms."""
     for seed in range(12):
         arm = random_chain(seed, 3 + seed % 7, tree=bool(seed % 2), axes=POSE_AXES)
         rng = np.random.default_rng(seed)
         q, qd = rng.uniform(-np.pi, np.pi, arm.n), 3.0 * rng.normal(size=arm.n)
         x_d = arm.f(q) + 0.02 * rng.normal(size=6)
-        got = _compiled(arm, q, qd, x_d)
+        got = _compiled(arm, q, qd, x_d, rolled=True)
         for key, want in (("J", arm.J(q)), ("h", arm.h(q, qd)), ("e", arm.task_error(q, x_d))):
             scale = max(1.0, float(np.abs(want).max()))
             np.testing.assert_allclose(got[key], want, rtol=0, atol=1e-10 * scale, err_msg=f"{seed} {key}")
