@@ -5,6 +5,8 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 RL_STAMP := $(VENV)/.installed-rl
 OUT    ?= results
+# the installer of the pinned base install (the rl extra goes through pip, see setup-rl)
+UV_VERSION := 0.9.5
 
 .PHONY: setup setup-rl reproduce test test-rl test-fast lint format bench clean lock
 
@@ -12,11 +14,13 @@ setup: $(STAMP)
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
+	$(BIN)/uv pip install --quiet --python $(BIN)/python -r requirements.lock
+	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps -e .
 	touch $(STAMP)
 
-# the optional extra `rl` (PPO: stable-baselines3 and the CPU build of PyTorch), pinned
+# the optional extra `rl` (PPO: stable-baselines3 and the CPU build of PyTorch), pinned; through
+# pip, which takes the CPU build where uv would take the default (CUDA) one
 setup-rl: $(RL_STAMP)
 
 $(RL_STAMP): $(STAMP) requirements-rl.lock
