@@ -408,18 +408,19 @@ def test_a_huge_input_is_refused_without_reading_it(tmp_path: Path) -> None:
         read_input(big)
 
 
-def continuous_urdf(kind: str = "continuous") -> str:
+def continuous_urdf(kind: str = "continuous", count: int = 3) -> str:
+    """A planar chain of `count` links of 1 m, its second joint of `kind`."""
     links = "".join(
         f'<link name="l{i}"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
         '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.08" iyz="0" izz="0.08"/></inertial></link>'
-        for i in range(1, 4)
+        for i in range(1, count + 1)
     )
     joints = "".join(
         f'<joint name="j{i}" type="{kind if i == 2 else "revolute"}">'
         f'<parent link="{"base" if i == 1 else f"l{i - 1}"}"/>'
         f'<child link="l{i}"/><origin xyz="{0 if i == 1 else 1} 0 0"/><axis xyz="0 0 1"/>'
         '<limit effort="50" velocity="2" lower="-3" upper="3"/></joint>'
-        for i in range(1, 4)
+        for i in range(1, count + 1)
     )
     return f'<robot name="r"><link name="base"/>{links}{joints}</robot>'
 
@@ -439,10 +440,11 @@ def test_a_continuous_joint_is_a_revolute_joint_without_a_range(tmp_path: Path) 
 @pytest.mark.slow  # a second or more
 def test_an_experiment_on_a_continuous_joint_runs_and_its_urdf_is_found_from_the_file(tmp_path: Path) -> None:
     (tmp_path / "robots").mkdir()
-    (tmp_path / "robots" / "cont.urdf").write_text(continuous_urdf())
+    # seven links, as many joints as the Panda's: its compiled rollout is one the suite compiles anyway
+    (tmp_path / "robots" / "cont.urdf").write_text(continuous_urdf(count=7))
     text = (
-        '[robot]\nmodel = "urdf"\nurdf = "robots/cont.urdf"\nframe = "l3"\nspace = "planar"\n'
-        "q0_deg = [-45.0, 135.0, -135.0]\ngravity = [0.0, 0.0, 0.0]\n"
+        '[robot]\nmodel = "urdf"\nurdf = "robots/cont.urdf"\nframe = "l7"\nspace = "planar"\n'
+        "q0_deg = [-45.0, 135.0, -135.0, 30.0, -30.0, 30.0, -30.0]\ngravity = [0.0, 0.0, 0.0]\n"
         '[task]\npath = "line"\ndirection = [1.0, 1.0]\nlength = 0.2\n'
     )
     file = write(tmp_path, text)  # the URDF path is from the file's folder, not the working one
@@ -455,7 +457,7 @@ def test_an_experiment_on_a_continuous_joint_runs_and_its_urdf_is_found_from_the
         status, said = cli(["simulate", str(file), "--out", str(tmp_path / "out")])
     finally:
         os.chdir(cwd)
-    assert e.robot.n == 3
+    assert e.robot.n == 7 and e.robot.continuous_joints == ("j2",)
     assert status == 0, said
 
 
