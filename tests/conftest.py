@@ -1,6 +1,9 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +16,19 @@ from mintorque import PlanarArm
 settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True)
 settings.register_profile("explore", max_examples=200, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """In a parallel run (pytest-xdist), before its workers start: compile the kernels nearly every
+    test file runs, once each, in two processes at a time (`warmup.py`), so that two workers
+    never compile the same one at once. With the compile cache warm this only loads them."""
+    config = session.config
+    if hasattr(config, "workerinput") or not config.pluginmanager.hasplugin("dsession"):
+        return
+    warmup = Path(__file__).with_name("warmup.py")
+    jobs = [subprocess.Popen([sys.executable, str(warmup), kind]) for kind in ("planar", "panda")]
+    for job in jobs:
+        job.wait()
 
 
 @pytest.fixture(scope="session")
