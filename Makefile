@@ -19,8 +19,7 @@ $(STAMP): requirements.lock pyproject.toml
 	$(BIN)/uv pip install --quiet --python $(BIN)/python --no-deps -e .
 	touch $(STAMP)
 
-# the optional extra `rl` (PPO: stable-baselines3 and the CPU build of PyTorch), pinned; through
-# pip, which takes the CPU build where uv would take the default (CUDA) one
+# the optional extra `rl` (PPO: stable-baselines3 and the CPU build of PyTorch), pinned; through pip
 setup-rl: $(RL_STAMP)
 
 $(RL_STAMP): $(STAMP) requirements-rl.lock

@@ -18,6 +18,10 @@ settings.register_profile("explore", max_examples=200, deadline=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
+#: seconds the compile before the workers start may take (about 35 s on an empty cache)
+WARMUP_TIMEOUT = 300
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     """In a parallel run (pytest-xdist), before its workers start: compile the kernels nearly every
     test file runs, once each, in two processes at a time (`warmup.py`), so that two workers
@@ -27,8 +31,16 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     warmup = Path(__file__).with_name("warmup.py")
     jobs = [subprocess.Popen([sys.executable, str(warmup), kind]) for kind in ("planar", "panda")]
-    for job in jobs:
-        job.wait()
+    try:
+        for job in jobs:  # a warm-up that fails or hangs leaves the compiling to the tests
+            job.wait(timeout=WARMUP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        pass
+    finally:
+        for job in jobs:
+            if job.poll() is None:
+                job.kill()
+                job.wait()
 
 
 @pytest.fixture(scope="session")

@@ -105,6 +105,16 @@ def test_random_chain_terms_equal_pinocchio(tree: bool, seed: int, n: int, axes:
     _check_terms(arm, rng.uniform(-np.pi, np.pi, n), 3.0 * rng.normal(size=n), rolled=True)
 
 
+@pytest.mark.parametrize("tree", [False, True], ids=["chain", "tree"])
+@pytest.mark.parametrize("seed", range(4))
+def test_random_seven_joint_chains_and_trees_unrolled_equal_pinocchio(tree: bool, seed: int) -> None:
+    """The unrolled terms on random joints, placements and trees too: seven joints, the Panda's
+    compiled version."""
+    arm = random_chain(seed, 7, tree)
+    rng = np.random.default_rng(seed + 1)
+    _check_terms(arm, rng.uniform(-np.pi, np.pi, 7), 3.0 * rng.normal(size=7))
+
+
 def test_chain_coriolis_is_the_christoffel_factorisation() -> None:
     """Ṁ = S + Sᵀ (finite differences of M along q̇) and S(q, u) v = S(q, v) u (symmetric Γ)."""
     arm = random_chain(7, 6)

@@ -135,8 +135,8 @@ def test_seed_start_position(arm: PlanarArm, q0: np.ndarray) -> None:
 
 @given(arms(), st.integers(1, 6), st.data())
 def test_a_stack_of_states_gives_each_states_model(arm: PlanarArm, K: int, data: st.DataObject) -> None:
-    """M, dM, S, g, f, J, h, τ and n of K × n states are those of each state, row by row; a single
-    state is computed exactly as before (no stack axis)."""
+    """M, dM, S, g, f, J, h, τ and n of K × n states are those of each state, row by row (a single
+    state gives a single state's values, with no stack axis)."""
     values = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
     q, qd, qdd = (data.draw(arrays(np.float64, (K, arm.n), elements=values)) for _ in range(3))
     quantities = {

@@ -262,7 +262,7 @@ def weighted_cost(
                 "the torque-range weighting W_B needs robot.torque_limits (finite, every joint)"
             )
         return float(np.sum((tau * range_weights(span)) ** 2) * ts)
-    W = robot.along(lambda q_k: weighting.W(robot.M(q_k)), q)
+    W = robot.along(lambda q_k: weighting.W(robot.M(q_k)), q)  # M⁻¹ or M⁻² (I and W_B returned above)
     return float(np.einsum("ki,kij,kj->", tau, W, tau) * ts)
 
 
@@ -297,7 +297,7 @@ def residuals(problem: TrajectoryProblem, q: Array, qd: Array, qdd: Array) -> di
     }
 
     def task(q_k: Array, qd_k: Array, qdd_k: Array, x: Array, xd: Array, xdd: Array) -> Array:
-        b = scheme.task_rhs(robot, q_k, qd_k, TaskReference(x, xd, xdd, xdd))
+        b = scheme.task_rhs(robot, q_k, qd_k, TaskReference(x, xd, xdd, xdd))  # (no preview is read)
         return matvec(robot.J(q_k), qdd_k) - b
 
     out["task"] = float(np.abs(robot.along(task, q, qd, qdd, *problem.reference())).max())
