@@ -11,13 +11,23 @@ import pytest
 from mintorque.cli import run
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
+#: the examples run with their GIF, one in the plane and one in space (drawing a GIF takes as long
+#: as the rest of a run; `test_animation.py` checks the GIFs of every kind of run)
+ANIMATED = ("seed_file", "panda_pose")
 
 
 @pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
 def test_example_experiment(path: Path, tmp_path: Path) -> None:
-    assert run(["simulate", str(path), "--out", str(tmp_path / path.stem)]) == 0
-    assert (tmp_path / path.stem / "index.html").exists()
+    out = tmp_path / path.stem
+    animation = [] if path.stem in ANIMATED else ["--no-animation"]
+    assert run(["simulate", str(path), "--out", str(out), *animation]) == 0
+    assert (out / "index.html").exists()
+    assert (out / "motion.gif").exists() == (path.stem in ANIMATED)
+
+
+def test_the_animated_examples_exist() -> None:
+    assert all((EXAMPLES / f"{name}.toml").exists() for name in ANIMATED)
 
 
 @pytest.mark.slow  # a second or more

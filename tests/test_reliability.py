@@ -540,17 +540,20 @@ def test_a_commands_own_exit_status_is_returned(tmp_path: Path, monkeypatch: pyt
 LONG_RUN = SHORT + "[control]\nhold = 4.0\n"
 
 
-def _long_run(file: Path, out: Path) -> list[str]:
-    """The command a user runs (its console script) to simulate `file` into `out`."""
+def _long_run(file: Path, out: Path, engine: str = "reference") -> list[str]:
+    """The command a user runs (its console script) to simulate `file` into `out` (the reference
+    engine by default: seconds long, so that a signal lands mid-run)."""
     script = Path(sys.executable).parent / "mintorque"
-    return [str(script), "simulate", str(file), "--out", str(out), "--engine", "reference"]
+    return [str(script), "simulate", str(file), "--out", str(out), "--engine", engine]
 
 
 @pytest.fixture(scope="module")
 def previous_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A folder holding exp.toml and the results of its run, `out`: made once, copied by each test."""
+    """A folder holding exp.toml and the results of its run, `out`: made once (compiled: the same
+    files, in a few seconds), copied by each test."""
     folder = tmp_path_factory.mktemp("previous")
-    subprocess.run(_long_run(write(folder, LONG_RUN), folder / "out"), check=True, capture_output=True)
+    command = _long_run(write(folder, LONG_RUN), folder / "out", "compiled")
+    subprocess.run(command, check=True, capture_output=True)
     return folder
 
 
