@@ -244,7 +244,7 @@ def test_packed_records_are_the_same_types(name: str) -> None:
     import numba
 
     from mintorque import PlanarArm
-    from mintorque.fast import chain, kernels, planar
+    from mintorque.fast import chain, planar, step
     from mintorque.fast.simulate import arm_record
 
     robot = panda() if name == "panda" else PlanarArm.seed()
@@ -256,9 +256,9 @@ def test_packed_records_are_the_same_types(name: str) -> None:
     assert numba.typeof(unpacked) == numba.typeof(record)
     for a, b in zip(unpacked, record, strict=True):
         np.testing.assert_array_equal(a, b)
-    size = kernels.workspace_size(record, robot.n, 1)
-    views = kernels.workspace_in(np.zeros(size), record, robot.n, 1)
-    ws = kernels.make_workspace(record, robot.n, 1)
+    size = step.WORKSPACE.size(**step.workspace_sizes(record, robot.n, 1))
+    views = step.workspace_in(np.zeros(size), record, robot.n, 1)
+    ws = step.make_workspace(record, robot.n, 1)
     assert numba.typeof(views) == numba.typeof(ws)
     assert [v.shape for v in views] == [w.shape for w in ws]
 

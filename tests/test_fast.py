@@ -131,12 +131,12 @@ def test_batch_equals_single_runs() -> None:
 def test_a_batch_compiles_once_whatever_arrays_it_is_given() -> None:
     """One rollout or many, read-only, Fortran-ordered or strided inputs, lists or scalars: the
     kernels see the same types, so no call compiles the batch again."""
-    from mintorque.fast import kernels
+    from mintorque.fast import rollout
 
     arm = PlanarArm.seed()
     q0 = np.radians([[-45.0, 135.0, -135.0], [-40.0, 130.0, -130.0], [-50.0, 140.0, -140.0]])
     run_batch(arm, q0, (1.0, 1.0), 0.05, 1.0, damping=[0.0, 10.0, 0.0])
-    before = set(kernels.batch.overloads)
+    before = set(rollout.batch.overloads)
     frozen = q0.copy()
     frozen.flags.writeable = False
     weights, damping = np.array([[1.0, 1.0]] * 3), np.zeros(3)
@@ -150,22 +150,22 @@ def test_a_batch_compiles_once_whatever_arrays_it_is_given() -> None:
     for kwargs in calls:
         inputs = {"direction": (1.0, 1.0), "length": 0.05, "accel": 1.0, **kwargs}
         run_batch(arm, **inputs)  # type: ignore[arg-type]
-    assert set(kernels.batch.overloads) == before
+    assert set(rollout.batch.overloads) == before
 
 
 def test_a_rollout_compiles_once_whatever_start_it_is_given() -> None:
-    from mintorque.fast import kernels
+    from mintorque.fast import rollout
 
     arm = PlanarArm.seed()
     q0 = np.radians([-45.0, 135.0, -135.0])
     task = LineTask.from_start(arm.f(q0), (1.0, 1.0), 0.02, 1.0)
     simulate_fast(arm, task, Scheme("MBP"), q0)
-    before = set(kernels.rollout.overloads)
+    before = set(rollout.rollout.overloads)
     frozen = q0.copy()
     frozen.flags.writeable = False
     for start in (frozen, np.repeat(q0, 2)[::2], q0.tolist()):
         simulate_fast(arm, task, Scheme("MBP"), start)  # type: ignore[arg-type]
-    assert set(kernels.rollout.overloads) == before
+    assert set(rollout.rollout.overloads) == before
 
 
 def test_batch_rejects_bad_rows() -> None:

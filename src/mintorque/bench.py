@@ -119,7 +119,8 @@ def _arm_bench(
     """One arm: µs per step of each scheme inside compiled rollouts, unbounded and keeping the limits
     of `limited` (the same arm with its bounded runs' limits), the compiled step called from Python
     and the Pinocchio + NumPy MBP step over the states of an MBP run, and the NumPy step."""
-    from mintorque.fast import CompiledStep, kernels
+    from mintorque.fast import CompiledStep
+    from mintorque.fast import rollout as kernels
     from mintorque.fast.bounds import QP
     from mintorque.fast.simulate import (
         arm_record,
@@ -127,8 +128,10 @@ def _arm_bench(
         joint_token,
         limits_record,
         simulate_fast,
+        task_record,
         window_record,
     )
+    from mintorque.fast.windows import policy_loop
     from mintorque.frontier import step_time
     from mintorque.optimum import simulate_receding
     from mintorque.robots.pinocchio import PinocchioArm, planar_model
@@ -137,9 +140,7 @@ def _arm_bench(
 
     K, n, m = sample_count(task, 1e-3), robot.n, robot.m
     arm = arm_record(robot)
-    line = kernels.Line(np.asarray(task.x0), np.asarray(task.direction), task.length, task.profile.accel)
-    e1, e2, ex = np.empty(0), np.empty((0, n)), np.empty((0, m))
-    empty = kernels.Logs(e1, e2, e2, e2, e2, ex, ex, np.empty(0, dtype=np.int64), e1)
+    empty = kernels.empty_logs(n, m)
     metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
     token = joint_token(robot)
     free, kept = limits_record(robot), limits_record(limited, bounded=True)
@@ -149,10 +150,8 @@ def _arm_bench(
     ) -> Callable[[], int]:
         scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=compensate, window=policy)
         gains, window = gains_record(scheme, robot), window_record(scheme.window, scheme.preview)
-        record = logs is not empty
-        return lambda: int(
-            kernels.rollout(q0, line, K, scheme.ts, gains, window, arm, limits, record, logs, metrics, token)
-        )
+        line = task_record(task, scheme, K)
+        return lambda: int(kernels.rollout(q0, line, gains, window, arm, limits, logs, metrics, token))
 
     start = time.perf_counter()
     rollout("MBP")()
@@ -189,8 +188,8 @@ def _arm_bench(
             row["policy_us_per_step"] = row["us_per_step"] - schemes["MBP"]["us_per_step"]
         else:  # one evaluation (features and network) timed over the states of an MBP run
             record = window_record(policy, policy.p_max)
-            args = (record, Q, QD, T, task.duration, task.accel, 1e-3, arm, token)
-            evaluate = functools.partial(kernels.policy_loop, *args)
+            args = (record, Q, QD, T, task_record(task, Scheme("MBP"), K), arm, token)
+            evaluate = functools.partial(policy_loop, *args)
             evaluate()
             evaluation = _median_time(evaluate, repeat) / len(T)
             row["policy_us_per_evaluation"] = 1e6 * evaluation
@@ -286,7 +285,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     import numba
 
     from mintorque.experiment import build, parse_config
-    from mintorque.fast import kernels
+    from mintorque.fast import rollout as kernels
     from mintorque.runner import bounded_experiments
     from mintorque.simulation.loop import simulate
 

@@ -4,8 +4,11 @@
 workspace, each QP solved by the dense dual active-set solver of `mintorque.fast.qp`.
 
 A rollout is given its arm's limits as a record: `Limits` (measured only, the step is the
-scheme's own) or `Bounds` (the same arrays, kept each step). The two are distinct types, so a
-rollout without bounds never compiles the QP.
+scheme's own) or `Bounds` (the same arrays, kept each step). The two are distinct types, the one
+kind of a rollout that is a type and not a runtime choice: the QP solver is the largest compiled
+code of the package (half the compile time of a bounded rollout), and a rollout without bounds
+never compiles it. The QPs are a call of their own, made only at a step whose closed-form answer
+breaks a bound.
 """
 
 from __future__ import annotations
@@ -14,20 +17,60 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 from numba.extending import overload
 
+from mintorque.compiled import kernel
 from mintorque.fast.qp import SOLVED, qp_workspace, solve_qp
 from mintorque.robots.limits import Limits
 from mintorque.schemes.bounded import SLACK_WEIGHT
 from mintorque.schemes.limits import acceleration_bounds
 
-#: the arm's limits, kept each step (the fields of `Limits`)
+#: the arm's limits kept each step (the fields of `mintorque.robots.limits.Limits`, ±inf where none)
 Bounds = namedtuple("Bounds", ["lower", "upper", "velocity", "torque", "braking"])
 #: the arrays of a bounded step, allocated once: the acceleration bounds lo ≤ q̈ ≤ hi, the
 #: constraint rows C with their sides (cl, cu), the joints of the box rows, n_k, the relaxed
 #: problem (H, g) and the QP's solution z and workspace
 BoundWork = namedtuple("BoundWork", ["lo", "hi", "nk", "C", "cl", "cu", "box", "H", "g", "z", "qp"])
+
+
+def bounds_record(limits: Limits, keep: bool) -> Limits | Bounds:
+    """The kernels' record of a robot's limits: kept each step (`Bounds`) or only measured."""
+    arrays = (np.array(a, dtype=float, order="C") for a in limits)
+    return Bounds(*arrays) if keep else Limits(*arrays)
+
+
+def limits_workspace(limits, n, m, N):
+    """The bounded step's workspace (`bound_workspace`) for `Bounds`; nothing (0) for `Limits`."""
+    raise NotImplementedError("compiled only")
+
+
+def limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
+    """The stage of the step: `CLOSED_FORM` for `Limits` (nothing kept), `bounded_step`'s for
+    `Bounds` (q̈ and τ replaced by its answer)."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(limits_workspace, inline="always")
+def _limits_workspace(limits, n, m, N):
+    kind = getattr(limits, "instance_class", None)
+    if kind is Limits:
+        return lambda limits, n, m, N: 0
+    if kind is Bounds:
+        return lambda limits, n, m, N: bound_workspace(n, m, N)
+    return None
+
+
+@overload(limits_step, inline="always")
+def _limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
+    kind = getattr(limits, "instance_class", None)
+    if kind is Limits:
+        return lambda limits, q, qd, ts, ws, bw, nz, mz, ntok: CLOSED_FORM
+    if kind is Bounds:
+        return lambda limits, q, qd, ts, ws, bw, nz, mz, ntok: bounded_step(
+            limits, q, qd, ts, ws, bw, nz, mz, ntok
+        )
+    return None
+
 
 #: the stages of a bounded step (`mintorque.schemes.bounded.STAGES`); FAILED: no stage solved
 CLOSED_FORM, QP, RELAXED, RELAXED_BOUNDS, FAILED = 0, 1, 2, 3, -1
@@ -35,7 +78,7 @@ CLOSED_FORM, QP, RELAXED, RELAXED_BOUNDS, FAILED = 0, 1, 2, 3, -1
 QP_TOL = 1e-12
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(fastmath=False)
 def bound_workspace(n, m, N):
     """A `BoundWork` for an n-joint arm, an m-dimensional task and N previewed steps."""
     nz, mz = (N + 1) * n, (N + 1) * m
@@ -55,47 +98,31 @@ def bound_workspace(n, m, N):
     )
 
 
-def enforce(limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok):
-    """The stage of the step: `CLOSED_FORM` for `Limits` (nothing enforced), the bounded step of
-    `bounded_step` for `Bounds` (q̈ and τ replaced by its answer)."""
-    raise NotImplementedError("compiled only")
-
-
-@overload(enforce, inline="always")
-def _enforce(limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok):
-    kind = getattr(limits, "instance_class", None)
-    if kind is Limits:
-        return lambda limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok: CLOSED_FORM
-    if kind is Bounds:
-        return lambda limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok: bounded_step(
-            limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok
-        )
-    return None
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def bounded_step(limits, q, qd, ts, ws, bw, nz, mz, qdd, tau, ntok):
-    """Keep the `Bounds` at this step: ws holds the terms at k and the scheme's (Q, r, A, b), and
-    qdd, tau its closed-form answer. Returns the stage that answered (`FAILED` if none did).
+@kernel(fastmath=False, inline="always")
+def bounded_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
+    """Keep the `Bounds` at this step: ws holds the terms at k, the scheme's (Q, r, A, b) and its
+    closed-form answer q̈, τ. Returns the stage that answered (`FAILED` if none did), q̈ and τ
+    replaced by its answer.
 
     The test of the closed-form answer is inlined into the rollout (it runs every step); the QPs
     are a call of their own, made only when a bound is violated.
     """
     n = len(ntok)
-    lo, hi = bw.lo, bw.hi
+    lo, hi, qdd, tau = bw.lo, bw.hi, ws.qdd, ws.tau
     tmax = limits.torque
     acceleration_bounds(q, qd, ts, limits.lower, limits.upper, limits.velocity, limits.braking, lo, hi)
     for i in range(n):
         if not (abs(tau[i]) <= tmax[i] and lo[i] <= qdd[i] and qdd[i] <= hi[i]):
-            return _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n)
+            return _bounded_qp(limits, qd, ws, bw, nz, mz)
     return CLOSED_FORM
 
 
-@njit(cache=True, error_model="numpy")
-def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
+@kernel(fastmath=False)
+def _bounded_qp(limits, qd, ws, bw, nz, mz):
     """Stages 2–4 of a step whose closed-form answer violates a bound (`bounded_step`)."""
     M, S, g, Q, r, A, b = ws.M, ws.S, ws.g, ws.Q, ws.r, ws.A, ws.b
     lo, hi, nk, C, cl, cu, box, H, gv, z = bw.lo, bw.hi, bw.nk, bw.C, bw.cl, bw.cu, bw.box, bw.H, bw.g, bw.z
+    qdd, tau, n = ws.qdd, ws.tau, qd.shape[0]
     tmax = limits.torque
     for i in range(n):
         s = g[i]
@@ -120,7 +147,6 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
             rows += 1
             nb += 1
     stage = QP
-    none = mz - mz  # no equality rows, as a variable: a literal 0 would compile solve_qp again
     status = solve_qp(Q, r, A, b, C, cl, cu, nz, mz, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
     if status != SOLVED:
         # relaxed: ½ zᵀ (Q + ρ AᵀA) z + (r − ρ Aᵀ b)ᵀ z, the bounds kept
@@ -140,7 +166,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
                 s += A[i, a] * b[i]
             gv[a] = r[a] - rho * s
         stage = RELAXED
-        status = solve_qp(H, gv, A, b, C, cl, cu, nz, none, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
+        status = solve_qp(H, gv, A, b, C, cl, cu, nz, 0, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
         if status != SOLVED:
             stage = RELAXED_BOUNDS
             status = _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z)
@@ -156,7 +182,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz, qdd, tau, n):
     return stage
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(fastmath=False)
 def _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z):
     """Stage 4 over (z, σ): H gains ρ_σ I for the slacks σ, the torque rows are kept, and each box
     row becomes q̈_b + σ_b ≥ lo_b and q̈_b − σ_b ≤ hi_b."""
@@ -185,4 +211,4 @@ def _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z):
         C[up, i], C[up, nz + j], cl[up], cu[up] = 1.0, 1.0, lo[i], math.inf
         C[down, i], C[down, nz + j], cl[down], cu[down] = 1.0, -1.0, -math.inf, hi[i]
     rows = nt + 2 * nb
-    return solve_qp(H, gv, C, cl, C, cl, cu, nx, nx - nx, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))
+    return solve_qp(H, gv, C, cl, C, cl, cu, nx, 0, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))

@@ -34,7 +34,8 @@ from collections import namedtuple
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from mintorque.compiled import kernel
 
 #: a chain: joint i's parent (−1: the base), kind (0 revolute, 1 prismatic), unit axis and
 #: placement (rotation, translation) in its parent's frame; its body's mass, centre of mass and
@@ -72,15 +73,13 @@ ROT, ORIGIN, MOTION, MOTION_DOT, VEL, ACC = 0, 9, 12, 18, 24, 30
 MASS, MOMENT, INERTIA, B11, MOMENTUM = 36, 37, 40, 49, 58
 SCRATCH_COLUMNS = 61
 
-OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": {"arcp", "contract", "nsz"}}
 
-
-@njit(**OPTIONS)
+@kernel
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(**OPTIONS)
+@kernel
 def _mm(A, B):
     """The product of two 3 × 3 matrices held as row-major 9-tuples."""
     return (
@@ -96,7 +95,7 @@ def _mm(A, B):
     )
 
 
-@njit(**OPTIONS)
+@kernel
 def _mv(A, v0, v1, v2):
     """A v, A a row-major 9-tuple."""
     return (
@@ -106,7 +105,7 @@ def _mv(A, v0, v1, v2):
     )
 
 
-@njit(**OPTIONS)
+@kernel
 def _row9(W, k, c):
     """W[k, c : c + 9] as a 9-tuple (a 3 × 3 matrix, row-major)."""
     return (
@@ -122,7 +121,7 @@ def _row9(W, k, c):
     )
 
 
-@njit(**OPTIONS)
+@kernel
 def log3(R):
     """The rotation vector ω = θ a of a rotation matrix R (a row-major 9-tuple): log R, θ ∈ [0, π].
 
@@ -151,15 +150,16 @@ def log3(R):
         i = 2
     ai = math.sqrt(max(0.0, (R[3 * i + i] - c) / d))
     scale = 1.0 / (2.0 * d * ai)
-    a = [0.0, 0.0, 0.0]
-    for j in range(3):
-        a[j] = ai if j == i else (R[3 * i + j] + R[3 * j + i]) * scale
-    if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
+    # a_j = a_i for j = i, else (R_ij + R_ji) / (2 (1 − c) a_i)
+    a0 = ai if i == 0 else (R[3 * i] + R[i]) * scale
+    a1 = ai if i == 1 else (R[3 * i + 1] + R[3 + i]) * scale
+    a2 = ai if i == 2 else (R[3 * i + 2] + R[6 + i]) * scale
+    if a0 * v0 + a1 * v1 + a2 * v2 < 0.0:
         theta = -theta
-    return theta * a[0], theta * a[1], theta * a[2]
+    return theta * a0, theta * a1, theta * a2
 
 
-@njit(**OPTIONS)
+@kernel
 def exp3(w0, w1, w2):
     """The rotation matrix exp([ω]×) of a rotation vector ω (a row-major 9-tuple), Rodrigues:
     I + (sin θ / θ) [ω]× + ((1 − cos θ) / θ²) [ω]×² (their series for small θ)."""
@@ -184,7 +184,7 @@ def exp3(w0, w1, w2):
     )
 
 
-@njit(**OPTIONS)
+@kernel
 def _frame_rotation(arm, W):
     """The task frame's rotation in the world, R_f R_l (R_f its joint's, from the scratch W)."""
     fr = arm.frame_rot
@@ -194,7 +194,7 @@ def _frame_rotation(arm, W):
     return _mm(_row9(W, arm.frame_joint, ROT), Rl)
 
 
-@njit(**OPTIONS)
+@kernel
 def task_error(arm, xr, x, err, W):
     """e = x_d − f(q) on the position's rows and, for a pose task, log(R_d Rᵀ) on the orientation's,
     R_d = exp(r_d), R the frame's rotation at the q of the last `chain_terms` (from its scratch W)."""
@@ -208,7 +208,7 @@ def task_error(arm, xr, x, err, W):
         err[3], err[4], err[5] = log3(_mm(D, Rt))  # log(R_d Rᵀ)
 
 
-@njit(**OPTIONS)
+@kernel
 def chain_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
     """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a `Chain` in place.
 
@@ -353,7 +353,7 @@ def chain_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
     _task_point(arm, J, h, x, W, n)
 
 
-@njit(**OPTIONS)
+@kernel
 def _pairs(arm, M, S, g, W, n):
     """M, S and g from the composites: each joint i with its ancestors j (see the module)."""
     parent, g0 = arm.parent, arm.grav
@@ -417,7 +417,7 @@ def _pairs(arm, M, S, g, W, n):
             j = parent[j]
 
 
-@njit(**OPTIONS)
+@kernel
 def _task_point(arm, J, h, x, W, n):
     """x = f(q), J and h = J̇ q̇ of the task point, on the task's axes (of the 6-vectors
     (linear; angular): for a pose, x's angular rows are log R, J's ω, h's α)."""
@@ -538,7 +538,7 @@ def pack(record: Chain) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-@njit(**OPTIONS)
+@kernel
 def unpack(floats, ints, n):
     """The `Chain` of n joints that `pack` wrote, as views of its two arrays."""
     a = 3 * n

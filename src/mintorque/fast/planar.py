@@ -14,7 +14,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+
+from mintorque.compiled import kernel
 
 #: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
 Planar = namedtuple("Planar", ["mass", "length", "com", "inertia", "grav"])
@@ -23,7 +24,7 @@ Planar = namedtuple("Planar", ["mass", "length", "com", "inertia", "grav"])
 SCRATCH_ROWS = 7
 
 
-@njit(cache=True, error_model="numpy", fastmath={"arcp", "contract", "nsz"}, inline="always")
+@kernel(inline="always")
 def planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
     """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a planar arm in place.
 
@@ -84,7 +85,7 @@ def pack(record: Planar) -> np.ndarray:
     return np.concatenate([np.asarray(a, dtype=float) for a in record])
 
 
-@njit(cache=True)
+@kernel(error_model="python", fastmath=False)
 def unpack(floats, n):
     """The `Planar` of n links that `pack` wrote, as views of its array."""
     return Planar(

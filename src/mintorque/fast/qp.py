@@ -77,7 +77,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+
+from mintorque.compiled import kernel
 
 SOLVED, INFEASIBLE, FAILED = 0, 1, 2
 #: the callers' violation tolerance (relative, see the module docstring)
@@ -126,12 +127,11 @@ QPWork = namedtuple(
 #: (`_nrt=False`, the option Numba gives its own allocation-free helpers): it cannot allocate, and
 #: takes its two dozen arrays without counting references to them, which cost about 0.5 µs a call (a
 #: third of a solve on 14 variables, most of one on 3); the helpers are inlined into it
-OPTIONS: dict = {"cache": True, "error_model": "numpy", "fastmath": {"arcp", "contract", "nsz"}}
-INLINE: dict = {**OPTIONS, "inline": "always"}
-NO_NRT: dict = {**OPTIONS, "_nrt": False}
+INLINE: dict = {"inline": "always"}
+NO_NRT: dict = {"_nrt": False}
 
 
-@njit(**OPTIONS)
+@kernel
 def qp_workspace(nz_max, me_max, mi_max):
     """The scratch of problems with nz ≤ nz_max variables, me ≤ me_max equality rows and
     mi ≤ mi_max two-sided rows (the only allocation: `solve_qp` allocates nothing)."""
@@ -156,7 +156,7 @@ def qp_workspace(nz_max, me_max, mi_max):
     )
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _cholesky(Q, nz, L):
     """L Lᵀ = (Q + Qᵀ)/2 on the leading nz × nz block, L lower triangular (two rows at a time);
     False when not positive definite."""
@@ -191,7 +191,7 @@ def _cholesky(Q, nz, L):
     return True
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _inverse(L, nz, Jt):
     """Jt = L⁻¹ (lower triangular, by rows from L Jt = I), i.e. J = L⁻ᵀ stored by columns."""
     for i in range(nz):
@@ -208,7 +208,7 @@ def _inverse(L, nz, Jt):
             Ji[j] *= inv
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _project(Jt, nv, nz, q, d):
     """d = Jᵀn⁺; returns ‖d‖² and ‖d₂‖² (d₂ = d[q:])."""
     dd = 0.0
@@ -225,7 +225,7 @@ def _project(Jt, nv, nz, q, d):
     return dd, d2
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _directions(Jt, R, nv, nz, q, d, step, dual):
     """d = Jᵀn⁺, the primal direction step = J₂ d₂, the dual direction dual = R⁻¹ d₁; returns
     ‖d‖² and ‖d₂‖²."""
@@ -245,7 +245,7 @@ def _directions(Jt, R, nv, nz, q, d, step, dual):
     return dd, d2
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _add(Jt, R, d, nz, q, d2, w):
     """Append the constraint of d = Jᵀn⁺ (‖d₂‖² = d2 > 0) as the (q+1)-th active one: the
     Householder reflection H = I − τ v vᵀ with H d₂ = (ρ, 0, …, 0), applied to J₂ (w: scratch)."""
@@ -272,7 +272,7 @@ def _add(Jt, R, d, nz, q, d2, w):
     R[q, q] = rho
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _drop(Jt, R, nz, q, k, u, active, wnorm, isactive):
     """Remove the k-th of the q active constraints: R's column k out, Givens rotations of rows
     j, j + 1 (and of J's columns j, j + 1) bring the Hessenberg rest back to triangular form."""
@@ -305,7 +305,7 @@ def _drop(Jt, R, nz, q, k, u, active, wnorm, isactive):
             Jb[i] = c * y - s * x
 
 
-@njit(**INLINE)
+@kernel(**INLINE)
 def _finish(work, me, mi, q, qe, iterations, status):
     """The multipliers λ, μ and the counts of the last solve into the workspace."""
     for i in range(me):
@@ -326,7 +326,7 @@ def _finish(work, me, mi, q, qe, iterations, status):
     return status
 
 
-@njit(**NO_NRT)
+@kernel(**NO_NRT)
 def solve_qp(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, tol, max_iter):
     """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi, on the leading
     blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the inputs are

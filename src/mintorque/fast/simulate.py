@@ -9,9 +9,24 @@ import numba
 import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
-from mintorque.fast import bounds, chain, kernels, planar
+from mintorque.fast import chain, planar, rollout, step
+from mintorque.fast.bounds import RELAXED, Bounds, bounds_record
 from mintorque.fast.chain import Chain, chain_record
+from mintorque.fast.linalg import RANGE_WEIGHT
 from mintorque.fast.planar import Planar
+from mintorque.fast.reference import TASK, line_task, table_task
+from mintorque.fast.reference import Task as TaskRecord
+from mintorque.fast.rollout import (
+    DIVERGED,
+    N_SCALAR_METRICS,
+    PREVIEW_MAX,
+    PREVIEW_MIN,
+    PREVIEW_SUM,
+    SAMPLES,
+    Logs,
+)
+from mintorque.fast.step import GAINS, WORKSPACE, Gains
+from mintorque.fast.windows import LOOKAHEAD, POLICY, WINDOW, Fixed, Window
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, MAX_SAMPLES, check_weights
 from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
@@ -77,56 +92,59 @@ def arm_record(robot: Robot) -> ArmRecord:
     raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
 
 
-def task_record(task: Task, scheme: Scheme, samples: int) -> kernels.Line | kernels.Sampled:
-    """The kernels' task: a `Line` for a line (its bang-bang profile computed in the loop), any other
-    task `Sampled` at t_k = k T_s over the run's samples and the longest preview past them."""
+def task_record(task: Task, scheme: Scheme, samples: int) -> TaskRecord:
+    """The kernels' task over a run of `samples` samples: a line's (its bang-bang profile computed
+    in the loop), any other task's table at t_k = k T_s over the samples and the longest preview
+    past them."""
+    ts = scheme.ts
     if isinstance(task, LineTask):
         x0, u = np.asarray(task.x0, dtype=float), np.asarray(task.direction, dtype=float)
-        return kernels.Line(x0, u, task.length, task.profile.accel)
+        return line_task(x0, u, task.length, task.profile.accel, ts, samples)
     if isinstance(task, PoseTask) and isinstance(task.position, LineTask):
         # x_d = (x0, r_d) + s(t) (u, 0): the orientation rows held
         line = task.position
         x0 = np.concatenate((np.asarray(line.x0, dtype=float), task.rotation))
         u = np.concatenate((np.asarray(line.direction, dtype=float), np.zeros(3)))
-        return kernels.Line(x0, u, line.length, line.profile.accel)
+        return line_task(x0, u, line.length, line.profile.accel, ts, samples)
     longest = scheme.window.p_max if scheme.window is not None else scheme.preview
-    x, xd, xdd = task.sampled(scheme.ts, samples + scheme.previewed * int(longest) + 1)
-    c = np.ascontiguousarray
-    return kernels.Sampled(c(x), c(xd), c(xdd), float(task.duration), float(task.accel))
+    x, xd, xdd = task.sampled(ts, samples + scheme.previewed * int(longest) + 1)
+    return table_task(x, xd, xdd, float(task.duration), float(task.accel), ts, samples)
 
 
-def limits_record(robot: Robot, bounded: bool = False) -> Limits | bounds.Bounds:
-    """The kernels' limits of a robot: `Limits` (measured) or, when `bounded`, `Bounds` (kept)."""
+def limits_record(robot: Robot, bounded: bool = False) -> Limits | Bounds:
+    """The kernels' limits of a robot: measured, or kept each step when `bounded`."""
     limits = joint_limits(robot)
-    if bounded:
-        if not np.isfinite(
+    if (
+        bounded
+        and not np.isfinite(
             np.concatenate((limits.lower, limits.upper, limits.velocity, limits.torque))
-        ).any():
-            raise ConfigError("control.bounded: the robot has no torque, velocity or position limits to keep")
-        return bounds.Bounds(*limits)
-    return limits
+        ).any()
+    ):
+        raise ConfigError("control.bounded: the robot has no torque, velocity or position limits to keep")
+    return bounds_record(limits, bounded)
 
 
-def window_record(
-    window: WindowPolicy | Lookahead | None, p: Any
-) -> kernels.Fixed | kernels.Window | kernels.Lookahead:
-    """The kernels' window: `Fixed` p (one value, or one per rollout), or a `Window` with the
-    policy's network, head and interval when it changes the window from step to step."""
+def window_record(window: WindowPolicy | Lookahead | None, p: Any) -> Fixed | Window:
+    """The kernels' window: `Fixed` at p (one value, or one per rollout), or a `Window` with a
+    policy's network, head and interval, or a look-ahead's candidates, when it changes the window
+    from step to step."""
     if window is None or window.constant:
-        return kernels.Fixed(p)
+        return Fixed(int(p) if np.ndim(p) == 0 else np.array(p, dtype=np.int64))
+    none = np.zeros(0, dtype=np.int64)
+    fields = dict(p=p, params=np.zeros(0), dims=none, choices=none, every=1, horizon=0, hidden=np.zeros(0))
     if isinstance(window, Lookahead):
-        return kernels.Lookahead(p, np.array(window.choices, dtype=np.int64), window.every, window.horizon)
-    dims = np.array(window.dims, dtype=np.int64)
-    return kernels.Window(
-        p,
-        window.params,
-        dims,
-        np.array(window.choices, dtype=np.int64),
-        window.p_min,
-        window.p_max,
-        window.every,
-        np.empty(2 * int(dims.max())),
-    )
+        fields.update(kind=LOOKAHEAD, choices=window.choices, every=window.every, horizon=window.horizon)
+        fields.update(p_min=0, p_max=0)
+    else:
+        dims = np.array(window.dims, dtype=np.int64)
+        fields.update(
+            kind=POLICY, params=window.params, dims=dims, choices=window.choices, every=window.every
+        )
+        fields.update(p_min=window.p_min, p_max=window.p_max, hidden=np.zeros(2 * int(dims.max())))
+    if np.ndim(p) == 0:
+        return WINDOW.make(**fields)
+    record = WINDOW.make(**{**fields, "p": 0})  # a batch's: one p per rollout
+    return record._replace(p=np.array(p, dtype=np.int64))
 
 
 def range_weights(scheme: Scheme, robot: Robot) -> np.ndarray:
@@ -136,19 +154,19 @@ def range_weights(scheme: Scheme, robot: Robot) -> np.ndarray:
     return np.ones(robot.n) if span is None else objectives.range_weights(span)
 
 
-def gains_record(scheme: Scheme, robot: Robot) -> kernels.Gains:
+def gains_record(scheme: Scheme, robot: Robot) -> Gains:
     """The kernels' `Gains` of a scheme on a robot."""
-    return kernels.Gains(
-        scheme.info.weighting.value,
-        scheme.info.preview,
-        scheme.damping,
-        scheme.weights[0],
-        scheme.weights[1],
-        scheme.kp,
-        scheme.kd,
-        0.0 if scheme.gravity_compensation else 1.0,
-        scheme.preview_steps,
-        range_weights(scheme, robot),
+    return GAINS.make(
+        weight=scheme.info.weighting.value,
+        preview=scheme.info.preview,
+        d=scheme.damping,
+        wk=scheme.weights[0],
+        wk1=scheme.weights[1],
+        kp=scheme.kp,
+        kd=scheme.kd,
+        gobj=0.0 if scheme.gravity_compensation else 1.0,
+        steps=scheme.preview_steps,
+        wb=range_weights(scheme, robot),
     )
 
 
@@ -171,32 +189,26 @@ def simulate_fast(
     t = np.empty(K)
     q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
     x, x_d = np.empty((K, m)), np.empty((K, m))
-    metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
+    metrics = np.zeros(N_SCALAR_METRICS + n)
     stage = np.zeros(K, dtype=np.int64)
     orientation = np.empty(K if robot.pose else 0)
-    logs = kernels.Logs(t, q, qd, qdd, tau, x, x_d, stage, orientation)
+    logs = Logs(t, q, qd, qdd, tau, x, x_d, stage, orientation)
     window = window_record(scheme.window, scheme.preview)
-    kept = kernels.rollout(
-        q0,
+    records = (
         task_record(task, scheme, K),
-        K,
-        scheme.ts,
         gains_record(scheme, robot),
         window,
         arm,
         limits_record(robot, bounded),
-        True,
-        logs,
-        metrics,
-        joint_token(robot),
     )
+    kept = rollout.rollout(q0, *records, logs, metrics, joint_token(robot))
     if progress is not None:
         progress(kept)
     stats: dict[str, object] = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
-    relaxed = np.flatnonzero(stage[:kept] >= bounds.RELAXED)
+    relaxed = np.flatnonzero(stage[:kept] >= RELAXED)
     if len(relaxed):
         stats["relaxed_steps"] = relaxed.tolist()
-    origin, diverged = Origin.of(scheme, bounded=bounded), bool(metrics[kernels.DIVERGED])
+    origin, diverged = Origin.of(scheme, bounded=bounded), bool(metrics[DIVERGED])
     P = robot.position_rows  # the run records the positions, and a pose task's orientation error
     series = (t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept, :P], x_d[:kept, :P])
     rotation = orientation[:kept] if robot.pose else None
@@ -205,12 +217,12 @@ def simulate_fast(
 
 def _window_stats(out: Array) -> dict[str, Array]:
     """preview_mean, preview_min, preview_max from the kernels' metric rows (one value per row)."""
-    kept = out[:, kernels.SAMPLES]
+    kept = out[:, SAMPLES]
     with np.errstate(invalid="ignore", divide="ignore"):
         return {
-            "preview_mean": np.where(kept > 0, out[:, kernels.PREVIEW_SUM] / kept, np.nan),
-            "preview_min": np.where(kept > 0, out[:, kernels.PREVIEW_MIN], np.nan),
-            "preview_max": np.where(kept > 0, out[:, kernels.PREVIEW_MAX], np.nan),
+            "preview_mean": np.where(kept > 0, out[:, PREVIEW_SUM] / kept, np.nan),
+            "preview_min": np.where(kept > 0, out[:, PREVIEW_MIN], np.nan),
+            "preview_max": np.where(kept > 0, out[:, PREVIEW_MAX], np.nan),
         }
 
 
@@ -232,7 +244,7 @@ def _start_kinematics(robot: Robot, q0: Array) -> tuple[Array, Array]:
     if not isinstance(robot, PlanarArm):
         B, n = q0.shape
         x0, J = np.empty((B, robot.m)), np.empty((B, robot.m, n))
-        kernels.start_kinematics(q0, arm_record(robot), x0, J, joint_token(robot))
+        rollout.start_kinematics(q0, arm_record(robot), x0, J, joint_token(robot))
         return x0, J
     theta = np.cumsum(q0, axis=1)
     lengths = np.asarray(robot.lengths)
@@ -387,7 +399,7 @@ def run_batch(
     samples = (
         np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1
     )
-    out = np.zeros((B, kernels.N_SCALAR_METRICS + n))
+    out = np.zeros((B, N_SCALAR_METRICS + n))
     previous = numba.get_num_threads()
     if threads is not None:
         available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
@@ -396,27 +408,39 @@ def run_batch(
         gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
         wk, wk1 = np.array(w[:, 0]), np.array(w[:, 1])  # copies: a view of one pair is read-only
         wb = np.ones((B, n))
-        ranged = weight == kernels.RANGE_WEIGHT
+        ranged = weight == RANGE_WEIGHT
         if ranged.any():
             wb[ranged] = range_weights(Scheme(methods[int(np.argmax(ranged))]), robot)
-        gains = kernels.Gains(weight, is_preview, d, wk, wk1, kp_, kd_, gobj, steps, wb)
-        lines = kernels.Line(x0, u, L, A)
-        limits = limits_record(robot, bounded)
-        kernels.batch(
-            q0, lines, samples, ts_, gains, window_record(window, p), arm, limits, out, joint_token(robot)
+        gains = GAINS.columns(
+            weight=weight,
+            preview=is_preview,
+            d=d,
+            wk=wk,
+            wk1=wk1,
+            kp=kp_,
+            kd=kd_,
+            gobj=gobj,
+            steps=steps,
+            wb=wb,
         )
+        table = np.zeros((B, 0, robot.m))
+        Tf = 2.0 * np.sqrt(L / A)
+        lines = {"line": np.ones(B, dtype=bool), "x0": x0, "u": u, "L": L, "A": A, "Tf": Tf}
+        tasks = TASK.columns(**lines, x=table, xd=table, xdd=table, ts=ts_, samples=samples)
+        records = (tasks, gains, window_record(window, p), arm, limits_record(robot, bounded))
+        rollout.batch(q0, *records, rollout.empty_logs(n, robot.m), out, joint_token(robot))
     finally:
         numba.set_num_threads(previous)
     columns: dict[str, np.ndarray] = {
         name: out[:, column] for name, column in zip(METRIC_NAMES, range(len(METRIC_NAMES)), strict=True)
     }
     for i in range(n):
-        columns[f"peak_torque_j{i + 1}"] = out[:, kernels.N_SCALAR_METRICS + i]
-    columns["diverged"] = out[:, kernels.DIVERGED] > 0
-    columns["samples"] = out[:, kernels.SAMPLES].astype(np.int64)
+        columns[f"peak_torque_j{i + 1}"] = out[:, N_SCALAR_METRICS + i]
+    columns["diverged"] = out[:, DIVERGED] > 0
+    columns["samples"] = out[:, SAMPLES].astype(np.int64)
     columns.update(_window_stats(out))
     if bounded:
-        columns["relaxed_steps"] = out[:, kernels.RELAXED_STEPS].astype(np.int64)
+        columns["relaxed_steps"] = out[:, rollout.RELAXED_STEPS].astype(np.int64)
     return columns
 
 
@@ -430,24 +454,27 @@ class CompiledStep:
     def __init__(self, robot: Robot, scheme: Scheme) -> None:
         self.robot, self.scheme = robot, scheme
         record = arm_record(robot)
-        record_gains = gains_record(scheme, robot)
-        gains = np.concatenate((np.array(record_gains[:-1], dtype=float), record_gains.wb))
         self._token = joint_token(robot)
+        n = robot.n
+        sizes = step.workspace_sizes(record, n, scheme.previewed)
+        buf = np.zeros(WORKSPACE.size(**sizes))
+        # q̈ and τ are read from the workspace: views of its fields `qdd` and `tau`
+        offsets = np.cumsum([0] + [int(np.prod(s)) for s in WORKSPACE.shapes(**sizes).values()])
+        fields = list(WORKSPACE.fields)
+        self._qdd, self._tau = (buf[offsets[fields.index(f)] :][:n] for f in ("qdd", "tau"))
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any
         self._args: tuple[np.ndarray, ...]
-        buf = np.zeros(kernels.workspace_size(record, robot.n, scheme.previewed))
+        gains = GAINS.pack(gains_record(scheme, robot))
         if isinstance(record, Chain):
-            self._kernel, self._args = kernels.chain_step, (gains, *chain.pack(record), buf)
+            self._kernel, self._args = step.chain_step, (gains, *chain.pack(record), buf)
         else:
-            self._kernel, self._args = kernels.planar_step, (gains, planar.pack(record), buf)
+            self._kernel, self._args = step.planar_step, (gains, planar.pack(record), buf)
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + j p T_s),
         j = 1 … N (`Task.reference(t_k, p T_s, N)`)."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
-        n = self.robot.n
-        qdd, tau = np.empty(n), np.empty(n)
         c = np.ascontiguousarray
         refs = (
             c(ref.x, dtype=float),
@@ -456,6 +483,6 @@ class CompiledStep:
             c(np.reshape(ref.xdd_preview, (max(self.scheme.previewed, 1), -1)), dtype=float),
         )
         q, qd = c(q, dtype=float), c(qd, dtype=float)
-        if not self._kernel(q, qd, *refs, T, *self._args, qdd, tau, self._token):
+        if not self._kernel(q, qd, refs, T, *self._args, self._token):
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
-        return Step(qdd, tau)
+        return Step(self._qdd.copy(), self._tau.copy())

@@ -20,7 +20,7 @@ arm does not have are left out. Each step:
    lo − σ ≤ q̈_k ≤ hi + σ with ½ ρ_σ ‖σ‖² added (ρ_σ = 10⁴ max(1, max|H|), H the Hessian of
    stage 3), so a bound gives way only where it must (stage "relaxed bounds").
 
-Stages 3 and 4 count as relaxed steps. The compiled kernels (`mintorque.fast.kernels`) solve the
+Stages 3 and 4 count as relaxed steps. The compiled kernels (`mintorque.fast.bounds`) solve the
 same four stages with their own dense QP (`mintorque.fast.qp`).
 """
 

@@ -27,10 +27,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from mintorque.compiled import kernel
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(fastmath=False, inline="always")
 def acceleration_bounds(q, qd, ts, lower, upper, velocity, braking, lo, hi):
     """lo ≤ q̈_k ≤ hi per joint from the velocity, position and viability bounds above (±inf where
     a joint has none of them); lo > hi only where the state is not viable."""

@@ -23,7 +23,7 @@ Substitutions give every policy of the package:
     network          tanh hidden layers and a choice head (the RL agent's policy network, `rl()`)
 
 The compiled rollouts evaluate the same function inside their loop
-(`mintorque.fast.kernels.window_policy` computes φ_k and calls `network_window`).
+(`mintorque.fast.windows.window_policy` computes φ_k and calls `network_window`).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
+from mintorque.compiled import kernel
 from mintorque.exceptions import ConfigError
 from mintorque.files import read_text
 from mintorque.input_limits import MAX_MAGNITUDE, MAX_PREVIEW
@@ -57,7 +57,7 @@ NULL_DAMPING = 1e-10
 MAX_LAYERS, MAX_WIDTH = 8, 256
 
 
-@njit(cache=True)
+@kernel(error_model="python", fastmath=False)
 def network_window(
     params: Array, dims: np.ndarray, choices: np.ndarray, phi: Array, hidden: Array, p_min: int, p_max: int
 ) -> int:

@@ -162,7 +162,7 @@ def simulate(
 def lookahead_choice(
     robot: Robot, scheme: Scheme, task: Task, q: Array, qd: Array, k: int, samples: int, p: int
 ) -> int:
-    """p_k of a `Lookahead` window (the NumPy reference of `mintorque.fast.kernels.lookahead_window`):
+    """p_k of a `Lookahead` window (the NumPy reference of `mintorque.fast.windows.lookahead_window`):
     argmin over c ∈ {p} ∪ choices of Σ_{j=k}^{k+H−1} ‖τ_j(c) − γ g_j‖²_W T_s (the scheme's own W,
     γ = 1 when it compensates gravity, else 0), the loop run on from (q_k, q̇_k) with the fixed window c on
     the ideal plant; a candidate that diverges or fails costs inf."""

@@ -15,8 +15,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from mintorque.compiled import kernel
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.robots.base import Array, Robot
 from mintorque.tasks.base import REACH_SAMPLES, Task
@@ -28,7 +28,7 @@ SEED_ACCEL = math.sqrt(2.0)
 SEED_LENGTHS = {"long": 0.83 * math.sqrt(2.0), "short": 0.2 * math.sqrt(2.0)}
 
 
-@njit(cache=True)
+@kernel(error_model="python", fastmath=False)
 def bang_bang(t: float, L: float, A: float) -> tuple[float, float, float]:
     """(s, ṡ, s̈) at time t of the profile of length L and peak acceleration A (the table above).
 

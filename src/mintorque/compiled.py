@@ -1,0 +1,100 @@
+"""The one way mintorque compiles code (Numba): the `kernel` decorator, and the rule that keeps
+its on-disk cache right.
+
+Numba caches a compiled function next to its module and reuses it while that module's source is
+unchanged. A kernel links in the compiled helpers it calls, which may live in other modules
+(`tasks.line.bang_bang`, `schemes.limits.acceleration_bounds`, the arms' model terms, the QP
+solver); a change to one of those would leave the callers' cached code stale, silently. So every
+module that compiles code here does it through `kernel`, and each cached function's stamp is the
+content hash of all of them: a change to any compiled module recompiles every kernel, and a
+cache is never used with a helper it was not built from.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from numba import njit
+from numba.core import caching, types
+
+#: the options of every kernel: cached on disk, NumPy's floating-point semantics (no exceptions
+#: for a division by zero, whose inf or nan the loops test), and the few fast-math flags that keep
+#: IEEE results but for reciprocals, fused multiply-adds and the sign of zero
+OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": {"arcp", "contract", "nsz"}}
+
+PACKAGE = Path(__file__).resolve().parent
+#: how a module declares that it compiles code: it imports this module's decorator
+MARKER = b"from mintorque.compiled import"
+
+
+def compiled_modules() -> list[Path]:
+    """The package's modules that compile code (those that import `kernel`), this one included."""
+    found = [p for p in sorted(PACKAGE.rglob("*.py")) if MARKER in p.read_bytes()]
+    return [Path(__file__).resolve(), *found]
+
+
+@functools.lru_cache(maxsize=1)
+def _package_stamp() -> bytes:
+    digest = hashlib.sha256()
+    for path in compiled_modules():
+        digest.update(str(path.relative_to(PACKAGE)).encode())
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.digest()
+
+
+class _PackageStamp:
+    """A cache locator whose source stamp is `_package_stamp` for the package's own modules."""
+
+    _py_file: str
+
+    def get_source_stamp(self) -> bytes:
+        return _package_stamp()
+
+    @classmethod
+    def from_function(cls, py_func: Callable[..., Any], py_file: str) -> Any:
+        if not Path(py_file).resolve().is_relative_to(PACKAGE):
+            return None
+        return super().from_function(py_func, py_file)  # type: ignore[misc]
+
+
+class PackageCacheLocator(_PackageStamp, caching.InTreeCacheLocator):
+    """Next to the sources (`__pycache__`), stamped with the package's compiled modules."""
+
+
+class UserPackageCacheLocator(_PackageStamp, caching.UserProvidedCacheLocator):
+    """In `NUMBA_CACHE_DIR` when it is set, stamped with the package's compiled modules."""
+
+
+_locators = caching.CacheImpl._locator_classes
+for _locator in (PackageCacheLocator, UserPackageCacheLocator):  # the user's directory tried first
+    if _locator not in _locators:
+        _locators.insert(0, _locator)
+
+
+def _unliteral(dispatcher: Any) -> Any:
+    """The dispatcher, compiled for the plain types of its arguments when another kernel calls it
+    with literals (`0`, a constant n): Numba would compile one version per literal value."""
+    resolve = dispatcher.get_call_template
+
+    def get_call_template(args: tuple[Any, ...], kws: dict[str, Any]) -> Any:
+        plain = tuple(types.unliteral(a) for a in args)
+        return resolve(plain, {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
+
+
+def kernel(function: Callable[..., Any] | None = None, /, **options: Any) -> Any:
+    """`numba.njit` with `OPTIONS` (and any overrides), `@kernel` or `@kernel(inline="always")`,
+    compiled once for each set of argument types whatever literals a caller passes. A compile-time
+    constant that pays for itself (the joint count n, whose loops are unrolled) is passed as a type:
+    a tuple of n values (`ntok`)."""
+    if function is None:
+        return lambda f: kernel(f, **options)
+    merged = {**OPTIONS, **options}
+    dispatcher = njit(**merged)(function)
+    return dispatcher if merged.get("inline", "never") == "always" else _unliteral(dispatcher)
