@@ -15,6 +15,7 @@ from mintorque import Scheme, TaskReference
 from mintorque.experiment import build, parse_config
 from mintorque.fast import CompiledStep, run_batch, simulate_fast, supports
 from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms
+from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.urdf import load_urdf, panda, panda_urdf_path
 from mintorque.schemes import METHODS
@@ -71,7 +72,7 @@ def _terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, rolled: bool = Fals
         "x": np.empty(m),
     }
     scratch = np.full((n, SCRATCH_COLUMNS), np.nan)  # nothing may be read before it is written
-    chain_terms(q, qd, chain_record(arm), *out.values(), scratch, np.zeros(n) if rolled else (0.0,) * n)
+    chain_terms(q, qd, chain_record(arm), TERMS.record(**out), scratch, np.zeros(n) if rolled else (0.0,) * n)
     return out
 
 
@@ -260,7 +261,11 @@ def test_packed_records_are_the_same_types(name: str) -> None:
     views = step.workspace_in(np.zeros(size), record, robot.n, 1)
     ws = step.make_workspace(record, robot.n, 1)
     assert numba.typeof(views) == numba.typeof(ws)
-    assert [v.shape for v in views] == [w.shape for w in ws]
+
+    def shapes(record: tuple) -> list:
+        return [shapes(v) if isinstance(v, tuple) else v.shape for v in record]
+
+    assert shapes(views) == shapes(ws)
 
 
 @pytest.mark.slow  # compiles the kernels once more, for arrays of joints

@@ -21,6 +21,7 @@ from mintorque.fast.qp import (
     N_EQUALITIES,
     SOLVED,
     TOL,
+    QPProblem,
     qp_workspace,
     solve_qp,
 )
@@ -85,7 +86,7 @@ def solve(p: Problem, work=None, tol: float = TOL, max_iter: int | None = None) 
     work = qp_workspace(nz, me, mi) if work is None else work
     z = np.full(nz, np.nan)
     limit = 10 * (nz + mi) if max_iter is None else max_iter
-    status = solve_qp(*p, nz, me, mi, work, z, tol, limit)
+    status = solve_qp(QPProblem(*p), nz, me, mi, work, z, tol, limit)
     info = work.info
     return Result(
         status,
@@ -617,11 +618,11 @@ def test_sizes_beyond_the_workspace_raise() -> None:
             solve(p, qp_workspace(*sizes))
     z = np.zeros(3)
     with pytest.raises(ValueError, match="smaller than"):
-        solve_qp(*p, 4, 1, 3, qp_workspace(4, 1, 3), np.zeros(4), TOL, 10)
+        solve_qp(QPProblem(*p), 4, 1, 3, qp_workspace(4, 1, 3), np.zeros(4), TOL, 10)
     with pytest.raises(ValueError, match="smaller than"):
-        solve_qp(*p, 3, 2, 3, qp_workspace(3, 2, 3), z, TOL, 10)
+        solve_qp(QPProblem(*p), 3, 2, 3, qp_workspace(3, 2, 3), z, TOL, 10)
     with pytest.raises(ValueError, match="smaller than"):
-        solve_qp(*p, 3, 1, 4, qp_workspace(3, 1, 4), z, TOL, 10)
+        solve_qp(QPProblem(*p), 3, 1, 4, qp_workspace(3, 1, 4), z, TOL, 10)
 
 
 # --- the interface -----------------------------------------------------------------------------------
@@ -642,7 +643,7 @@ def test_only_the_leading_blocks_are_read_and_nothing_is_written(work) -> None:
             big.append(y)
         copies = [x.copy() for x in big]
         z = np.full(nz + 3, 7.0)
-        status = solve_qp(*big, nz, me, mi, work, z, TOL, 10 * (nz + mi))
+        status = solve_qp(QPProblem(*big), nz, me, mi, work, z, TOL, 10 * (nz + mi))
         assert status == ref.status
         np.testing.assert_array_equal(z[:nz], ref.z)
         assert np.all(z[nz:] == 7.0)
@@ -675,10 +676,10 @@ def test_the_symmetric_part_of_q_is_used(work) -> None:
 
 
 @njit
-def _repeat(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, times, limit):
+def _repeat(problem, nz, me, mi, work, z, times, limit):
     status = 0
-    for _ in range(times):  # the limit an argument: a literal would compile another solve_qp
-        status += solve_qp(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, 1e-12, limit)
+    for _ in range(times):
+        status += solve_qp(problem, nz, me, mi, work, z, 1e-12, limit)
     return status
 
 
@@ -691,14 +692,14 @@ def test_a_solve_allocates_nothing(work) -> None:
     rng = np.random.default_rng(16)
     p = random_problem(rng, 14, 6, 14, 1e3, 3.0)
     z = np.zeros(14)
-    assert _repeat(*p, 14, 6, 14, work, z, 1, 200) == SOLVED
+    assert _repeat(QPProblem(*p), 14, 6, 14, work, z, 1, 200) == SOLVED
     assert work.info[N_ACTIVE] >= 2
     nrt.memsys_enable_stats()
     try:
         before = rtsys.get_allocation_stats()
-        _repeat(*p, 14, 6, 14, work, z, 1, 200)
+        _repeat(QPProblem(*p), 14, 6, 14, work, z, 1, 200)
         once = rtsys.get_allocation_stats()
-        _repeat(*p, 14, 6, 14, work, z, 100, 200)
+        _repeat(QPProblem(*p), 14, 6, 14, work, z, 100, 200)
         many = rtsys.get_allocation_stats()
     finally:
         nrt.memsys_disable_stats()

@@ -20,7 +20,7 @@ import numpy as np
 from numba.extending import overload
 
 from mintorque.compiled import kernel
-from mintorque.fast.qp import SOLVED, qp_workspace, solve_qp
+from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
 from mintorque.robots.limits import Limits
 from mintorque.schemes.bounded import SLACK_WEIGHT
 from mintorque.schemes.limits import acceleration_bounds
@@ -120,7 +120,7 @@ def bounded_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
 @kernel(fastmath=False)
 def _bounded_qp(limits, qd, ws, bw, nz, mz):
     """Stages 2–4 of a step whose closed-form answer violates a bound (`bounded_step`)."""
-    M, S, g, Q, r, A, b = ws.M, ws.S, ws.g, ws.Q, ws.r, ws.A, ws.b
+    M, S, g, Q, r, A, b = ws.now.M, ws.now.S, ws.now.g, ws.Q, ws.r, ws.A, ws.b
     lo, hi, nk, C, cl, cu, box, H, gv, z = bw.lo, bw.hi, bw.nk, bw.C, bw.cl, bw.cu, bw.box, bw.H, bw.g, bw.z
     qdd, tau, n = ws.qdd, ws.tau, qd.shape[0]
     tmax = limits.torque
@@ -147,7 +147,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz):
             rows += 1
             nb += 1
     stage = QP
-    status = solve_qp(Q, r, A, b, C, cl, cu, nz, mz, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
+    status = solve_qp(QPProblem(Q, r, A, b, C, cl, cu), nz, mz, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
     if status != SOLVED:
         # relaxed: ½ zᵀ (Q + ρ AᵀA) z + (r − ρ Aᵀ b)ᵀ z, the bounds kept
         scale = 1.0
@@ -166,10 +166,10 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz):
                 s += A[i, a] * b[i]
             gv[a] = r[a] - rho * s
         stage = RELAXED
-        status = solve_qp(H, gv, A, b, C, cl, cu, nz, 0, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
+        status = solve_qp(QPProblem(H, gv, A, b, C, cl, cu), nz, 0, rows, bw.qp, z, QP_TOL, 10 * (nz + rows))
         if status != SOLVED:
             stage = RELAXED_BOUNDS
-            status = _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z)
+            status = _relax_bounds(bw, nz, nt, nb)
             if status != SOLVED:
                 return FAILED
     for i in range(n):
@@ -183,9 +183,10 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz):
 
 
 @kernel(fastmath=False)
-def _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z):
-    """Stage 4 over (z, σ): H gains ρ_σ I for the slacks σ, the torque rows are kept, and each box
-    row becomes q̈_b + σ_b ≥ lo_b and q̈_b − σ_b ≤ hi_b."""
+def _relax_bounds(bw, nz, nt, nb):
+    """Stage 4 over (z, σ), on the bounded step's workspace: H gains ρ_σ I for the slacks σ, the nt
+    torque rows are kept, and each of the nb box rows becomes q̈_b + σ_b ≥ lo_b and q̈_b − σ_b ≤ hi_b."""
+    H, gv, C, cl, cu, box, lo, hi, z = bw.H, bw.g, bw.C, bw.cl, bw.cu, bw.box, bw.lo, bw.hi, bw.z
     scale = 1.0
     for a in range(nz):
         for c in range(nz):
@@ -211,4 +212,4 @@ def _relax_bounds(H, gv, C, cl, cu, box, lo, hi, nz, nt, nb, bw, z):
         C[up, i], C[up, nz + j], cl[up], cu[up] = 1.0, 1.0, lo[i], math.inf
         C[down, i], C[down, nz + j], cl[down], cu[down] = 1.0, -1.0, -math.inf, hi[i]
     rows = nt + 2 * nb
-    return solve_qp(H, gv, C, cl, C, cl, cu, nx, 0, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))
+    return solve_qp(QPProblem(H, gv, C, cl, C, cl, cu), nx, 0, rows, bw.qp, z, QP_TOL, 10 * (nx + rows))

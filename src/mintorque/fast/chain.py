@@ -209,12 +209,13 @@ def task_error(arm, xr, x, err, W):
 
 
 @kernel
-def chain_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
-    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a `Chain` in place.
+def chain_terms(q, qd, arm, out, scratch, ntok):
+    """Fill the `Terms` out, M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q), of a `Chain`.
 
     scratch is n × SCRATCH_COLUMNS; ntok is a tuple of n values (n, a compile-time constant).
     """
     n = len(ntok)
+    M, S, g, J, h, x = out.M, out.S, out.g, out.J, out.h, out.x
     W = scratch
     parent, kind, axis, rot, pos = arm.parent, arm.kind, arm.axis, arm.rot, arm.pos
     for k in range(n):

@@ -1,7 +1,8 @@
 """Records declared once (the model/data pattern): a `Layout` names its fields with their shapes in
-a few size symbols (an empty shape: a scalar) and their dtypes, and derives from that one
-declaration the record type (a named tuple the kernels read by name), its coercing constructor,
-its size in floats, its allocation, its packing into one float array and its views of one.
+a few size symbols (an empty shape: a scalar; another `Layout`: a record of its own) and their
+dtypes, and derives from that one declaration the record type (a named tuple the kernels read by
+name), its coercing constructor, its size in floats, its allocation, its packing into one float
+array and its views of one.
 
     WORK = Layout("Work", ("n", "m"), M=("n", "n"), x=("m",), k=((), "int64"))
     WORK.size(n=3, m=2)              # 12
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import sys
 from collections import namedtuple
-from typing import Any
+from typing import Any, Union
 
 import numpy as np
 from numba import njit
@@ -26,6 +27,7 @@ from numba import njit
 from mintorque.compiled import OPTIONS
 
 Shape = tuple[str | int, ...]
+Spec = Union[Shape, tuple[Shape, str], "Layout"]
 #: what a scalar field of each dtype is read as from a float array, and made of in Python
 SCALARS: dict[str, tuple[str, type]] = {
     "float64": ("{}", float),
@@ -35,34 +37,61 @@ SCALARS: dict[str, tuple[str, type]] = {
 
 
 class Layout:
-    """A named tuple of arrays and scalars whose shapes are products of size symbols."""
+    """A named tuple of arrays, scalars and records whose shapes are products of size symbols."""
 
-    def __init__(self, name: str, sizes: tuple[str, ...], **fields: Shape | tuple[Shape, str]):
+    def __init__(self, name: str, sizes: tuple[str, ...], **fields: Spec):
         self.name, self.sizes = name, sizes
-        self.fields: dict[str, Shape] = {}
+        self.fields: dict[str, Shape | Layout] = {}
         self.dtypes: dict[str, str] = {}
         for field, spec in fields.items():
-            typed = len(spec) == 2 and isinstance(spec[1], str) and isinstance(spec[0], tuple)
-            self.fields[field] = spec[0] if typed else spec  # type: ignore[assignment]
-            self.dtypes[field] = spec[1] if typed else "float64"  # type: ignore[assignment]
+            if (
+                isinstance(spec, tuple)
+                and len(spec) == 2
+                and isinstance(spec[0], tuple)
+                and isinstance(spec[1], str)
+            ):
+                self.fields[field], self.dtypes[field] = spec[0], spec[1]
+            else:
+                self.fields[field], self.dtypes[field] = spec, "float64"
         # the record is the declaring module's `name` (`Gains = GAINS.record`): Numba's cache keys
         # hold argument types, whose records are found again by module and name
         module = sys._getframe(1).f_globals["__name__"]
         self.record: Any = namedtuple(name, list(self.fields), module=module)  # type: ignore[misc]
         scope: dict[str, Any] = {"_np": np, "record": self.record}
+        for field, shape in self.fields.items():
+            if isinstance(shape, Layout):
+                scope[f"_allocate_{field}"] = shape.allocate
+                scope[f"_views_{field}"] = shape.views
         self.source = self._source()
         exec(compile(self.source, f"<layout {name}>", "exec"), scope)
         options = {k: v for k, v in OPTIONS.items() if k != "cache"}  # compiled into their callers' caches
-        self.allocate = njit(**options)(scope["allocate"])
-        self.views = njit(**options)(scope["views"])
-        self.row = njit(**options)(scope["row"])
+        self.allocate: Any = njit(**options)(scope["allocate"])
+        self.views: Any = njit(**options)(scope["views"])
+        self.row: Any = njit(**options)(scope["row"])
+
+    def count(self) -> str:
+        """The floats of a record, as an expression in the size symbols."""
+        terms = []
+        for shape in self.fields.values():
+            if isinstance(shape, Layout):
+                terms.append(f"({shape.count()})")
+            else:
+                terms.append(" * ".join(f"({s})" for s in shape) if shape else "1")
+        return " + ".join(terms)
 
     def _source(self) -> str:
-        """The kernels `allocate(sizes)` and `views(buf, sizes)`, written out from the fields."""
+        """The kernels `allocate(sizes)`, `views(buf, sizes)` and `row(columns, i)`, written out
+        from the fields."""
         args = ", ".join(self.sizes)
         made, read, offset = [], [], "0"
         for field, shape in self.fields.items():
             dtype = self.dtypes[field]
+            if isinstance(shape, Layout):
+                sub = ", ".join(shape.sizes)
+                made.append(f"_allocate_{field}({sub})")
+                read.append(f"_views_{field}(buf[{offset}:], {sub})")
+                offset = f"({offset} + {shape.count()})"
+                continue
             if not shape:
                 made.append(f"_np.{dtype}(0)")
                 read.append(SCALARS[dtype][0].format(f"buf[{offset}]"))
@@ -81,24 +110,29 @@ class Layout:
             f"def row(columns, i):\n    return record({rows})\n"
         )
 
-    def shapes(self, **sizes: int) -> dict[str, tuple[int, ...]]:
-        """Each field's shape at these sizes."""
-        return {f: tuple(int(eval(str(s), {}, sizes)) for s in shape) for f, shape in self.fields.items()}
-
     def size(self, **sizes: int) -> int:
-        """The floats of all fields at these sizes (what `views` reads)."""
-        return sum(int(np.prod(shape)) for shape in self.shapes(**sizes).values())
+        """The floats of a record at these sizes (what `views` reads)."""
+        return int(eval(self.count(), {}, sizes))
+
+    def offset(self, field: str, **sizes: int) -> int:
+        """Where a field starts in the array `views` reads, at these sizes."""
+        before = list(self.fields)[: list(self.fields).index(field)]
+        head = Layout.__new__(Layout)
+        head.fields = {f: self.fields[f] for f in before}
+        return int(eval(head.count() or "0", {}, sizes))
 
     def make(self, **values: Any) -> Any:
         """The record of these values, each coerced to its field's kind: a Python scalar of its
         dtype, or a contiguous array (so that the kernels see one type, whatever was passed)."""
         coerced = {}
         for field, shape in self.fields.items():
-            dtype = self.dtypes[field]
-            value = values[field]
-            coerced[field] = (
-                SCALARS[dtype][1](value) if not shape else np.array(value, dtype=dtype, order="C")
-            )
+            dtype, value = self.dtypes[field], values[field]
+            if isinstance(shape, Layout):
+                coerced[field] = value
+            elif not shape:
+                coerced[field] = SCALARS[dtype][1](value)
+            else:
+                coerced[field] = np.array(value, dtype=dtype, order="C")
         return self.record(**coerced)
 
     def columns(self, **values: Any) -> Any:
@@ -107,4 +141,7 @@ class Layout:
 
     def pack(self, record: Any) -> np.ndarray:
         """A record's fields flattened into one float array, in order (what `views` reads)."""
-        return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in record])
+        parts = []
+        for value, shape in zip(record, self.fields.values(), strict=True):
+            parts.append(shape.pack(value) if isinstance(shape, Layout) else value)
+        return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in parts])

@@ -25,13 +25,14 @@ SCRATCH_ROWS = 7
 
 
 @kernel(inline="always")
-def planar_terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
-    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of a planar arm in place.
+def planar_terms(q, qd, arm, out, scratch, ntok):
+    """Fill the `Terms` out, M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q), of a planar arm.
 
     scratch is 7 × n: J_ci columns (x, y), J̇_ci columns (x, y), cos θ, sin θ, θ̇; ntok is a
     tuple of n values whose length, a compile-time constant, fixes the loops' trip counts.
     """
     n = len(ntok)
+    M, S, g, J, h, x = out.M, out.S, out.g, out.J, out.h, out.x
     mass, length, com, inertia, grav = arm.mass, arm.length, arm.com, arm.inertia, arm.grav
     jx, jy, dx, dy = scratch[0], scratch[1], scratch[2], scratch[3]
     ct, st, td = scratch[4], scratch[5], scratch[6]

@@ -123,6 +123,9 @@ QPWork = namedtuple(
     ],
 )
 
+#: a QP: ½ zᵀ Q z + rᵀ z subject to A z = b and lo ≤ C z ≤ hi (the leading blocks of these arrays)
+QPProblem = namedtuple("QPProblem", ["Q", "r", "A", "b", "C", "lo", "hi"])
+
 #: the package's kernel options; solve_qp is compiled without the runtime's reference counting
 #: (`_nrt=False`, the option Numba gives its own allocation-free helpers): it cannot allocate, and
 #: takes its two dozen arrays without counting references to them, which cost about 0.5 µs a call (a
@@ -327,13 +330,14 @@ def _finish(work, me, mi, q, qe, iterations, status):
 
 
 @kernel(**NO_NRT)
-def solve_qp(Q, r, A, b, C, lo, hi, nz, me, mi, work, z, tol, max_iter):
-    """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi, on the leading
-    blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the inputs are
-    only read). Returns SOLVED, INFEASIBLE (z is then the last iterate) or FAILED (Q not positive
+def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
+    """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi (a `QPProblem`), on
+    the leading blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the
+    inputs are only read). Returns SOLVED, INFEASIBLE (z is then the last iterate) or FAILED (Q not positive
     definite, more than max_iter iterations, or a non-finite result). tol: the relative violation
     tolerance (TOL); work: a `qp_workspace` at least this large, which receives the multipliers
     (lam, mu) and the counts (info). Allocates nothing."""
+    Q, r, A, b, C, lo, hi = problem
     L, Jt, R = work.L, work.Jt, work.R
     w, d, step, dual, u, nv = work.w, work.d, work.step, work.dual, work.u, work.normal
     wnorm, active, isactive, cnorm = work.wnorm, work.active, work.isactive, work.cnorm

@@ -90,10 +90,19 @@ def _speed(q, qd, ntok):
 
 
 @kernel(inline="always")
+def _finite(qdd, tau, ntok):
+    """Whether the step's answer is finite."""
+    for i in range(len(ntok)):  # noqa: SIM110 (a loop the compiler unrolls, not a generator)
+        if not (math.isfinite(qdd[i]) and math.isfinite(tau[i])):
+            return False
+    return True
+
+
+@kernel(inline="always")
 def _accumulate(metrics, q, qd, speed, stage, pw, limits, ws, ts, npos):
     """Add a sample's state (q, q̇, ‖q̇‖), its step's answer (τ, x, the task error), the stage that
     gave it and its window pw to the metrics row; returns the orientation error (0 but for a pose)."""
-    tau, x, xr = ws.tau, ws.x, ws.xr
+    tau, x, xr = ws.tau, ws.now.x, ws.xr
     n, m = tau.shape[0], xr.shape[0]
     tau2 = 0.0
     work = 0.0
@@ -141,11 +150,11 @@ def _record(logs, k, t, q, qd, ws, stage, orient, npos):
         logs.qd[k, i] = qd[i]
         logs.qdd[k, i] = ws.qdd[i]
         logs.tau[k, i] = ws.tau[i]
-    for i in range(ws.x.shape[0]):
-        logs.x[k, i] = ws.x[i]
+    for i in range(ws.xr.shape[0]):
+        logs.x[k, i] = ws.now.x[i]
         logs.xd[k, i] = ws.xr[i]
     logs.stage[k] = stage
-    if npos < ws.x.shape[0]:
+    if npos < ws.xr.shape[0]:
         logs.orient[k] = orient
 
 
@@ -166,25 +175,6 @@ def _finish(metrics, kept, diverged, limited, npos, m):
         metrics[ORIENT_ERR] = nan
 
 
-@kernel(inline="always")
-def _step(k, pk, q, qd, task, gains, arm, limits, ws, bw, ntok):
-    """The step at sample k with the window pk: the stage that answered (`FAILED`: none, or a
-    non-finite answer), q̈_k and τ_k in the workspace."""
-    preview = gains.preview
-    n = len(ntok)
-    N = gains.steps if preview else 0
-    T = pk * task.ts if preview else 0.0
-    task_reference(task, k, T, pk if preview else 0, ws)
-    if not control_step(q, qd, T, gains, arm, ws, ntok):
-        return FAILED
-    m = ws.x.shape[0]
-    stage = limits_step(limits, q, qd, task.ts, ws, bw, (N + 1) * n, (N + 1) * m, ntok)
-    for i in range(n):
-        if not (math.isfinite(ws.qdd[i]) and math.isfinite(ws.tau[i])):
-            return FAILED
-    return stage
-
-
 @kernel
 def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
     """The closed loop of a scheme (`Gains`, `Window`) on an arm record from rest at q0 along a
@@ -202,6 +192,7 @@ def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
     ts = task.ts
     ws = make_workspace(arm, n, N)
     m = task_size(arm)
+    nz, mz = (N + 1) * n, (N + 1) * m
     npos = position_size(arm)
     bw = limits_workspace(limits, n, m, N)
     limited = _start(metrics, limits, ntok)
@@ -219,8 +210,12 @@ def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
             break
         if preview:
             pk = choose_window(window, k, pk, q, qd, task, gains, arm, ws, ntok)
-        stage = _step(k, pk, q, qd, task, gains, arm, limits, ws, bw, ntok)
-        if stage == FAILED:
+        T = pk * ts if preview else 0.0
+        task_reference(task, k, T, pk if preview else 0, ws)
+        stage = FAILED
+        if control_step(q, qd, T, gains, arm, ws, ntok):
+            stage = limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok)
+        if stage == FAILED or not _finite(ws.qdd, ws.tau, ntok):
             diverged = True
             break
         orient = _accumulate(metrics, q, qd, speed, stage, pk if preview else 0, limits, ws, ts, npos)
@@ -242,8 +237,8 @@ def start_kinematics(Q0, arm, X, JJ, ntok):
     still = np.zeros(n)
     for bi in range(B):
         evaluate_terms(Q0[bi], still, arm, ws, ntok)
-        X[bi] = ws.x
-        JJ[bi] = ws.J
+        X[bi] = ws.now.x
+        JJ[bi] = ws.now.J
 
 
 @kernel(parallel=True)

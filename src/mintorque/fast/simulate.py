@@ -459,9 +459,7 @@ class CompiledStep:
         sizes = step.workspace_sizes(record, n, scheme.previewed)
         buf = np.zeros(WORKSPACE.size(**sizes))
         # q̈ and τ are read from the workspace: views of its fields `qdd` and `tau`
-        offsets = np.cumsum([0] + [int(np.prod(s)) for s in WORKSPACE.shapes(**sizes).values()])
-        fields = list(WORKSPACE.fields)
-        self._qdd, self._tau = (buf[offsets[fields.index(f)] :][:n] for f in ("qdd", "tau"))
+        self._qdd, self._tau = (buf[WORKSPACE.offset(f, **sizes) :][:n] for f in ("qdd", "tau"))
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any
         self._args: tuple[np.ndarray, ...]

@@ -57,10 +57,14 @@ GAINS = Layout(
 )
 Gains = GAINS.record
 
+#: the model terms of one evaluation at (q, q̇): M(q), S(q, q̇), g(q), J(q), h = J̇ q̇ and x = f(q)
+TERMS = Layout("Terms", ("n", "m"), M=("n", "n"), S=("n", "n"), g=("n",), J=("m", "n"), h=("m",), x=("m",))
+Terms = TERMS.record
+
 #: the arrays of one control step, allocated once, for n joints, an m-row task and N previewed
 #: steps (nz = (N + 1) n unknowns, mz = (N + 1) m rows, np = max(N, 1) previewed references):
 #: the reference (x_d, ẋ_d, ẍ_d at t_k, ẍ_d at each previewed time), the answer (q̈_k, τ_k), the
-#: terms at k and at k+ (a previewed state), the arm's scratch (sr × sc), the LQ problem
+#: `Terms` at k (`now`) and at a previewed state (`ahead`), the arm's scratch (sr × sc), the LQ problem
 #: (Q, r, A, b), a stage (Φ, e) and its Gram factor H, the solver's factors, the previewed
 #: configuration q_plus, J of the previous previewed state (`Jprev`), the task error and the
 #: window policy's features (phi)
@@ -73,18 +77,8 @@ WORKSPACE = Layout(
     xdd_prev=("np", "m"),
     qdd=("n",),
     tau=("n",),
-    M=("n", "n"),
-    S=("n", "n"),
-    g=("n",),
-    J=("m", "n"),
-    h=("m",),
-    x=("m",),
-    Mp=("n", "n"),
-    Sp=("n", "n"),
-    gp=("n",),
-    Jp=("m", "n"),
-    hp=("m",),
-    xp=("m",),
+    now=TERMS,
+    ahead=TERMS,
     scratch=("sr", "sc"),
     Q=("nz", "nz"),
     r=("nz",),
@@ -109,8 +103,9 @@ Workspace = WORKSPACE.record
 allocate_workspace, workspace_views, gains_views = WORKSPACE.allocate, WORKSPACE.views, GAINS.views
 
 
-def terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
-    """Fill M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q) of an arm record (`Planar`, `Chain`)."""
+def terms(q, qd, arm, out, scratch, ntok):
+    """Fill the `Terms` out (M(q), S(q, q̇), g(q), J(q), h(q, q̇), x = f(q)) of an arm record
+    (`Planar`, `Chain`)."""
     raise NotImplementedError("compiled only")
 
 
@@ -139,16 +134,12 @@ def _record(arm) -> type | None:
 
 
 @overload(terms)
-def _terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok):
+def _terms(q, qd, arm, out, scratch, ntok):
     kind = _record(arm)
     if kind is Planar:
-        return lambda q, qd, arm, M, S, g, J, h, x, scratch, ntok: planar_terms(
-            q, qd, arm, M, S, g, J, h, x, scratch, ntok
-        )
+        return lambda q, qd, arm, out, scratch, ntok: planar_terms(q, qd, arm, out, scratch, ntok)
     if kind is Chain:
-        return lambda q, qd, arm, M, S, g, J, h, x, scratch, ntok: chain_terms(
-            q, qd, arm, M, S, g, J, h, x, scratch, ntok
-        )
+        return lambda q, qd, arm, out, scratch, ntok: chain_terms(q, qd, arm, out, scratch, ntok)
     return None
 
 
@@ -224,8 +215,8 @@ def workspace_sizes(arm: Planar | Chain, n: int, N: int) -> dict[str, int]:
 
 @kernel
 def evaluate_terms(q, qd, arm, ws, ntok):
-    """The terms at (q, q̇) into the workspace's k part."""
-    terms(q, qd, arm, ws.M, ws.S, ws.g, ws.J, ws.h, ws.x, ws.scratch, ntok)
+    """The terms at (q, q̇) into the workspace's `now`."""
+    terms(q, qd, arm, ws.now, ws.scratch, ntok)
 
 
 @kernel(_nrt=False)
@@ -236,15 +227,16 @@ def control_step(q, qd, T, gains, arm, ws, ntok):
     (xr, xdr, xddr) = (x_d, ẋ_d, ẍ_d) at t_k and row j − 1 of xdd_prev = ẍ_d(t_k + j T), j = 1 … N,
     T the preview time of one step.
     """
-    M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
-    Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
+    now, ahead = ws.now, ws.ahead
+    M, S, g, J, h, x = now.M, now.S, now.g, now.J, now.h, now.x
+    Mp, Sp, gp, Jp = ahead.M, ahead.S, ahead.g, ahead.J
     scratch, Q, r, A, b, Phi, e = ws.scratch, ws.Q, ws.r, ws.A, ws.b, ws.Phi, ws.e
     z, q_plus, err, Jprev, qdd, tau = ws.z, ws.q_plus, ws.err, ws.Jprev, ws.qdd, ws.tau
     xr, xdr, xddr, xdd_prev = ws.xr, ws.xdr, ws.xddr, ws.xdd_prev
     preview, d, wk, wk1 = gains.preview, gains.d, gains.wk, gains.wk1
     kp, kd, gobj = gains.kp, gains.kd, gains.gobj
     n = len(ntok)
-    terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
+    terms(q, qd, arm, now, scratch, ntok)
     m = task_size(arm)
     N = gains.steps if preview else 0
     nz, mz = (N + 1) * n, (N + 1) * m
@@ -274,7 +266,7 @@ def control_step(q, qd, T, gains, arm, ws, ntok):
     for j in range(1, N + 1):  # the previewed steps, at q_j = q + j T q̇
         for i in range(n):
             q_plus[i] = q[i] + qd[i] * (j * T)
-        terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+        terms(q_plus, qd, arm, ahead, scratch, ntok)
         # stage j: Φ_j = [T (S_j + dM_j) (j blocks), M_j], e_j = (S_j + dM_j) q̇ + γ g_j
         for i in range(n):
             s = gobj * gp[i]
@@ -317,12 +309,12 @@ def objective_torque(gains, ws, ntok):
     n = len(ntok)
     weight, H, LM, tau = gains.weight, ws.H, ws.LM, ws.tau
     for i in range(n):
-        H[i, 0] = tau[i] - (1.0 - gains.gobj) * ws.g[i]
+        H[i, 0] = tau[i] - (1.0 - gains.gobj) * ws.now.g[i]
     if weight == RANGE_WEIGHT:
         for i in range(n):
             H[i, 0] *= gains.wb[i]
     elif weight > 0:
-        if not cholesky(ws.M, LM, n):
+        if not cholesky(ws.now.M, LM, n):
             return math.inf
         forward_substitute(LM, n, H, 0, 1)
         if weight == 2:

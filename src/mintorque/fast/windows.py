@@ -110,11 +110,10 @@ def window_policy(window, q, qd, t, task, arm, ws, ntok):
     φ_k = (1, ‖q̇‖ T̄, ‖M(q + q̇ T̄) − M(q)‖_F / ‖M(q)‖_F, min(T_f − t, T̄)⁺ / T̄, A,
            ‖q̇ − Jᵀ (J Jᵀ + λ² I)⁻¹ J q̇‖ T̄, min(t / T_f, 1)),  T̄ = p_max T_s;
 
-    uses the k and k+ parts and the Gram factors (G, LG) of the workspace as scratch (the
+    uses the terms (`now`, `ahead`) and the Gram factors (G, LG) of the workspace as scratch (the
     control step refills them).
     """
-    M, S, g, J, h, x = ws.M, ws.S, ws.g, ws.J, ws.h, ws.x
-    Mp, Sp, gp, Jp, hp, xp = ws.Mp, ws.Sp, ws.gp, ws.Jp, ws.hp, ws.xp
+    M, J, Mp = ws.now.M, ws.now.J, ws.ahead.M
     scratch, q_plus, G, LG = ws.scratch, ws.q_plus, ws.G, ws.LG
     Tf, accel = task.Tf, task.A
     n = len(ntok)
@@ -124,8 +123,8 @@ def window_policy(window, q, qd, t, task, arm, ws, ntok):
     for i in range(n):
         q_plus[i] = q[i] + qd[i] * T
         speed2 += qd[i] * qd[i]
-    terms(q, qd, arm, M, S, g, J, h, x, scratch, ntok)
-    terms(q_plus, qd, arm, Mp, Sp, gp, Jp, hp, xp, scratch, ntok)
+    terms(q, qd, arm, ws.now, scratch, ntok)
+    terms(q_plus, qd, arm, ws.ahead, scratch, ntok)
     num, den = 0.0, 0.0
     for a in range(n):
         for c in range(n):
