@@ -47,7 +47,7 @@ from mintorque.robots.limits import auto_braking, check_pairs, check_values, def
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.objectives import Weighting, torque_span
 from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
-from mintorque.schemes.window import named_policy
+from mintorque.schemes.window import named_policy, require_ideal_plant
 from mintorque.simulation.loop import check_size, check_start
 from mintorque.tasks import (
     SEED_ACCEL,
@@ -528,8 +528,8 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
         )
     )
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
-    if window is not None and (cc.bounded or cc.plant != "ideal"):
-        raise ConfigError(f"control.preview: {cc.preview!r} runs on the ideal plant without torque bounds")
+    if window is not None:
+        require_ideal_plant(repr(cc.preview), cc.bounded, cc.plant == "ideal")
     samples = check_size(robot, task, scheme.ts, cc.hold)
     if cc.plant != "ideal":
         check_plant_steps(samples, cc.substeps)

@@ -36,7 +36,7 @@ from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
-from mintorque.schemes.window import Lookahead, WindowPolicy
+from mintorque.schemes.window import Lookahead, WindowPolicy, require_ideal_plant
 from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
@@ -181,8 +181,8 @@ def simulate_fast(
 ) -> Run:
     """`mintorque.simulation.simulate`, run by the compiled kernels (see `supports`); with
     `bounded`, the scheme keeps the robot's limits each step (`mintorque.schemes.bounded`)."""
-    if bounded and scheme.window is not None and scheme.info.preview:
-        raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
+    if scheme.window is not None and scheme.info.preview:
+        require_ideal_plant("a changing window", bounded, ideal=True)
     arm = arm_record(robot)
     q0 = np.array(check_run(robot, task, q0, hold))  # a copy: writable and contiguous, one type
     K, n, m = check_size(robot, task, scheme.ts, hold), robot.n, robot.m
@@ -346,10 +346,7 @@ def run_batch(
     is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
     d = _column("damping", damping, B, float)
     if window is not None and not window.constant:
-        if bounded:
-            raise ConfigError(
-                "control.preview: a changing window runs on the ideal plant without torque bounds"
-            )
+        require_ideal_plant("a changing window", bounded, ideal=True)
         preview = window.p_max  # its value at rest, and the longest preview the rollouts sample
     p = _column("preview", preview, B, np.int64)
     steps_given = _column("preview_steps", preview_steps, B, float)

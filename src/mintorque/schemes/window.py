@@ -423,6 +423,13 @@ LOOKAHEAD = Lookahead()
 ADAPTIVE = WindowPolicy("adaptive", (20.0, 150.0, 300.0, 40.0, 0.0), 20, 200)
 
 
+def require_ideal_plant(what: str, bounded: bool, ideal: bool) -> None:
+    """A window that changes from step to step is chosen on the model and the scheme's own step, so
+    it runs on the ideal plant without torque bounds: ConfigError naming `what` otherwise."""
+    if bounded or not ideal:
+        raise ConfigError(f"control.preview: {what} runs on the ideal plant without torque bounds")
+
+
 def adaptive_rule() -> WindowPolicy:
     """The adaptive window: p_k = clip(20 + 150 ‖q̇_k‖T̄ + 300 ΔM_k + 40 min(T_f − t_k, T̄)⁺/T̄, 20, 200).
 

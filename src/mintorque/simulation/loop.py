@@ -19,7 +19,7 @@ from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.input_limits import check_hold, check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
-from mintorque.schemes.window import Lookahead
+from mintorque.schemes.window import Lookahead, require_ideal_plant
 from mintorque.simulation.plants import IdealPlant, Plant
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
@@ -96,8 +96,8 @@ def simulate(
     plant = plant or IdealPlant()
     step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     variable = scheme.window is not None and scheme.info.preview
-    if variable and (stepper is not None or not isinstance(plant, IdealPlant)):
-        raise ConfigError("control.preview: a changing window runs on the ideal plant without torque bounds")
+    if variable:  # a stepper of its own: the bounded or the compiled step
+        require_ideal_plant("a changing window", stepper is not None, isinstance(plant, IdealPlant))
     windows: list[int] = []
     every, p_k = scheme.window.every if variable and scheme.window else 1, scheme.window_steps
     ts, K, n = scheme.ts, check_size(robot, task, scheme.ts, hold), robot.n
