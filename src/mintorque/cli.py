@@ -17,8 +17,7 @@ from typing import Any, TypeVar
 
 import click
 
-from mintorque.entry import INTERRUPTED, TERMINATED, Terminated
-from mintorque.exceptions import MintorqueError
+from mintorque.exceptions import INTERRUPTED, TERMINATED, MintorqueError, Terminated
 from mintorque.files import check_output_file, check_results_folder
 from mintorque.terminal import progress, status
 
@@ -586,10 +585,8 @@ def run(argv: list[str] | None = None) -> int:
         click.echo(TERMINATED, err=True, nl=False)
         return 143
     except MintorqueError as error:
-        from mintorque.optimum import OptimumError
-
         click.echo(f"mintorque: error: {_one_line(str(error))}", err=True)
-        return 1 if isinstance(error, OptimumError) else 2
+        return error.exit_status
     except Exception as error:  # a bug: one line, the traceback on request
         if debug:
             import traceback

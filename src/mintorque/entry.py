@@ -6,13 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 
-INTERRUPTED = "mintorque: interrupted; earlier results are left as they were\n"
-TERMINATED = "mintorque: terminated; earlier results are left as they were\n"
-
-
-class Terminated(BaseException):
-    """SIGTERM: unwinds like Ctrl-C, so that what was half written is removed."""
-
+from mintorque.exceptions import INTERRUPTED, TERMINATED, Terminated
 
 #: the signals already turned into an exception (each one once per process)
 _raised: set[int] = set()

@@ -1,14 +1,26 @@
 """Errors raised by mintorque.
 
 Every error a user can cause by what they ask for derives from :class:`MintorqueError`;
-the command line turns it into one line on stderr and exit status 2.
+the command line turns it into one line on stderr and the exit status of its class (2: bad
+input). A signal unwinds the program as an exception too: Ctrl-C as KeyboardInterrupt (exit
+status 130), SIGTERM as :class:`Terminated` (143).
 """
 
 from __future__ import annotations
 
+INTERRUPTED = "mintorque: interrupted; earlier results are left as they were\n"
+TERMINATED = "mintorque: terminated; earlier results are left as they were\n"
+
+
+class Terminated(BaseException):
+    """SIGTERM: unwinds like Ctrl-C, so that what was half written is removed."""
+
 
 class MintorqueError(Exception):
     """Base class of the errors that describe bad input rather than a bug."""
+
+    #: the command line's exit status for this error
+    exit_status = 2
 
 
 class ConfigError(MintorqueError):

@@ -85,7 +85,9 @@ THREADS = min(os.cpu_count() or 1, 8)
 
 
 class OptimumError(MintorqueError):
-    """No start of the whole-trajectory optimum converged."""
+    """No start of the whole-trajectory optimum converged (a result, not bad input: exit status 1)."""
+
+    exit_status = 1
 
 
 def check_model(robot: Robot) -> None:
