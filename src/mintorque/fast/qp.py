@@ -329,29 +329,18 @@ def _finish(work, me, mi, q, qe, iterations, status):
     return status
 
 
-@kernel(**NO_NRT)
-def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
-    """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi (a `QPProblem`), on
-    the leading blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the
-    inputs are only read). Returns SOLVED, INFEASIBLE (z is then the last iterate) or FAILED (Q not positive
-    definite, more than max_iter iterations, or a non-finite result). tol: the relative violation
-    tolerance (TOL); work: a `qp_workspace` at least this large, which receives the multipliers
-    (lam, mu) and the counts (info). Allocates nothing."""
-    Q, r, A, b, C, lo, hi = problem
+@kernel(**INLINE)
+def _equality_start(problem, nz, me, work, z, tol):
+    """The start of a solve (G-I §4): Q = L Lᵀ, J = L⁻ᵀ, the equality rows added one by one (those
+    that depend on earlier ones skipped) and their minimiser z = J y, y₁ = R⁻ᵀ b, y₂ = −(Jᵀr)₂,
+    with u = R⁻¹ (y₁ + (Jᵀr)₁). Returns (status, q, qe, zscale): status −1 to go on (else FAILED
+    or INFEASIBLE), the active rows q = qe and the scale of the terms that cancel in z."""
+    Q, r, A, b = problem.Q, problem.r, problem.A, problem.b
     L, Jt, R = work.L, work.Jt, work.R
-    w, d, step, dual, u, nv = work.w, work.d, work.step, work.dual, work.u, work.normal
-    wnorm, active, isactive, cnorm = work.wnorm, work.active, work.isactive, work.cnorm
-    if nz > L.shape[0] or me > work.lam.shape[0] or mi > work.mu.shape[0]:
-        raise ValueError("solve_qp: the problem is larger than the workspace")
-    if Q.shape[0] < nz or Q.shape[1] < nz or r.shape[0] < nz or z.shape[0] < nz:
-        raise ValueError("solve_qp: Q, r or z is smaller than nz")
-    if me > 0 and (A.shape[0] < me or A.shape[1] < nz or b.shape[0] < me):
-        raise ValueError("solve_qp: A or b is smaller than me × nz")
-    if mi > 0 and (C.shape[0] < mi or C.shape[1] < nz or lo.shape[0] < mi or hi.shape[0] < mi):
-        raise ValueError("solve_qp: C, lo or hi is smaller than mi × nz")
-
+    w, d, step, dual, u = work.w, work.d, work.step, work.dual, work.u
+    wnorm, active = work.wnorm, work.active
     if not _cholesky(Q, nz, L):
-        return _finish(work, me, mi, 0, 0, 0, FAILED)
+        return FAILED, 0, 0, 0.0
     _inverse(L, nz, Jt)
 
     # the equality rows into the factorisation (those that depend on earlier ones are skipped)
@@ -405,8 +394,130 @@ def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
                 s += A[e, i] * z[i]
                 nn += A[e, i] * A[e, i]
             if abs(s) > tol * (abs(b[e]) + math.sqrt(nn) * zn):
-                return _finish(work, me, mi, q, qe, 0, INFEASIBLE)
+                return INFEASIBLE, q, qe, zscale
 
+    return -1, q, qe, zscale
+
+
+@kernel(**INLINE)
+def _most_violated(problem, nz, mi, work, z, tol, zn):
+    """Step 1: the one-sided constraint outside the active set of largest distance
+    (β_p − n_pᵀz)/‖n_p‖ among those violated beyond tol (|β_p| + ‖n_p‖ ζ), ζ = zn; −1 if none
+    (2i: the lower side of row i, 2i + 1: its upper side)."""
+    C, lo, hi = problem.C, problem.lo, problem.hi
+    isactive, cnorm = work.isactive, work.cnorm
+    p = -1
+    best = -1.0
+    for i in range(mi):
+        lo_i, hi_i = lo[i], hi[i]
+        lower = lo_i > -math.inf and not isactive[2 * i]
+        upper = hi_i < math.inf and not isactive[2 * i + 1]
+        if not (lower or upper):
+            continue
+        Ci = C[i]
+        cz = 0.0
+        for k in range(nz):
+            cz += Ci[k] * z[k]
+        cn = cnorm[i]
+        if lower:
+            v = lo_i - cz
+            if v > tol * (abs(lo_i) + cn * zn):
+                score = v / cn if cn > 0.0 else math.inf
+                if score > best:
+                    best, p = score, 2 * i
+        if upper:
+            v = cz - hi_i
+            if v > tol * (abs(hi_i) + cn * zn):
+                score = v / cn if cn > 0.0 else math.inf
+                if score > best:
+                    best, p = score, 2 * i + 1
+    return p
+
+
+@kernel(**INLINE)
+def _towards(problem, p, nz, q, qe, work, z, iterations, max_iter):
+    """Step 2 for the violated constraint p: partial and full steps until it is active. Returns
+    (status, q, iterations): status −1 when p was added, else INFEASIBLE or FAILED."""
+    Jt, R, w, d, step, dual = work.Jt, work.R, work.w, work.d, work.step, work.dual
+    u, nv, wnorm, active, isactive = work.u, work.normal, work.wnorm, work.active, work.isactive
+    row = p >> 1
+    if p & 1 == 0:
+        beta = problem.lo[row]
+        for k in range(nz):
+            nv[k] = problem.C[row, k]
+    else:
+        beta = -problem.hi[row]
+        for k in range(nz):
+            nv[k] = -problem.C[row, k]
+    uplus = 0.0
+    while True:
+        if iterations >= max_iter:
+            return FAILED, q, iterations
+        iterations += 1
+        dd, d2 = _directions(Jt, R, nv, nz, q, d, step, dual)
+        dependent = d2 <= DEPENDENT * DEPENDENT * dd
+        floor = DEPENDENT * math.sqrt(dd)
+        t1 = math.inf
+        k = -1
+        for j in range(qe, q):
+            rho = dual[j]
+            if rho > 0.0 and (not dependent or rho * wnorm[j] > floor):
+                ratio = max(u[j], 0.0) / rho
+                if ratio < t1:
+                    t1, k = ratio, j
+        if dependent:
+            if k < 0:
+                return INFEASIBLE, q, iterations
+            for j in range(q):  # a step in the dual space only
+                u[j] -= t1 * dual[j]
+            uplus += t1
+            _drop(Jt, R, nz, q, k, u, active, wnorm, isactive)
+            q -= 1
+            continue
+        s = -beta
+        for i in range(nz):
+            s += nv[i] * z[i]
+        t2 = max(-s / d2, 0.0)
+        full = t2 <= t1
+        t = t2 if full else t1
+        for i in range(nz):
+            z[i] += t * step[i]
+        for j in range(q):
+            u[j] -= t * dual[j]
+        uplus += t
+        if full:
+            _add(Jt, R, d, nz, q, d2, w)
+            u[q] = uplus
+            active[q] = p
+            wnorm[q] = math.sqrt(dd)
+            isactive[p] = True
+            return -1, q + 1, iterations
+        _drop(Jt, R, nz, q, k, u, active, wnorm, isactive)
+        q -= 1
+
+
+@kernel(**NO_NRT)
+def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
+    """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi (a `QPProblem`), on
+    the leading blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the
+    inputs are only read). Returns SOLVED, INFEASIBLE (z is then the last iterate) or FAILED (Q not positive
+    definite, more than max_iter iterations, or a non-finite result). tol: the relative violation
+    tolerance (TOL); work: a `qp_workspace` at least this large, which receives the multipliers
+    (lam, mu) and the counts (info). Allocates nothing."""
+    Q, r, A, b, C, lo, hi = problem
+    isactive, cnorm = work.isactive, work.cnorm
+    if nz > work.L.shape[0] or me > work.lam.shape[0] or mi > work.mu.shape[0]:
+        raise ValueError("solve_qp: the problem is larger than the workspace")
+    if Q.shape[0] < nz or Q.shape[1] < nz or r.shape[0] < nz or z.shape[0] < nz:
+        raise ValueError("solve_qp: Q, r or z is smaller than nz")
+    if me > 0 and (A.shape[0] < me or A.shape[1] < nz or b.shape[0] < me):
+        raise ValueError("solve_qp: A or b is smaller than me × nz")
+    if mi > 0 and (C.shape[0] < mi or C.shape[1] < nz or lo.shape[0] < mi or hi.shape[0] < mi):
+        raise ValueError("solve_qp: C, lo or hi is smaller than mi × nz")
+
+    status, q, qe, zscale = _equality_start(problem, nz, me, work, z, tol)
+    if status >= 0:
+        return _finish(work, me, mi, q, qe, 0, status)
     for i in range(2 * mi):
         isactive[i] = False
     for i in range(mi):
@@ -414,7 +525,7 @@ def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
         for k in range(nz):
             s += C[i, k] * C[i, k]
         cnorm[i] = math.sqrt(s)
-
+    zn = zscale
     iterations = 0
     while True:
         # step 1: the most violated one-sided constraint outside the active set
@@ -423,91 +534,13 @@ def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
             for i in range(nz):
                 zz += z[i] * z[i]
             zn = max(zscale, math.sqrt(zz))
-        p = -1
-        best = -1.0
-        for i in range(mi):
-            lo_i, hi_i = lo[i], hi[i]
-            lower = lo_i > -math.inf and not isactive[2 * i]
-            upper = hi_i < math.inf and not isactive[2 * i + 1]
-            if not (lower or upper):
-                continue
-            Ci = C[i]
-            cz = 0.0
-            for k in range(nz):
-                cz += Ci[k] * z[k]
-            cn = cnorm[i]
-            if lower:
-                v = lo_i - cz
-                if v > tol * (abs(lo_i) + cn * zn):
-                    score = v / cn if cn > 0.0 else math.inf
-                    if score > best:
-                        best, p = score, 2 * i
-            if upper:
-                v = cz - hi_i
-                if v > tol * (abs(hi_i) + cn * zn):
-                    score = v / cn if cn > 0.0 else math.inf
-                    if score > best:
-                        best, p = score, 2 * i + 1
+        p = _most_violated(problem, nz, mi, work, z, tol, zn)
         if p < 0:
             break
-        row = p >> 1
-        if p & 1 == 0:
-            beta = lo[row]
-            for k in range(nz):
-                nv[k] = C[row, k]
-        else:
-            beta = -hi[row]
-            for k in range(nz):
-                nv[k] = -C[row, k]
-        uplus = 0.0
-
         # step 2: steps towards n_pᵀz ≥ β_p until it is active
-        while True:
-            if iterations >= max_iter:
-                return _finish(work, me, mi, q, qe, iterations, FAILED)
-            iterations += 1
-            dd, d2 = _directions(Jt, R, nv, nz, q, d, step, dual)
-            dependent = d2 <= DEPENDENT * DEPENDENT * dd
-            floor = DEPENDENT * math.sqrt(dd)
-            t1 = math.inf
-            k = -1
-            for j in range(qe, q):
-                rho = dual[j]
-                if rho > 0.0 and (not dependent or rho * wnorm[j] > floor):
-                    ratio = max(u[j], 0.0) / rho
-                    if ratio < t1:
-                        t1, k = ratio, j
-            if dependent:
-                if k < 0:
-                    return _finish(work, me, mi, q, qe, iterations, INFEASIBLE)
-                for j in range(q):  # a step in the dual space only
-                    u[j] -= t1 * dual[j]
-                uplus += t1
-                _drop(Jt, R, nz, q, k, u, active, wnorm, isactive)
-                q -= 1
-                continue
-            s = -beta
-            for i in range(nz):
-                s += nv[i] * z[i]
-            t2 = max(-s / d2, 0.0)
-            full = t2 <= t1
-            t = t2 if full else t1
-            for i in range(nz):
-                z[i] += t * step[i]
-            for j in range(q):
-                u[j] -= t * dual[j]
-            uplus += t
-            if full:
-                _add(Jt, R, d, nz, q, d2, w)
-                u[q] = uplus
-                active[q] = p
-                wnorm[q] = math.sqrt(dd)
-                isactive[p] = True
-                q += 1
-                break
-            _drop(Jt, R, nz, q, k, u, active, wnorm, isactive)
-            q -= 1
-
+        status, q, iterations = _towards(problem, p, nz, q, qe, work, z, iterations, max_iter)
+        if status >= 0:
+            return _finish(work, me, mi, q, qe, iterations, status)
     for i in range(nz):
         if not math.isfinite(z[i]):
             return _finish(work, me, mi, q, qe, iterations, FAILED)
