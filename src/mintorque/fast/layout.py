@@ -69,15 +69,16 @@ class Layout:
         self.views: Any = njit(**options)(scope["views"])
         self.row: Any = njit(**options)(scope["row"])
 
+    @staticmethod
+    def _count(shape: Shape | Layout) -> str:
+        """The floats of one field, as an expression in the size symbols."""
+        if isinstance(shape, Layout):
+            return f"({shape.count()})"
+        return " * ".join(f"({s})" for s in shape) if shape else "1"
+
     def count(self) -> str:
         """The floats of a record, as an expression in the size symbols."""
-        terms = []
-        for shape in self.fields.values():
-            if isinstance(shape, Layout):
-                terms.append(f"({shape.count()})")
-            else:
-                terms.append(" * ".join(f"({s})" for s in shape) if shape else "1")
-        return " + ".join(terms)
+        return " + ".join(self._count(shape) for shape in self.fields.values())
 
     def _source(self) -> str:
         """The kernels `allocate(sizes)`, `views(buf, sizes)` and `row(columns, i)`, written out
@@ -85,24 +86,19 @@ class Layout:
         args = ", ".join(self.sizes)
         made, read, offset = [], [], "0"
         for field, shape in self.fields.items():
-            dtype = self.dtypes[field]
+            dtype, end = self.dtypes[field], f"({offset} + {self._count(shape)})"
             if isinstance(shape, Layout):
                 sub = ", ".join(shape.sizes)
                 made.append(f"_allocate_{field}({sub})")
                 read.append(f"_views_{field}(buf[{offset}:], {sub})")
-                offset = f"({offset} + {shape.count()})"
-                continue
-            if not shape:
+            elif not shape:
                 made.append(f"_np.{dtype}(0)")
                 read.append(SCALARS[dtype][0].format(f"buf[{offset}]"))
-                offset = f"({offset} + 1)"
-                continue
-            dims = "(" + ", ".join(map(str, shape)) + ",)"
-            count = " * ".join(f"({s})" for s in shape)
-            made.append(f"_np.zeros({dims}, dtype=_np.{dtype})")
-            view = f"buf[{offset}:{offset} + {count}]"
-            read.append(view + (f".reshape({dims})" if len(shape) > 1 else ""))
-            offset = f"({offset} + {count})"
+            else:
+                dims = "(" + ", ".join(map(str, shape)) + ",)"
+                made.append(f"_np.zeros({dims}, dtype=_np.{dtype})")
+                read.append(f"buf[{offset}:{end}]" + (f".reshape({dims})" if len(shape) > 1 else ""))
+            offset = end
         rows = ", ".join(f"columns.{f}[i]" for f in self.fields)
         return (
             f"def allocate({args}):\n    return record({', '.join(made)})\n\n"
@@ -116,10 +112,9 @@ class Layout:
 
     def offset(self, field: str, **sizes: int) -> int:
         """Where a field starts in the array `views` reads, at these sizes."""
-        before = list(self.fields)[: list(self.fields).index(field)]
-        head = Layout.__new__(Layout)
-        head.fields = {f: self.fields[f] for f in before}
-        return int(eval(head.count() or "0", {}, sizes))
+        names = list(self.fields)
+        before = [self._count(self.fields[f]) for f in names[: names.index(field)]]
+        return int(eval(" + ".join(before) or "0", {}, sizes))
 
     def make(self, **values: Any) -> Any:
         """The record of these values, each coerced to its field's kind: a Python scalar of its

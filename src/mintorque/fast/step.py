@@ -119,11 +119,6 @@ def scratch_shape(arm, n):
     raise NotImplementedError("compiled only")
 
 
-def position_size(arm):
-    """The task's rows that are a position: all of a planar arm's or a position chain's, 3 of a pose."""
-    raise NotImplementedError("compiled only")
-
-
 def task_error(arm, xr, x, err, scratch):
     """Fill err = e(q, x_d), the error the feedback acts on, after `terms` at q (see `Robot.task_error`)."""
     raise NotImplementedError("compiled only")
@@ -153,14 +148,11 @@ def _task_size(arm):
     return None
 
 
-@overload(position_size, inline="always")
-def _position_size(arm):
-    kind = _record(arm)
-    if kind is Planar:
-        return lambda arm: 2
-    if kind is Chain:
-        return lambda arm: 3 if arm.axes.shape[0] == POSE_ROWS else arm.axes.shape[0]
-    return None
+@kernel(inline="always")
+def position_size(arm):
+    """The task's rows that are a position: all of them but for a pose task's (its first 3)."""
+    m = task_size(arm)
+    return 3 if m == POSE_ROWS else m
 
 
 @overload(task_error, inline="always")
@@ -205,11 +197,17 @@ def workspace_in(buf, arm, n, N):
     return workspace_views(buf, n, m, (N + 1) * n, (N + 1) * m, max(N, 1), sr, sc)
 
 
+@kernel
+def workspace_dims(arm, n, N):
+    """(m, scratch rows, scratch columns) of an arm record: what its `Workspace` is sized by."""
+    sr, sc = scratch_shape(arm, n)
+    return task_size(arm), sr, sc
+
+
 def workspace_sizes(arm: Planar | Chain, n: int, N: int) -> dict[str, int]:
     """The sizes of the `Workspace` of an n-joint arm record and N previewed steps (`WORKSPACE.size`,
-    `WORKSPACE.shapes`)."""
-    m = 2 if isinstance(arm, Planar) else len(arm.axes)
-    sr, sc = (SCRATCH_ROWS, n) if isinstance(arm, Planar) else (n, SCRATCH_COLUMNS)
+    `WORKSPACE.offset`)."""
+    m, sr, sc = (int(v) for v in workspace_dims(arm, n, N))
     return {"n": n, "m": m, "nz": (N + 1) * n, "mz": (N + 1) * m, "np": max(N, 1), "sr": sr, "sc": sc}
 
 

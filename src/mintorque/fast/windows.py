@@ -3,10 +3,10 @@
 """The preview window p_k of a rollout, compiled: fixed, chosen by a policy network, or by look-ahead.
 
 A fixed window is a record of its own (`Fixed`), so that a rollout with one never compiles the
-policies (their network, their features and the look-ahead's rollouts are a third of the compiled
-code of a rollout); a window that changes is one record for both kinds (`Window`, `kind` a runtime
-choice), whose policy or look-ahead runs only at the samples k = 0, every, 2 every, … (p_k held
-between).
+policies (their network, their features and the look-ahead's rollouts took 9 of the 32 s of the
+3R's first rollout on an empty cache when they were compiled into every rollout); a window that
+changes is one record for both kinds (`Window`, `kind` a runtime choice), whose policy or
+look-ahead runs only at the samples k = 0, every, 2 every, … (p_k held between).
 """
 
 from __future__ import annotations
