@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from mintorque import Scheme, TaskReference
 from mintorque.experiment import build, parse_config
-from mintorque.fast import CompiledStep, run_batch, simulate_fast, supports
+from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast, supports
 from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms
 from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import PinocchioArm
@@ -200,7 +200,14 @@ def test_panda_batch_equals_single_runs() -> None:
     direction = rng.normal(size=(B, 3))
     length, accel = rng.uniform(0.05, 0.2, B), rng.uniform(0.5, 2.0, B)
     methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
-    cols = run_batch(arm, q0, direction, length, accel, methods, 10.0, 60, gravity_compensation=True)
+    cols = run_batch(
+        arm,
+        q0,
+        direction,
+        length,
+        accel,
+        BatchControl(method=methods, damping=10.0, preview=60, gravity_compensation=True),
+    )
     for i in range(B):
         from mintorque.tasks.line import LineTask
 

@@ -8,7 +8,7 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from mintorque import LineTask, PlanarArm, Scheme, TaskReference
-from mintorque.fast import CompiledStep, run_batch, simulate_fast
+from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast
 from mintorque.report.outputs import run_row
 from mintorque.schemes import METHODS
 from mintorque.simulation import simulate
@@ -115,7 +115,14 @@ def test_batch_equals_single_runs() -> None:
     damping = np.where(np.arange(B) % 2, 10.0, 0.0)
     preview = rng.integers(1, 150, B)
     given = direction.copy()
-    cols = run_batch(arm, q0, direction, length, accel, methods, damping, preview, hold=0.1)
+    cols = run_batch(
+        arm,
+        q0,
+        direction,
+        length,
+        accel,
+        BatchControl(method=methods, damping=damping, preview=preview, hold=0.1),
+    )
     np.testing.assert_array_equal(direction, given)  # inputs are not modified
     for i in range(B):
         task = LineTask.from_start(arm.f(q0[i]), direction[i], length[i], accel[i])
@@ -123,7 +130,15 @@ def test_batch_equals_single_runs() -> None:
         single = simulate_fast(arm, task, scheme, q0[i], hold=0.1).metrics()
         for key, value in single.items():
             assert cols[key][i] == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), (i, key)
-    one = run_batch(arm, q0, direction, length, accel, methods, damping, preview, hold=0.1, threads=1)
+    one = run_batch(
+        arm,
+        q0,
+        direction,
+        length,
+        accel,
+        BatchControl(method=methods, damping=damping, preview=preview, hold=0.1),
+        threads=1,
+    )
     for key in cols:
         np.testing.assert_array_equal(one[key], cols[key])
 
@@ -135,21 +150,20 @@ def test_a_batch_compiles_once_whatever_arrays_it_is_given() -> None:
 
     arm = PlanarArm.seed()
     q0 = np.radians([[-45.0, 135.0, -135.0], [-40.0, 130.0, -130.0], [-50.0, 140.0, -140.0]])
-    run_batch(arm, q0, (1.0, 1.0), 0.05, 1.0, damping=[0.0, 10.0, 0.0])
+    run_batch(arm, q0, (1.0, 1.0), 0.05, 1.0, BatchControl(damping=[0.0, 10.0, 0.0]))
     before = set(rollout.batch.overloads)
     frozen = q0.copy()
     frozen.flags.writeable = False
     weights, damping = np.array([[1.0, 1.0]] * 3), np.zeros(3)
     weights.flags.writeable = damping.flags.writeable = False
     calls = [
-        dict(q0=q0[:1]),  # one rollout: a view of one pair of weights is read-only
-        dict(q0=frozen, damping=damping),
-        dict(q0=np.asfortranarray(q0), weights=weights),
-        dict(q0=q0.tolist(), kp=np.full(6, 100.0)[::2], ts=1e-3),
+        (q0[:1], BatchControl()),  # one rollout: a view of one pair of weights is read-only
+        (frozen, BatchControl(damping=damping)),
+        (np.asfortranarray(q0), BatchControl(weights=weights)),
+        (q0.tolist(), BatchControl(kp=np.full(6, 100.0)[::2], ts=1e-3)),
     ]
-    for kwargs in calls:
-        inputs = {"direction": (1.0, 1.0), "length": 0.05, "accel": 1.0, **kwargs}
-        run_batch(arm, **inputs)  # type: ignore[arg-type]
+    for start, control in calls:
+        run_batch(arm, start, (1.0, 1.0), 0.05, 1.0, control)  # type: ignore[arg-type]
     assert set(rollout.batch.overloads) == before
 
 
@@ -178,8 +192,8 @@ def test_batch_rejects_bad_rows() -> None:
     with pytest.raises(SingularityError):
         run_batch(arm, np.zeros((2, 3)), [1.0, 1.0], 0.2, 1.0)
     with pytest.raises(ConfigError, match="unknown scheme"):
-        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, method="XYZ")
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, BatchControl(method="XYZ"))
     with pytest.raises(ConfigError, match="preview"):
-        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, preview=0)
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, BatchControl(preview=0))
     with pytest.raises(ConfigError, match="finite"):
-        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, damping=np.nan)
+        run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, BatchControl(damping=np.nan))

@@ -15,7 +15,8 @@ from mintorque import PlanarArm, Scheme, TaskReference, simulate
 from mintorque.exceptions import ConfigError
 from mintorque.experiment import build, parse_config
 from mintorque.fast import simulate_fast
-from mintorque.fast.simulate import CompiledStep, run_batch
+from mintorque.fast.batch import BatchControl, run_batch
+from mintorque.fast.simulate import CompiledStep
 from mintorque.robots.base import Array
 from mintorque.schemes import solve
 from strategies import arm_states
@@ -200,7 +201,12 @@ def test_a_batch_of_steps_equals_single_runs() -> None:
     q0 = np.radians([-45.0, 135.0, -135.0])
     steps = np.array([1, 2, 4])
     out = run_batch(
-        arm, np.tile(q0, (3, 1)), [1.0, 1.0], 0.2 * np.sqrt(2), np.sqrt(2), preview=25, preview_steps=steps
+        arm,
+        np.tile(q0, (3, 1)),
+        [1.0, 1.0],
+        0.2 * np.sqrt(2),
+        np.sqrt(2),
+        BatchControl(preview=25, preview_steps=steps),
     )
     for i, N in enumerate(steps):
         single = simulate_fast(
@@ -238,10 +244,15 @@ def test_the_whole_preview_is_bounded() -> None:
     q0 = np.radians([[-45.0, 135.0, -135.0]])
     for bad in (2.5, float("nan"), 1e30, 33):
         with pytest.raises(ConfigError, match="preview_steps"):
-            run_batch(PlanarArm.seed(), q0, [1.0, 1.0], 0.1, 1.0, preview_steps=bad)
+            run_batch(PlanarArm.seed(), q0, [1.0, 1.0], 0.1, 1.0, BatchControl(preview_steps=bad))
     with pytest.raises(ConfigError, match="preview_steps"):
         run_batch(
-            PlanarArm.seed(), np.radians([[-45.0, 135.0, -135.0]]), [1.0, 1.0], 0.1, 1.0, preview_steps=0
+            PlanarArm.seed(),
+            np.radians([[-45.0, 135.0, -135.0]]),
+            [1.0, 1.0],
+            0.1,
+            1.0,
+            BatchControl(preview_steps=0),
         )
 
 

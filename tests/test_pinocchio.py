@@ -34,7 +34,7 @@ def test_pinocchio_mbp_step_equals_the_scheme(q: np.ndarray, qd: np.ndarray) -> 
     ref = TaskReference(arm.f(q), *rng.normal(size=(3, 2)))
     scheme = Scheme("MBP")
     want = scheme.step(arm, q, qd, ref)
-    qdd, tau = pinocchio_mbp_step(model, model.createData(), frame, q, qd, ref, scheme.horizon)
+    qdd, tau = pinocchio_mbp_step(model, model.createData(), frame, q, qd, ref, scheme)
     np.testing.assert_allclose(qdd, want.qdd, rtol=1e-8, atol=1e-8 * (1 + np.abs(want.qdd).max()))
     np.testing.assert_allclose(tau, want.tau, rtol=1e-8, atol=1e-8 * (1 + np.abs(want.tau).max()))
 
@@ -55,9 +55,8 @@ def test_pinocchio_mbp_step_equals_the_scheme_on_the_panda(qd: np.ndarray) -> No
         q,
         qd,
         ref,
-        scheme.horizon,
+        scheme,
         axes=(0, 1, 2),
-        gravity_compensation=True,
     )
     for a, b in zip(got, (want.qdd, want.tau), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-8 * (1 + np.abs(b).max()))

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from mintorque import Scheme, TaskReference
 from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.experiment import build, load, parse_config
-from mintorque.fast import CompiledStep, run_batch, simulate_fast
+from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast
 from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms, exp3, log3, task_error
 from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import POSE_AXES, PinocchioArm
@@ -292,7 +292,9 @@ def test_pose_batch_equals_single_runs() -> None:
     B = 4
     q0 = e.q0 + np.radians(3.0) * rng.standard_normal((B, arm.n))
     direction, length = rng.normal(size=(B, 3)), rng.uniform(0.05, 0.15, B)
-    cols = run_batch(arm, q0, direction, length, 1.0, "MTIWN", 10.0, gravity_compensation=True)
+    cols = run_batch(
+        arm, q0, direction, length, 1.0, BatchControl(method="MTIWN", damping=10.0, gravity_compensation=True)
+    )
     # the batch's start orientations are the compiled log map's (at θ ≈ π: round-off apart)
     for i in range(B):
         x0 = arm.f(q0[i])

@@ -7,7 +7,7 @@ import pytest
 
 from mintorque import LineTask, PlanarArm, Scheme
 from mintorque.cli import run
-from mintorque.fast import run_batch, simulate_fast
+from mintorque.fast import BatchControl, run_batch, simulate_fast
 from mintorque.robots import SEED_Q0_DEG
 from mintorque.schemes.window import WindowPolicy, learned, named_policy
 from mintorque.simulation import simulate
@@ -42,9 +42,9 @@ def test_constant_window_is_the_fixed_scheme(method: str, seed_short: tuple) -> 
     assert b.extra["preview_min"] == b.extra["preview_max"] == 37
     fa, fb = simulate_fast(arm, task, fixed, q0), simulate_fast(arm, task, varying, q0)
     np.testing.assert_array_equal(fa.tau, fb.tau)
-    args = (arm, q0[None, :], task.direction, task.length, task.profile.accel, method)
-    ba = run_batch(*args, preview=37)
-    bb = run_batch(*args, window=_Constant("c", (37.0, 1.0, 1.0, 1.0, 1.0), 37, 37))
+    args = (arm, q0[None, :], task.direction, task.length, task.profile.accel)
+    ba = run_batch(*args, BatchControl(method, preview=37))
+    bb = run_batch(*args, BatchControl(method, window=_Constant("c", (37.0, 1.0, 1.0, 1.0, 1.0), 37, 37)))
     assert ba["torque_norm_sq_integral"][0] == bb["torque_norm_sq_integral"][0]
     assert bb["preview_min"][0] == bb["preview_max"][0] == 37
 

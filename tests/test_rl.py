@@ -7,7 +7,7 @@ import pytest
 
 from mintorque import Scheme
 from mintorque.cli import run
-from mintorque.fast import run_batch, simulate_fast
+from mintorque.fast import BatchControl, run_batch, simulate_fast
 from mintorque.learning.env import CHOICES, INTERVAL, PreviewWindowEnv
 from mintorque.learning.tasks import random_tasks
 from mintorque.schemes.window import FEATURES, Layer, WindowPolicy, named_policy
@@ -45,9 +45,9 @@ def test_episode_is_the_compiled_rollout(policy: str) -> None:
     window = _network(4) if policy == "random" else named_policy("rl")
     env = PreviewWindowEnv()
     tasks = random_tasks(3, 11, "train")
-    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, "MBP")
-    ref = run_batch(*args, preview=100)["torque_norm_sq_integral"]
-    batch = run_batch(*args, window=window)
+    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel)
+    ref = run_batch(*args, BatchControl("MBP", preview=100))["torque_norm_sq_integral"]
+    batch = run_batch(*args, BatchControl("MBP", window=window))
     for i in range(len(tasks)):
         total, info, windows = _play(env, window, tasks, i)
         run = simulate_fast(tasks.robot, tasks.task(i), Scheme("MBP", window=window), tasks.q0[i])

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from mintorque import LineTask, PlanarArm, Scheme
 from mintorque.exceptions import ConfigError
-from mintorque.fast import run_batch, simulate_fast
+from mintorque.fast import BatchControl, run_batch, simulate_fast
 from mintorque.learning.tasks import random_tasks
 from mintorque.robots import SEED_Q0_DEG
 from mintorque.schemes.window import ADAPTIVE, FEATURES, LOOKAHEAD, Layer, Lookahead, WindowPolicy, learned
@@ -164,7 +164,9 @@ def test_network_policy_compiled_equals_reference(every: int, head: tuple, seed_
     assert a.extra["preview_min"] < a.extra["preview_max"]  # the window changed
     np.testing.assert_allclose(a.tau, b.tau, rtol=1e-9, atol=1e-9)
     tasks = random_tasks(3, 0, "evaluate")
-    batch = run_batch(arm, tasks.q0, tasks.direction, tasks.length, tasks.accel, "MBP", window=policy)
+    batch = run_batch(
+        arm, tasks.q0, tasks.direction, tasks.length, tasks.accel, BatchControl(method="MBP", window=policy)
+    )
     for i in range(3):
         single = simulate_fast(arm, tasks.task(i), scheme, tasks.q0[i])
         assert batch["preview_mean"][i] == pytest.approx(single.extra["preview_mean"], rel=1e-12)
@@ -294,9 +296,14 @@ def test_lookahead_to_the_end_costs_no_more_than_any_of_its_candidates_held_fixe
     """Continuing with the current window is a candidate at every decision, and its cost to the end
     is the run's: so the run's cost never exceeds the best candidate's fixed run, task by task."""
     tasks = random_tasks(8, 3, "evaluate")
-    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, "MBP")
-    cost = run_batch(*args, window=LOOKAHEAD)["torque_norm_sq_integral"]
-    fixed = np.array([run_batch(*args, preview=p)["torque_norm_sq_integral"] for p in LOOKAHEAD.choices])
+    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel)
+    cost = run_batch(*args, BatchControl("MBP", window=LOOKAHEAD))["torque_norm_sq_integral"]
+    fixed = np.array(
+        [
+            run_batch(*args, BatchControl("MBP", preview=p))["torque_norm_sq_integral"]
+            for p in LOOKAHEAD.choices
+        ]
+    )
     assert np.all(cost <= fixed.min(axis=0) * (1 + 1e-9))
     assert np.any(cost < fixed.min(axis=0) * (1 - 1e-3))  # and it does better on some task
     for i in range(2):
@@ -350,7 +357,7 @@ def test_a_changing_window_with_bounds_or_another_plant_is_refused(seed_short: t
         with pytest.raises(ConfigError, match="ideal plant"):
             simulate_fast(arm, task, scheme, q0, bounded=True)
         with pytest.raises(ConfigError, match="ideal plant"):
-            run_batch(arm, tasks.q0, *lines, "MBP", window=window, bounded=True)
+            run_batch(arm, tasks.q0, *lines, BatchControl("MBP", window=window, bounded=True))
         with pytest.raises(ConfigError, match="ideal plant"):
             simulate(arm, task, scheme, q0, plant=_OtherPlant())
 

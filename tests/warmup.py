@@ -26,12 +26,14 @@ def panda() -> None:
 
     from mintorque import PlanarArm
     from mintorque.experiment import build, parse_config
-    from mintorque.fast import run_batch
+    from mintorque.fast import BatchControl, run_batch
     from mintorque.runner import compiled_simulator
 
     compiled_simulator(build(parse_config({"robot": {"model": "panda"}, "task": {"length": 0.01}})))
     q0 = np.radians([-45.0, 135.0, -135.0])
-    run_batch(PlanarArm.seed(), np.tile(q0, (2, 1)), (1.0, 1.0), 0.05, 1.0, ["MTN", "MBP"])
+    run_batch(
+        PlanarArm.seed(), np.tile(q0, (2, 1)), (1.0, 1.0), 0.05, 1.0, BatchControl(method=["MTN", "MBP"])
+    )
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ import numpy as np
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
 from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP
-from mintorque.schemes.scheme import SEED_KD, SEED_KP, Scheme
+from mintorque.schemes.scheme import Scheme
 from mintorque.schemes.window import NAMED, Lookahead, named_policy
 from mintorque.tasks.line import LineTask
 from mintorque.tasks.reference import TaskReference
@@ -45,17 +45,16 @@ def pinocchio_mbp_step(
     q: Array,
     qd: Array,
     ref: TaskReference,
-    T: float,
-    kp: float = SEED_KP,
-    kd: float = SEED_KD,
+    scheme: Scheme,
     axes: Sequence[int] = (0, 1),
-    gravity_compensation: bool = False,
 ) -> tuple[Array, Array]:
-    """The MBP step (W = I, no damping, ω = 1) with Pinocchio's algorithms and NumPy for the rest.
+    """The MBP step (W = I, no damping, ω = 1) with Pinocchio's algorithms and NumPy for the rest,
+    with the gains, preview T = p T_s and gravity compensation of `scheme` (an MBP).
 
-    The task is the frame's position on `axes`; with `gravity_compensation` the objective's
-    torques leave g out. Returns (q̈_k, τ_k); equal to `Scheme("MBP").step` on the same arm (tested).
+    The task is the frame's position on `axes`; with gravity compensation the objective's
+    torques leave g out. Returns (q̈_k, τ_k); equal to `scheme.step` on the same arm (tested).
     """
+    T, kp, kd = scheme.horizon, scheme.kp, scheme.kd
     import pinocchio as pin
 
     axes = list(axes)
@@ -77,7 +76,7 @@ def pinocchio_mbp_step(
     n = q.shape[0]
     Phi0 = np.hstack((M, np.zeros((n, n))))
     Phi1 = np.hstack((T * Sp, Mp))
-    gamma = 0.0 if gravity_compensation else 1.0
+    gamma = 0.0 if scheme.gravity_compensation else 1.0
     e0, e1 = S @ qd + gamma * g, Sp @ qd + gamma * gp
     Q = Phi0.T @ Phi0 + Phi1.T @ Phi1
     r = Phi0.T @ e0 + Phi1.T @ e1
@@ -113,132 +112,179 @@ def _machine() -> dict[str, Any]:
     }
 
 
+class _ArmBench:
+    """The compiled rollouts of one arm's line task, each scheme's built once per call."""
+
+    def __init__(self, robot: Any, task: LineTask, q0: Array, compensate: bool, limited: Any) -> None:
+        from mintorque.fast import rollout as kernels
+        from mintorque.fast.simulate import arm_record, joint_token, limits_record
+        from mintorque.simulation.loop import sample_count
+
+        self.robot, self.task, self.q0, self.compensate = robot, task, q0, compensate
+        self.K, n, m = sample_count(task, 1e-3), robot.n, robot.m
+        self.arm, self.token = arm_record(robot), joint_token(robot)
+        self.empty = kernels.empty_logs(n, m)
+        self.metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
+        self.free, self.kept = limits_record(robot), limits_record(limited, bounded=True)
+        K = self.K
+        q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
+        self.logs = kernels.Logs(
+            np.empty(K),
+            q,
+            qd,
+            qdd,
+            tau,
+            np.empty((K, m)),
+            np.empty((K, m)),
+            np.zeros(K, dtype=int),
+            np.empty(0),
+        )
+
+    def rollout(
+        self, name: str, limits: Any = None, logs: Any = None, p: int = 100, N: int = 1, policy: Any = None
+    ) -> Callable[[], int]:
+        """One compiled rollout of scheme `name` (unbounded unless `limits`), as a call."""
+        from mintorque.fast import rollout as kernels
+        from mintorque.fast.simulate import gains_record, task_record, window_record
+
+        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=self.compensate, window=policy)
+        gains, window = gains_record(scheme, self.robot), window_record(scheme.window, scheme.preview)
+        line = task_record(self.task, scheme, self.K)
+        args = (self.q0, line, gains, window, self.arm, limits or self.free, logs or self.empty, self.metrics)
+        return lambda: int(kernels.rollout(*args, self.token))
+
+    def per_step(self, call: Callable[[], int], repeat: int) -> dict[str, float]:
+        """µs per step and rollouts per second of a rollout, compiled (or loaded) before timing."""
+        call()
+        seconds = _median_time(call, repeat)
+        return {"us_per_step": 1e6 * seconds / self.K, "rollouts_per_s": 1.0 / seconds}
+
+    def schemes(self, repeat: int) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Each scheme unbounded and bounded (with the fraction of QP steps), and the multi-step previews."""
+        from mintorque.fast.bounds import QP
+
+        schemes, bounded = {}, {}
+        for name in ALL_ORDER:
+            schemes[name] = self.per_step(self.rollout(name), repeat)
+            steps = self.rollout(name, self.kept, self.logs)()  # the bounded rollout, its stages recorded
+            per_step = _median_time(self.rollout(name, self.kept), repeat) / max(steps, 1)
+            bounded[name] = {
+                "us_per_step": 1e6 * per_step,
+                "qp_fraction": float(np.mean(self.logs.stage[:steps] >= QP)) if steps else float("nan"),
+                "ratio": 1e6 * per_step / schemes[name]["us_per_step"],
+            }
+        for label, name, p, N in MULTI_STEP:  # the multi-step previews, N steps of p samples
+            schemes[label] = self.per_step(self.rollout(name, p=p, N=N), repeat)
+        return schemes, bounded
+
+    def windows(self, repeat: int, mbp_us: float) -> dict[str, Any]:
+        """MBP with each named window policy, and what choosing the window costs."""
+        from mintorque.fast.simulate import simulate_fast, task_record, window_record
+        from mintorque.fast.windows import policy_loop
+
+        windows = {}
+        run = simulate_fast(
+            self.robot, self.task, Scheme("MBP", gravity_compensation=self.compensate), self.q0
+        )
+        Q, QD, T = (np.ascontiguousarray(v) for v in (run.q, run.qd, run.t))
+        for label in NAMED:
+            policy = named_policy(label)
+            row: dict[str, float] = {
+                "us_per_step": self.per_step(self.rollout("MBP", policy=policy), repeat)["us_per_step"]
+            }
+            if isinstance(policy, Lookahead):  # a planner: its cost is its rollouts, the run's difference
+                row["policy_us_per_step"] = row["us_per_step"] - mbp_us
+            else:  # one evaluation (features and network) timed over the states of an MBP run
+                record = window_record(policy, policy.p_max)
+                args = (record, Q, QD, T, task_record(self.task, Scheme("MBP"), self.K), self.arm, self.token)
+                evaluate = functools.partial(policy_loop, *args)
+                evaluate()
+                evaluation = _median_time(evaluate, repeat) / len(T)
+                row["policy_us_per_evaluation"] = 1e6 * evaluation
+                row["policy_us_per_step"] = 1e6 * evaluation / policy.every
+            windows[label] = row
+        return windows
+
+    def receding(self, repeat: int) -> dict[str, Any]:
+        """The receding horizons (W = I), re-solved every 25 samples, without building their functions."""
+        from mintorque.frontier import step_time
+        from mintorque.optimum import simulate_receding
+        from mintorque.schemes.receding import RecedingHorizon
+
+        rows = {}
+        for label, knots in HORIZONS:
+            horizon = RecedingHorizon(knots=knots, gravity_compensation=self.compensate)
+            runs = [
+                simulate_receding(self.robot, self.task, horizon, self.q0)
+                for _ in range(max(1, repeat // 10))
+            ]
+            seconds = self.K * statistics.median(step_time(run) for run in runs)
+            rows[label] = {"us_per_step": 1e6 * seconds / self.K, "rollouts_per_s": 1.0 / seconds}
+        return rows
+
+    def steps(self, repeat: int, pin_steps: int) -> dict[str, float]:
+        """The MBP step called from Python (compiled, Pinocchio + NumPy, NumPy) over an MBP run's states."""
+        from mintorque.fast import CompiledStep
+        from mintorque.fast.simulate import simulate_fast
+        from mintorque.robots.pinocchio import PinocchioArm, planar_model
+
+        robot, task = self.robot, self.task
+        scheme = Scheme("MBP", gravity_compensation=self.compensate)
+        run = simulate_fast(robot, task, scheme, self.q0)
+        picks = np.linspace(0, run.samples - 1, pin_steps).astype(int)
+        states = [(run.q[k], run.qd[k], task.reference(run.t[k], scheme.horizon)) for k in picks]
+        if isinstance(robot, PinocchioArm):
+            model, frame, axes = robot.model, robot.frame, robot.axes
+        else:
+            (model, frame), axes = planar_model(robot), (0, 1)
+        data = model.createData()
+        step = CompiledStep(robot, scheme)
+
+        def pin_pass() -> None:
+            for q, qd, ref in states:
+                pinocchio_mbp_step(model, data, frame, q, qd, ref, scheme, axes)
+
+        def compiled_pass() -> None:
+            for q, qd, ref in states:
+                step(q, qd, ref)
+
+        def numpy_pass() -> None:
+            for q, qd, ref in states[:100]:
+                scheme.step(robot, q, qd, ref)
+
+        pin_pass()
+        compiled_pass()
+        return {
+            "pinocchio_mbp_us_per_step": 1e6 * _median_time(pin_pass, max(3, repeat // 4)) / len(states),
+            "compiled_step_from_python_us": 1e6
+            * _median_time(compiled_pass, max(3, repeat // 4))
+            / len(states),
+            "numpy_mbp_us_per_step": 1e6 * _median_time(numpy_pass, 3) / 100,
+        }
+
+
 def _arm_bench(
     robot: Any, task: LineTask, q0: Array, compensate: bool, repeat: int, pin_steps: int, limited: Any
 ) -> dict[str, Any]:
     """One arm: µs per step of each scheme inside compiled rollouts, unbounded and keeping the limits
     of `limited` (the same arm with its bounded runs' limits), the compiled step called from Python
     and the Pinocchio + NumPy MBP step over the states of an MBP run, and the NumPy step."""
-    from mintorque.fast import CompiledStep
-    from mintorque.fast import rollout as kernels
-    from mintorque.fast.bounds import QP
-    from mintorque.fast.simulate import (
-        arm_record,
-        gains_record,
-        joint_token,
-        limits_record,
-        simulate_fast,
-        task_record,
-        window_record,
-    )
-    from mintorque.fast.windows import policy_loop
-    from mintorque.frontier import step_time
-    from mintorque.optimum import simulate_receding
-    from mintorque.robots.pinocchio import PinocchioArm, planar_model
-    from mintorque.schemes.receding import RecedingHorizon
-    from mintorque.simulation.loop import sample_count
-
-    K, n, m = sample_count(task, 1e-3), robot.n, robot.m
-    arm = arm_record(robot)
-    empty = kernels.empty_logs(n, m)
-    metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
-    token = joint_token(robot)
-    free, kept = limits_record(robot), limits_record(limited, bounded=True)
-
-    def rollout(
-        name: str, limits: Any = free, logs: Any = empty, p: int = 100, N: int = 1, policy: Any = None
-    ) -> Callable[[], int]:
-        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=compensate, window=policy)
-        gains, window = gains_record(scheme, robot), window_record(scheme.window, scheme.preview)
-        line = task_record(task, scheme, K)
-        return lambda: int(kernels.rollout(q0, line, gains, window, arm, limits, logs, metrics, token))
-
+    bench = _ArmBench(robot, task, q0, compensate, limited)
     start = time.perf_counter()
-    rollout("MBP")()
+    bench.rollout("MBP")()
     first_call = time.perf_counter() - start
-    schemes, bounded = {}, {}
-    q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
-    logs = kernels.Logs(
-        np.empty(K), q, qd, qdd, tau, np.empty((K, m)), np.empty((K, m)), np.zeros(K, dtype=int), np.empty(0)
-    )
-    for name in ALL_ORDER:
-        rollout(name)()  # compile or load this specialisation before timing
-        seconds = _median_time(rollout(name), repeat)
-        schemes[name] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
-        steps = rollout(name, kept, logs)()  # the bounded rollout, its stages recorded
-        per_step = _median_time(rollout(name, kept), repeat) / max(steps, 1)
-        bounded[name] = {
-            "us_per_step": 1e6 * per_step,
-            "qp_fraction": float(np.mean(logs.stage[:steps] >= QP)) if steps else float("nan"),
-            "ratio": per_step / (seconds / K),
-        }
-    for label, name, p, N in MULTI_STEP:  # the multi-step previews, N steps of p samples
-        rollout(name, p=p, N=N)()
-        seconds = _median_time(rollout(name, p=p, N=N), repeat)
-        schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
-    windows = {}
-    run = simulate_fast(robot, task, Scheme("MBP", gravity_compensation=compensate), q0)
-    Q, QD, T = (np.ascontiguousarray(v) for v in (run.q, run.qd, run.t))
-    for label in NAMED:  # MBP with each named window policy, and what choosing the window costs
-        policy = named_policy(label)
-        rollout("MBP", policy=policy)()
-        seconds = _median_time(rollout("MBP", policy=policy), repeat)
-        row = {"us_per_step": 1e6 * seconds / K}
-        if isinstance(policy, Lookahead):  # a planner: its cost is its rollouts, the run's difference
-            row["policy_us_per_step"] = row["us_per_step"] - schemes["MBP"]["us_per_step"]
-        else:  # one evaluation (features and network) timed over the states of an MBP run
-            record = window_record(policy, policy.p_max)
-            args = (record, Q, QD, T, task_record(task, Scheme("MBP"), K), arm, token)
-            evaluate = functools.partial(policy_loop, *args)
-            evaluate()
-            evaluation = _median_time(evaluate, repeat) / len(T)
-            row["policy_us_per_evaluation"] = 1e6 * evaluation
-            row["policy_us_per_step"] = 1e6 * evaluation / policy.every
-        windows[label] = row
-    for label, knots in HORIZONS:  # the receding horizons (W = I), re-solved every 25 samples
-        horizon = RecedingHorizon(knots=knots, gravity_compensation=compensate)
-
-        runs = [simulate_receding(robot, task, horizon, q0) for _ in range(max(1, repeat // 10))]
-        seconds = K * statistics.median(step_time(run) for run in runs)  # without building its functions
-        schemes[label] = {"us_per_step": 1e6 * seconds / K, "rollouts_per_s": 1.0 / seconds}
-
-    scheme = Scheme("MBP", gravity_compensation=compensate)
-    run = simulate_fast(robot, task, scheme, q0)
-    picks = np.linspace(0, run.samples - 1, pin_steps).astype(int)
-    states = [(run.q[k], run.qd[k], task.reference(run.t[k], scheme.horizon)) for k in picks]
-    if isinstance(robot, PinocchioArm):
-        model, frame, axes = robot.model, robot.frame, robot.axes
-    else:
-        (model, frame), axes = planar_model(robot), (0, 1)
-    data = model.createData()
-    step = CompiledStep(robot, scheme)
-
-    def pin_pass() -> None:
-        for q, qd, ref in states:
-            pinocchio_mbp_step(
-                model, data, frame, q, qd, ref, scheme.horizon, axes=axes, gravity_compensation=compensate
-            )
-
-    def compiled_pass() -> None:
-        for q, qd, ref in states:
-            step(q, qd, ref)
-
-    def numpy_pass() -> None:
-        for q, qd, ref in states[:100]:
-            scheme.step(robot, q, qd, ref)
-
-    pin_pass()
-    compiled_pass()
-    pin_us = 1e6 * _median_time(pin_pass, max(3, repeat // 4)) / len(states)
+    schemes, bounded = bench.schemes(repeat)
+    windows = bench.windows(repeat, schemes["MBP"]["us_per_step"])
+    schemes.update(bench.receding(repeat))
+    steps = bench.steps(repeat, pin_steps)
+    pin_us = steps["pinocchio_mbp_us_per_step"]
     return {
         "schemes": schemes,
         "windows": windows,
         "bounded": bounded,
-        "pinocchio_mbp_us_per_step": pin_us,
-        "compiled_step_from_python_us": 1e6 * _median_time(compiled_pass, max(3, repeat // 4)) / len(states),
-        "numpy_mbp_us_per_step": 1e6 * _median_time(numpy_pass, 3) / 100,
+        **steps,
         "speedup_vs_pinocchio": {name: pin_us / s["us_per_step"] for name, s in schemes.items()},
-        "steps_per_rollout": K,
+        "steps_per_rollout": bench.K,
         "rollout_first_call_s": first_call,
     }
 
@@ -249,7 +295,7 @@ def _batch_bench(
     """Steps per second of a batch of MBP rollouts from nearby starts, on one core and on all."""
     import numba
 
-    from mintorque.fast.simulate import run_batch
+    from mintorque.fast.batch import BatchControl, run_batch
     from mintorque.simulation.loop import sample_count
 
     rng = np.random.default_rng(0)
@@ -258,7 +304,9 @@ def _batch_bench(
     u, L, A = np.asarray(task.direction), task.length, task.profile.accel
 
     def batch(threads: int) -> Callable[[], object]:
-        return lambda: run_batch(robot, Q0, u, L, A, "MBP", threads=threads, gravity_compensation=compensate)
+        return lambda: run_batch(
+            robot, Q0, u, L, A, BatchControl(method="MBP", gravity_compensation=compensate), threads=threads
+        )
 
     start = time.perf_counter()
     batch(cores)()  # compile or load

@@ -11,14 +11,22 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
 
 import click
 
 from mintorque.exceptions import INTERRUPTED, TERMINATED, MintorqueError, Terminated
 from mintorque.files import check_output_file, check_results_folder
+from mintorque.options import (
+    ANIMATION,
+    ENGINE,
+    choice,
+    integer,
+    out_option,
+    robot_option,
+    seed_option,
+    tasks_option,
+)
 from mintorque.terminal import progress, status
 
 
@@ -31,60 +39,14 @@ def main(debug: bool) -> None:
     """Torque-optimal redundancy resolution: the seed's six local schemes (and more) and their runs."""
 
 
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def out_option(default: Path | None, help: str) -> Callable[[F], F]:
-    """--out: where a command writes (never over what mintorque did not write, `mintorque.files`)."""
-    return click.option(
-        "--out", type=click.Path(path_type=Path), default=default, show_default=default is not None, help=help
-    )
-
-
-def tasks_option(default: int, maximum: int, help: str, dest: str = "tasks") -> Callable[[F], F]:
-    """--tasks: how many random tasks, 1 … maximum."""
-    return click.option(
-        "--tasks", dest, type=click.IntRange(1, maximum), default=default, show_default=True, help=help
-    )
-
-
-def seed_option(help: str) -> Callable[[F], F]:
-    """--seed: a seed 0 … 2³² − 1 (NumPy's and CMA-ES's range)."""
-    return click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True, help=help)
-
-
-def robot_option(help: str) -> Callable[[F], F]:
-    """--robot planar | panda: the seed's 3R or the Franka Panda."""
-    return click.option(
-        "--robot", type=click.Choice(["planar", "panda"]), default="planar", show_default=True, help=help
-    )
-
-
-ENGINE = click.option(
-    "--engine",
-    type=click.Choice(["compiled", "reference"]),
-    default="compiled",
-    show_default=True,
-    help="compiled: Numba kernels (planar and URDF arms); reference: the readable NumPy path.",
-)
-
-ANIMATION = click.option(
-    "--animation/--no-animation",
-    default=True,
-    show_default=True,
-    help="Write the motion as an animated GIF (motion.gif) and show it on the page.",
-)
-
-
 @main.command()
 @out_option(Path("results"), "Folder for metrics.csv, figures, time series and index.html (replaced whole).")
 @robot_option("planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.")
-@click.option(
+@choice(
     "--plant",
-    type=click.Choice(["ideal", "mujoco"]),
-    default="ideal",
-    show_default=True,
-    help="ideal: the schemes' own integration; mujoco: MuJoCo integrates the applied torques.",
+    ["ideal", "mujoco"],
+    "ideal",
+    "ideal: the schemes' own integration; mujoco: MuJoCo integrates the applied torques.",
 )
 @click.option(
     "--optimum/--no-optimum",
@@ -147,20 +109,14 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
 @main.command()
 @click.argument("experiment", type=click.Path(path_type=Path))
 @click.option("--rest", is_flag=True, help="Require the self-motion to have stopped at the end.")
-@click.option(
+@choice(
     "--weight",
-    type=click.Choice(["I", "Minv", "Minv2", "B"]),
-    default=None,
-    help="W of Σ‖τ‖²_W Ts (τ − g where the scheme compensates gravity; default: the scheme's W).",
+    ["I", "Minv", "Minv2", "B"],
+    None,
+    "W of Σ‖τ‖²_W Ts (τ − g where the scheme compensates gravity; default: the scheme's W).",
 )
 @click.option("--bounded", is_flag=True, help="Keep |τ_i| within the robot's torque limits too.")
-@click.option(
-    "--max-iter",
-    type=click.IntRange(1, 100_000),
-    default=500,
-    show_default=True,
-    help="IPOPT iterations per start.",
-)
+@integer("--max-iter", 1, 100_000, 500, "IPOPT iterations per start.")
 @out_option(None, "Folder for the results (default: runs/<experiment name>_opt).")
 def optimal(
     experiment: Path, rest: bool, weight: str | None, bounded: bool, max_iter: int, out: Path | None
@@ -223,20 +179,8 @@ def optimal(
 
 @main.command()
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
-@click.option(
-    "--repeat",
-    type=click.IntRange(3, 1000),
-    default=20,
-    show_default=True,
-    help="Repetitions behind each median.",
-)
-@click.option(
-    "--batch-size",
-    type=click.IntRange(10, 100_000),
-    default=1000,
-    show_default=True,
-    help="Rollouts in the batch-throughput measurement.",
-)
+@integer("--repeat", 3, 1000, 20, "Repetitions behind each median.")
+@integer("--batch-size", 10, 100_000, 1000, "Rollouts in the batch-throughput measurement.")
 def bench(as_json: bool, repeat: int, batch_size: int) -> None:
     """Cost of a control step and of rollouts: compiled, NumPy and Pinocchio, and batch throughput."""
     import json
@@ -253,18 +197,18 @@ def bench(as_json: bool, repeat: int, batch_size: int) -> None:
 
 
 @main.command("train-preview")
-@click.option(
+@choice(
     "--algorithm",
-    type=click.Choice(["cma", "ppo"]),
-    default="cma",
-    show_default=True,
-    help="cma: CMA-ES over the linear θ; ppo: the RL agent (PPO, needs the rl extra), a tanh network.",
+    ["cma", "ppo"],
+    "cma",
+    "cma: CMA-ES over the linear θ; ppo: the RL agent (PPO, needs the rl extra), a tanh network.",
 )
-@click.option(
+@integer(
     "--steps",
-    type=click.IntRange(1, 1_000_000),
-    default=None,
-    help="cma: candidate policies evaluated (each one a batch of compiled rollouts; default 600); "
+    1,
+    1_000_000,
+    None,
+    "cma: candidate policies evaluated (each one a batch of compiled rollouts; default 600); "
     "ppo: environment steps (each one window held for 25 samples; default 300,000).",
 )
 @seed_option("Seed of the training tasks and of the algorithm.")
@@ -321,16 +265,14 @@ def train_preview(algorithm: str, steps: int | None, seed: int, tasks: int, out:
 
 
 @main.command("train-compare")
-@click.option(
+@integer(
     "--rollouts",
-    type=click.IntRange(1, 1_000_000),
-    default=4000,
-    show_default=True,
-    help="Rollouts (episodes) each algorithm gets with each seed; a CMA-ES candidate costs --tasks.",
+    1,
+    1_000_000,
+    4000,
+    "Rollouts (episodes) each algorithm gets with each seed; a CMA-ES candidate costs --tasks.",
 )
-@click.option(
-    "--seeds", type=click.IntRange(1, 100), default=3, show_default=True, help="Seeds 0 … seeds − 1."
-)
+@integer("--seeds", 1, 100, 3, "Seeds 0 … seeds − 1.")
 @tasks_option(25, 100_000, "Random training tasks each CMA-ES candidate is scored on.")
 @out_option(
     Path("results/compare"), "Folder for curves.csv, summary.csv, learning_curves.png and the policies."
@@ -384,14 +326,13 @@ def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
     type=click.Path(path_type=Path),
     help="A policy file from train-preview (repeatable): one more row, named by the file's stem.",
 )
-@click.option(
+@choice(
     "--method",
+    ["MBP", "MBIWP", "MBSIWP"],
+    ("MBP",),
+    "Preview schemes to evaluate (repeatable).",
     "methods",
     multiple=True,
-    type=click.Choice(["MBP", "MBIWP", "MBSIWP"]),
-    default=("MBP",),
-    show_default=True,
-    help="Preview schemes to evaluate (repeatable).",
 )
 @click.option(
     "--receding",
@@ -506,9 +447,7 @@ def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
 
 @main.command()
 @out_option(Path("results/frontier"), "Folder for frontier.csv and frontier.png.")
-@click.option(
-    "--repeat", type=click.IntRange(1, 1000), default=5, show_default=True, help="Timed runs per scheme."
-)
+@integer("--repeat", 1, 1000, 5, "Timed runs per scheme.")
 def frontier(out: Path, repeat: int) -> None:
     """Cost ratio to the optimum against µs per step, every scheme on the seed's long path."""
     from rich.console import Console

@@ -31,25 +31,32 @@ Simulator = Callable[[Experiment, Callable[[int], None] | None], Run]
 
 
 def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, compiled: bool) -> Run:
+    """The run of `experiment`; on a physics engine, compared after it with the ideal plant's run."""
+    run = _run(experiment, progress, compiled)
+    if experiment.plant != "ideal":
+        _add_deviation(run, _run(replace(experiment, plant="ideal"), None, compiled))
+    return run
+
+
+def _run(e: Experiment, progress: Callable[[int], None] | None, compiled: bool) -> Run:
+    """One closed loop, its controller and plant chosen once: the whole run compiled where the arm
+    has kernels and the plant is ideal; otherwise `simulate` with the plant and the step of the
+    experiment (receding horizon, the bounded reference step, the compiled step or the scheme's)."""
     from mintorque.fast import CompiledStep, simulate_fast, supports
     from mintorque.simulation.plants import make_plant
 
-    e = experiment
-    if e.receding is not None:  # a receding horizon: its own loop, on either plant
+    fast = compiled and supports(e.robot)
+    if fast and e.plant == "ideal" and e.receding is None:
+        return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress, e.bounded)
+    plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
+    if e.receding is not None:
         from mintorque.optimum.receding import simulate_receding
 
-        plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps) if e.plant != "ideal" else None
-        run = simulate_receding(e.robot, e.task, e.receding, e.q0, e.hold, progress, plant)
-        if e.plant != "ideal":
-            _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
-        return run
-    fast = compiled and supports(e.robot)
-    if e.bounded and not (fast and e.plant == "ideal"):
-        # the reference bounded step (ProxSuite): arms without kernels, and the MuJoCo plant
+        return simulate_receding(e.robot, e.task, e.receding, e.q0, e.hold, progress, plant)
+    if e.bounded:  # the reference bounded step (ProxSuite)
         from mintorque.schemes.bounded import BoundedScheme
 
         bounded = BoundedScheme.of(e.scheme, e.robot)
-        plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
         run = simulate(
             e.robot,
             e.task,
@@ -57,22 +64,12 @@ def _simulate(experiment: Experiment, progress: Callable[[int], None] | None, co
             e.q0,
             e.hold,
             progress,
-            plant=plant,
-            stepper=lambda q, qd, ref: bounded.step(e.robot, q, qd, ref),
+            plant,
+            lambda q, qd, ref: bounded.step(e.robot, q, qd, ref),
         )
-        run.origin = replace(run.origin, bounded=True)
-        if e.plant != "ideal":
-            _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
-        return run
-    if e.plant == "ideal":
-        if fast:
-            return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress, e.bounded)
-        return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress)
-    plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
+        return replace(run, origin=replace(run.origin, bounded=True))
     stepper = CompiledStep(e.robot, e.scheme) if fast else None
-    run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant=plant, stepper=stepper)
-    _add_deviation(run, _simulate(replace(e, plant="ideal"), None, compiled))
-    return run
+    return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, stepper)
 
 
 def _add_deviation(run: Run, ideal: Run) -> None:

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from mintorque.compiled import kernel
+from mintorque.fast.linalg import zero_dynamics
 
 #: a chain: joint i's parent (−1: the base), kind (0 revolute, 1 prismatic), unit axis and
 #: placement (rotation, translation) in its parent's frame; its body's mass, centre of mass and
@@ -103,6 +104,12 @@ def _mv(A, v0, v1, v2):
         A[3] * v0 + A[4] * v1 + A[5] * v2,
         A[6] * v0 + A[7] * v1 + A[8] * v2,
     )
+
+
+@kernel
+def _mat3(A):
+    """A 3 × 3 array as a row-major 9-tuple."""
+    return (A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2])
 
 
 @kernel
@@ -187,8 +194,7 @@ def exp3(w0, w1, w2):
 @kernel
 def _frame_rotation(arm, W):
     """The task frame's rotation in the world, R_f R_l (R_f its joint's, from the scratch W)."""
-    fr = arm.frame_rot
-    Rl = (fr[0, 0], fr[0, 1], fr[0, 2], fr[1, 0], fr[1, 1], fr[1, 2], fr[2, 0], fr[2, 1], fr[2, 2])
+    Rl = _mat3(arm.frame_rot)
     if arm.frame_joint < 0:
         return Rl
     return _mm(_row9(W, arm.frame_joint, ROT), Rl)
@@ -216,134 +222,10 @@ def chain_terms(q, qd, arm, out, scratch, ntok):
     """
     n = len(ntok)
     M, S, g, J, h, x = out.M, out.S, out.g, out.J, out.h, out.x
-    W = scratch
-    parent, kind, axis, rot, pos = arm.parent, arm.kind, arm.axis, arm.rot, arm.pos
+    W, parent = scratch, arm.parent
     for k in range(n):
-        p = parent[k]
-        # the joint frame before the motion: R0 = R_λ R_l, o = o_λ + R_λ p_l
-        Rl = (
-            rot[k, 0, 0],
-            rot[k, 0, 1],
-            rot[k, 0, 2],
-            rot[k, 1, 0],
-            rot[k, 1, 1],
-            rot[k, 1, 2],
-            rot[k, 2, 0],
-            rot[k, 2, 1],
-            rot[k, 2, 2],
-        )
-        o0, o1, o2 = pos[k, 0], pos[k, 1], pos[k, 2]
-        if p < 0:
-            R0 = Rl
-            w0, w1, w2, u0, u1, u2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-            al0, al1, al2, b0, b1, b2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        else:
-            Rp = _row9(W, p, ROT)
-            R0 = _mm(Rp, Rl)
-            l0, l1, l2 = _mv(Rp, o0, o1, o2)
-            o0, o1, o2 = W[p, ORIGIN] + l0, W[p, ORIGIN + 1] + l1, W[p, ORIGIN + 2] + l2
-            w0, w1, w2 = W[p, VEL], W[p, VEL + 1], W[p, VEL + 2]
-            u0, u1, u2 = W[p, VEL + 3], W[p, VEL + 4], W[p, VEL + 5]
-            al0, al1, al2 = W[p, ACC], W[p, ACC + 1], W[p, ACC + 2]
-            b0, b1, b2 = W[p, ACC + 3], W[p, ACC + 4], W[p, ACC + 5]
-        e0, e1, e2 = axis[k, 0], axis[k, 1], axis[k, 2]
-        a0, a1, a2 = _mv(R0, e0, e1, e2)
-        if kind[k] == REVOLUTE:
-            # R = R0 Rot(e, q) = R0 (1 + sin q [e]× + (1 − cos q) [e]×²)
-            cq, sq = math.cos(q[k]), math.sin(q[k])
-            vq = 1.0 - cq
-            E = (
-                cq + vq * e0 * e0,
-                vq * e0 * e1 - sq * e2,
-                vq * e0 * e2 + sq * e1,
-                vq * e1 * e0 + sq * e2,
-                cq + vq * e1 * e1,
-                vq * e1 * e2 - sq * e0,
-                vq * e2 * e0 - sq * e1,
-                vq * e2 * e1 + sq * e0,
-                cq + vq * e2 * e2,
-            )
-            R = _mm(R0, E)
-            s0, s1, s2 = a0, a1, a2
-            t0, t1, t2 = _cross(o0, o1, o2, a0, a1, a2)
-        else:
-            R = R0
-            o0, o1, o2 = o0 + a0 * q[k], o1 + a1 * q[k], o2 + a2 * q[k]
-            s0, s1, s2 = 0.0, 0.0, 0.0
-            t0, t1, t2 = a0, a1, a2
-        for i in range(9):
-            W[k, i] = R[i]
-        W[k, ORIGIN], W[k, ORIGIN + 1], W[k, ORIGIN + 2] = o0, o1, o2
-        W[k, MOTION], W[k, MOTION + 1], W[k, MOTION + 2] = s0, s1, s2
-        W[k, MOTION + 3], W[k, MOTION + 4], W[k, MOTION + 5] = t0, t1, t2
-        # v = v_λ + S q̇, Ṡ = v × S, a = a_λ + Ṡ q̇
-        qdk = qd[k]
-        w0, w1, w2 = w0 + s0 * qdk, w1 + s1 * qdk, w2 + s2 * qdk
-        u0, u1, u2 = u0 + t0 * qdk, u1 + t1 * qdk, u2 + t2 * qdk
-        d0, d1, d2 = _cross(w0, w1, w2, s0, s1, s2)
-        f0, f1, f2 = _cross(w0, w1, w2, t0, t1, t2)
-        c0, c1, c2 = _cross(u0, u1, u2, s0, s1, s2)
-        f0, f1, f2 = f0 + c0, f1 + c1, f2 + c2
-        W[k, VEL], W[k, VEL + 1], W[k, VEL + 2] = w0, w1, w2
-        W[k, VEL + 3], W[k, VEL + 4], W[k, VEL + 5] = u0, u1, u2
-        W[k, MOTION_DOT], W[k, MOTION_DOT + 1], W[k, MOTION_DOT + 2] = d0, d1, d2
-        W[k, MOTION_DOT + 3], W[k, MOTION_DOT + 4], W[k, MOTION_DOT + 5] = f0, f1, f2
-        W[k, ACC], W[k, ACC + 1], W[k, ACC + 2] = al0 + d0 * qdk, al1 + d1 * qdk, al2 + d2 * qdk
-        W[k, ACC + 3], W[k, ACC + 4], W[k, ACC + 5] = b0 + f0 * qdk, b1 + f1 * qdk, b2 + f2 * qdk
-        # the body's inertia in world: m, h = m c, I_O = R Ī Rᵀ + m (|c|² 1 − c cᵀ)
-        m = arm.mass[k]
-        lc0, lc1, lc2 = _mv(R, arm.com[k, 0], arm.com[k, 1], arm.com[k, 2])
-        cx, cy, cz = o0 + lc0, o1 + lc1, o2 + lc2
-        h0, h1, h2 = m * cx, m * cy, m * cz
-        Ib = arm.inertia
-        RI = _mm(
-            R,
-            (
-                Ib[k, 0, 0],
-                Ib[k, 0, 1],
-                Ib[k, 0, 2],
-                Ib[k, 1, 0],
-                Ib[k, 1, 1],
-                Ib[k, 1, 2],
-                Ib[k, 2, 0],
-                Ib[k, 2, 1],
-                Ib[k, 2, 2],
-            ),
-        )
-        cc = cx * cx + cy * cy + cz * cz
-        cv = (cx, cy, cz)
-        for r in range(3):
-            for c in range(3):
-                v = RI[3 * r] * R[3 * c] + RI[3 * r + 1] * R[3 * c + 1] + RI[3 * r + 2] * R[3 * c + 2]
-                v -= m * cv[r] * cv[c]
-                if r == c:
-                    v += m * cc
-                W[k, INERTIA + 3 * r + c] = v
-        W[k, MASS] = m
-        W[k, MOMENT], W[k, MOMENT + 1], W[k, MOMENT + 2] = h0, h1, h2
-        I = _row9(W, k, INERTIA)
-        # momentum I v = (n, p): n = I_O ω + h × u, p = m u + ω × h
-        hu0, hu1, hu2 = _cross(h0, h1, h2, u0, u1, u2)
-        n0 = I[0] * w0 + I[1] * w1 + I[2] * w2 + hu0
-        n1 = I[3] * w0 + I[4] * w1 + I[5] * w2 + hu1
-        n2 = I[6] * w0 + I[7] * w1 + I[8] * w2 + hu2
-        wh0, wh1, wh2 = _cross(w0, w1, w2, h0, h1, h2)
-        W[k, MOMENTUM], W[k, MOMENTUM + 1], W[k, MOMENTUM + 2] = m * u0 + wh0, m * u1 + wh1, m * u2 + wh2
-        # B¹¹ = ½ ([ω]× I_O − I_O [ω]× − (h uᵀ + u hᵀ − 2 (u·h) 1) − [n]×)
-        uv = (u0, u1, u2)
-        hv = (h0, h1, h2)
-        uh = u0 * h0 + u1 * h1 + u2 * h2
-        skew_w = (0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0)
-        skew_n = (0.0, -n2, n1, n2, 0.0, -n0, -n1, n0, 0.0)
-        for r in range(3):
-            for c in range(3):
-                v = 0.0
-                for j in range(3):
-                    v += skew_w[3 * r + j] * I[3 * j + c] - I[3 * r + j] * skew_w[3 * j + c]
-                v -= hv[r] * uv[c] + uv[r] * hv[c] + skew_n[3 * r + c]
-                if r == c:
-                    v += 2.0 * uh
-                W[k, B11 + 3 * r + c] = 0.5 * v
+        _joint_motion(q, qd, arm, W, k)
+        _body_inertia(arm, W, k)
     # composites: add each subtree to its parent's, leaves first
     for k in range(n - 1, -1, -1):
         p = parent[k]
@@ -355,14 +237,128 @@ def chain_terms(q, qd, arm, out, scratch, ntok):
 
 
 @kernel
+def _joint_motion(q, qd, arm, W, k):
+    """Row k of the scratch W: joint k's frame (R, o), motion axis S, velocity v, Ṡ and the
+    acceleration at q̈ = 0, from its parent's row (the rows of the ancestors are filled first)."""
+    parent, kind, axis, rot, pos = arm.parent, arm.kind, arm.axis, arm.rot, arm.pos
+    p = parent[k]
+    # the joint frame before the motion: R0 = R_λ R_l, o = o_λ + R_λ p_l
+    Rl = _mat3(rot[k])
+    o0, o1, o2 = pos[k, 0], pos[k, 1], pos[k, 2]
+    if p < 0:
+        R0 = Rl
+        w0, w1, w2, u0, u1, u2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        al0, al1, al2, b0, b1, b2 = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    else:
+        Rp = _row9(W, p, ROT)
+        R0 = _mm(Rp, Rl)
+        l0, l1, l2 = _mv(Rp, o0, o1, o2)
+        o0, o1, o2 = W[p, ORIGIN] + l0, W[p, ORIGIN + 1] + l1, W[p, ORIGIN + 2] + l2
+        w0, w1, w2 = W[p, VEL], W[p, VEL + 1], W[p, VEL + 2]
+        u0, u1, u2 = W[p, VEL + 3], W[p, VEL + 4], W[p, VEL + 5]
+        al0, al1, al2 = W[p, ACC], W[p, ACC + 1], W[p, ACC + 2]
+        b0, b1, b2 = W[p, ACC + 3], W[p, ACC + 4], W[p, ACC + 5]
+    e0, e1, e2 = axis[k, 0], axis[k, 1], axis[k, 2]
+    a0, a1, a2 = _mv(R0, e0, e1, e2)
+    if kind[k] == REVOLUTE:
+        # R = R0 Rot(e, q) = R0 (1 + sin q [e]× + (1 − cos q) [e]×²)
+        cq, sq = math.cos(q[k]), math.sin(q[k])
+        vq = 1.0 - cq
+        E = (
+            cq + vq * e0 * e0,
+            vq * e0 * e1 - sq * e2,
+            vq * e0 * e2 + sq * e1,
+            vq * e1 * e0 + sq * e2,
+            cq + vq * e1 * e1,
+            vq * e1 * e2 - sq * e0,
+            vq * e2 * e0 - sq * e1,
+            vq * e2 * e1 + sq * e0,
+            cq + vq * e2 * e2,
+        )
+        R = _mm(R0, E)
+        s0, s1, s2 = a0, a1, a2
+        t0, t1, t2 = _cross(o0, o1, o2, a0, a1, a2)
+    else:
+        R = R0
+        o0, o1, o2 = o0 + a0 * q[k], o1 + a1 * q[k], o2 + a2 * q[k]
+        s0, s1, s2 = 0.0, 0.0, 0.0
+        t0, t1, t2 = a0, a1, a2
+    for i in range(9):
+        W[k, i] = R[i]
+    W[k, ORIGIN], W[k, ORIGIN + 1], W[k, ORIGIN + 2] = o0, o1, o2
+    W[k, MOTION], W[k, MOTION + 1], W[k, MOTION + 2] = s0, s1, s2
+    W[k, MOTION + 3], W[k, MOTION + 4], W[k, MOTION + 5] = t0, t1, t2
+    # v = v_λ + S q̇, Ṡ = v × S, a = a_λ + Ṡ q̇
+    qdk = qd[k]
+    w0, w1, w2 = w0 + s0 * qdk, w1 + s1 * qdk, w2 + s2 * qdk
+    u0, u1, u2 = u0 + t0 * qdk, u1 + t1 * qdk, u2 + t2 * qdk
+    d0, d1, d2 = _cross(w0, w1, w2, s0, s1, s2)
+    f0, f1, f2 = _cross(w0, w1, w2, t0, t1, t2)
+    c0, c1, c2 = _cross(u0, u1, u2, s0, s1, s2)
+    f0, f1, f2 = f0 + c0, f1 + c1, f2 + c2
+    W[k, VEL], W[k, VEL + 1], W[k, VEL + 2] = w0, w1, w2
+    W[k, VEL + 3], W[k, VEL + 4], W[k, VEL + 5] = u0, u1, u2
+    W[k, MOTION_DOT], W[k, MOTION_DOT + 1], W[k, MOTION_DOT + 2] = d0, d1, d2
+    W[k, MOTION_DOT + 3], W[k, MOTION_DOT + 4], W[k, MOTION_DOT + 5] = f0, f1, f2
+    W[k, ACC], W[k, ACC + 1], W[k, ACC + 2] = al0 + d0 * qdk, al1 + d1 * qdk, al2 + d2 * qdk
+    W[k, ACC + 3], W[k, ACC + 4], W[k, ACC + 5] = b0 + f0 * qdk, b1 + f1 * qdk, b2 + f2 * qdk
+
+
+@kernel
+def _body_inertia(arm, W, k):
+    """Row k of the scratch W: body k's spatial inertia in the world (m, h, I_O), its momentum
+    and B¹¹, from the frame and the velocity `_joint_motion` wrote in the same row."""
+    R = _row9(W, k, ROT)
+    o0, o1, o2 = W[k, ORIGIN], W[k, ORIGIN + 1], W[k, ORIGIN + 2]
+    w0, w1, w2 = W[k, VEL], W[k, VEL + 1], W[k, VEL + 2]
+    u0, u1, u2 = W[k, VEL + 3], W[k, VEL + 4], W[k, VEL + 5]
+    # the body's inertia in world: m, h = m c, I_O = R Ī Rᵀ + m (|c|² 1 − c cᵀ)
+    m = arm.mass[k]
+    lc0, lc1, lc2 = _mv(R, arm.com[k, 0], arm.com[k, 1], arm.com[k, 2])
+    cx, cy, cz = o0 + lc0, o1 + lc1, o2 + lc2
+    h0, h1, h2 = m * cx, m * cy, m * cz
+    RI = _mm(R, _mat3(arm.inertia[k]))
+    cc = cx * cx + cy * cy + cz * cz
+    cv = (cx, cy, cz)
+    for r in range(3):
+        for c in range(3):
+            v = RI[3 * r] * R[3 * c] + RI[3 * r + 1] * R[3 * c + 1] + RI[3 * r + 2] * R[3 * c + 2]
+            v -= m * cv[r] * cv[c]
+            if r == c:
+                v += m * cc
+            W[k, INERTIA + 3 * r + c] = v
+    W[k, MASS] = m
+    W[k, MOMENT], W[k, MOMENT + 1], W[k, MOMENT + 2] = h0, h1, h2
+    I = _row9(W, k, INERTIA)
+    # momentum I v = (n, p): n = I_O ω + h × u, p = m u + ω × h
+    hu0, hu1, hu2 = _cross(h0, h1, h2, u0, u1, u2)
+    n0 = I[0] * w0 + I[1] * w1 + I[2] * w2 + hu0
+    n1 = I[3] * w0 + I[4] * w1 + I[5] * w2 + hu1
+    n2 = I[6] * w0 + I[7] * w1 + I[8] * w2 + hu2
+    wh0, wh1, wh2 = _cross(w0, w1, w2, h0, h1, h2)
+    W[k, MOMENTUM], W[k, MOMENTUM + 1], W[k, MOMENTUM + 2] = m * u0 + wh0, m * u1 + wh1, m * u2 + wh2
+    # B¹¹ = ½ ([ω]× I_O − I_O [ω]× − (h uᵀ + u hᵀ − 2 (u·h) 1) − [n]×)
+    uv = (u0, u1, u2)
+    hv = (h0, h1, h2)
+    uh = u0 * h0 + u1 * h1 + u2 * h2
+    skew_w = (0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0)
+    skew_n = (0.0, -n2, n1, n2, 0.0, -n0, -n1, n0, 0.0)
+    for r in range(3):
+        for c in range(3):
+            v = 0.0
+            for j in range(3):
+                v += skew_w[3 * r + j] * I[3 * j + c] - I[3 * r + j] * skew_w[3 * j + c]
+            v -= hv[r] * uv[c] + uv[r] * hv[c] + skew_n[3 * r + c]
+            if r == c:
+                v += 2.0 * uh
+            W[k, B11 + 3 * r + c] = 0.5 * v
+
+
+@kernel
 def _pairs(arm, M, S, g, W, n):
     """M, S and g from the composites: each joint i with its ancestors j (see the module)."""
     parent, g0 = arm.parent, arm.grav
-    for i in range(n):
-        g[i] = 0.0
-        for j in range(n):
-            M[i, j] = 0.0
-            S[i, j] = 0.0
+    zero_dynamics(M, S, g, n)
     for i in range(n):
         mc = W[i, MASS]
         hc0, hc1, hc2 = W[i, MOMENT], W[i, MOMENT + 1], W[i, MOMENT + 2]

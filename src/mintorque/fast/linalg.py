@@ -17,6 +17,16 @@ RANGE_WEIGHT = Weighting.B.value
 
 
 @kernel(inline="always")
+def zero_dynamics(M, S, g, n):
+    """M = S = 0 (n × n) and g = 0 (n): the sums a model's terms accumulate into."""
+    for i in range(n):
+        g[i] = 0.0
+        for j in range(n):
+            M[i, j] = 0.0
+            S[i, j] = 0.0
+
+
+@kernel(inline="always")
 def cholesky(A, L, size):
     """A[:size, :size] = L Lᵀ, lower triangle of L filled, its diagonal holding 1 / L_jj.
 

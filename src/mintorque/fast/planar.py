@@ -16,6 +16,7 @@ from collections import namedtuple
 import numpy as np
 
 from mintorque.compiled import kernel
+from mintorque.fast.linalg import zero_dynamics
 
 #: a planar arm: masses, lengths, centres of mass, inertias (n each) and the gravity vector (2)
 Planar = namedtuple("Planar", ["mass", "length", "com", "inertia", "grav"])
@@ -44,11 +45,7 @@ def planar_terms(q, qd, arm, out, scratch, ntok):
         ct[j] = math.cos(theta)
         st[j] = math.sin(theta)
         td[j] = theta_dot
-    for a in range(n):
-        g[a] = 0.0
-        for b in range(n):
-            M[a, b] = 0.0
-            S[a, b] = 0.0
+    zero_dynamics(M, S, g, n)
     for i in range(n):
         # centre of mass of link i: columns k ≤ i by a backward running sum
         ax, ay, bx, by = 0.0, 0.0, 0.0, 0.0

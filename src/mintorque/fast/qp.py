@@ -212,19 +212,26 @@ def _inverse(L, nz, Jt):
 
 
 @kernel(**INLINE)
-def _project(Jt, nv, nz, q, d):
-    """d = Jᵀn⁺; returns ‖d‖² and ‖d₂‖² (d₂ = d[q:])."""
-    dd = 0.0
-    d2 = 0.0
+def _transpose_times(Jt, v, nz, out):
+    """out = Jᵀ v (Jt holds J's columns as rows)."""
     for j in range(nz):
         Jj = Jt[j]
         s = 0.0
         for i in range(nz):
-            s += Jj[i] * nv[i]
-        d[j] = s
-        dd += s * s
+            s += Jj[i] * v[i]
+        out[j] = s
+
+
+@kernel(**INLINE)
+def _project(Jt, nv, nz, q, d):
+    """d = Jᵀn⁺; returns ‖d‖² and ‖d₂‖² (d₂ = d[q:])."""
+    _transpose_times(Jt, nv, nz, d)
+    dd = 0.0
+    d2 = 0.0
+    for j in range(nz):
+        dd += d[j] * d[j]
         if j >= q:
-            d2 += s * s
+            d2 += d[j] * d[j]
     return dd, d2
 
 
@@ -354,12 +361,7 @@ def _equality_start(problem, nz, me, work, z, tol):
             q += 1
     qe = q
     # their minimiser: z = J y with y₁ = R⁻ᵀ b, y₂ = −(Jᵀr)₂, and u = R⁻¹ (y₁ + (Jᵀr)₁)
-    for j in range(nz):
-        Jj = Jt[j]
-        s = 0.0
-        for i in range(nz):
-            s += Jj[i] * r[i]
-        w[j] = s
+    _transpose_times(Jt, r, nz, w)
     for i in range(q):
         s = b[-1 - active[i]]
         for k in range(i):

@@ -1,21 +1,19 @@
-"""The compiled path behind the same interface as the reference: `simulate_fast` and `run_batch`."""
+"""The compiled path behind the same interface as the reference: `simulate_fast` and `CompiledStep`."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
-import numba
 import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import chain, planar, rollout, step
 from mintorque.fast.bounds import RELAXED, Bounds, bounds_record
 from mintorque.fast.chain import Chain, chain_record
-from mintorque.fast.linalg import RANGE_WEIGHT
 from mintorque.fast.planar import Planar
-from mintorque.fast.reference import TASK, line_task, table_task
 from mintorque.fast.reference import Task as TaskRecord
+from mintorque.fast.reference import line_task, table_task
 from mintorque.fast.rollout import (
     DIVERGED,
     N_SCALAR_METRICS,
@@ -27,17 +25,14 @@ from mintorque.fast.rollout import (
 )
 from mintorque.fast.step import GAINS, WORKSPACE, Gains
 from mintorque.fast.windows import LOOKAHEAD, POLICY, WINDOW, Fixed, Window
-from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, MAX_SAMPLES, check_weights
-from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
-from mintorque.schemes.registry import method as lookup_method
-from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
+from mintorque.schemes.scheme import Scheme, Step
 from mintorque.schemes.window import Lookahead, WindowPolicy, require_ideal_plant
-from mintorque.simulation.loop import RANK_TOLERANCE, check_run, check_size, check_start
+from mintorque.simulation.loop import check_run, check_size
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
 from mintorque.tasks.line import LineTask
@@ -226,19 +221,6 @@ def _window_stats(out: Array) -> dict[str, Array]:
         }
 
 
-def _column(name: str, value: Any, size: int, dtype: type) -> np.ndarray:
-    try:
-        # a copy: the kernels see one array type (writable, contiguous) whatever the caller passed
-        array: np.ndarray = np.array(value, dtype=dtype)
-    except (OverflowError, ValueError, TypeError):
-        raise ConfigError(f"{name}: needs numbers that fit a {np.dtype(dtype).name}, got {value!r}") from None
-    if array.ndim == 0:
-        return np.full(size, array, dtype=dtype)
-    if array.shape != (size,):
-        raise ConfigError(f"{name}: needs one value or {size}, got shape {array.shape}")
-    return array
-
-
 def _start_kinematics(robot: Robot, q0: Array) -> tuple[Array, Array]:
     """x0 = f(q0) (B × m) and J(q0) (B × m × n) of many start configurations at once."""
     if not isinstance(robot, PlanarArm):
@@ -280,165 +262,6 @@ def check_lines(robot: Robot, x0: Array, u: Array, L: Array) -> None:
         raise WorkspaceError(
             f"rollout {i}: the line leaves the reachable workspace of the {robot.describe()}"
         )
-
-
-def run_batch(
-    robot: Robot,
-    q0: Array,
-    direction: Array,
-    length: Array | float,
-    accel: Array | float,
-    method: Sequence[str] | str = "MBP",
-    damping: Array | float = 0.0,
-    preview: Array | int = SEED_PREVIEW,
-    weights: tuple[float, float] | Array = (1.0, 1.0),
-    kp: Array | float = SEED_KP,
-    kd: Array | float = SEED_KD,
-    ts: Array | float = SEED_TS,
-    hold: Array | float = 0.0,
-    gravity_compensation: Array | bool = False,
-    threads: int | None = None,
-    window: WindowPolicy | Lookahead | None = None,
-    bounded: bool = False,
-    preview_steps: Array | int = 1,
-) -> dict[str, np.ndarray]:
-    """Run B rollouts on all cores (or `threads`) and return their metrics as columns.
-
-    q0 is B × n (rad), direction B × m (normalised here; the position's m for a pose task, whose
-    orientation is held at the start's); every other argument is one value
-    for all rollouts or one per rollout; `window`, one policy for all, makes the preview window change
-    from step to step; `bounded` keeps the robot's limits in every rollout; `preview_steps` is N of
-    a multi-step preview. Returns the SPEC
-    metrics plus `samples`, preview_mean, _min and _max, and (bounded) `relaxed_steps`.
-    """
-    arm = arm_record(robot)
-    q0 = np.array(np.atleast_2d(np.asarray(q0, dtype=float)), order="C")  # writable and contiguous
-    B, n = q0.shape
-    m = robot.position_rows  # a pose task's lines move the position and hold the orientation
-    if n != robot.n:
-        raise ConfigError(f"q0: needs {robot.n} angles per rollout, got {n}")
-    try:
-        u = np.array(np.broadcast_to(np.asarray(direction, dtype=float), (B, m)), order="C")  # a copy
-    except ValueError:
-        raise ConfigError(
-            f"direction: needs one {m}-vector or {B}, got shape {np.shape(direction)}"
-        ) from None
-    if u.shape != (B, m) or not np.all(np.isfinite(u)):
-        raise ConfigError(f"direction: needs a finite {m}-vector per rollout")
-    scale = np.abs(u).max(axis=1)
-    if not np.all(scale > 0):
-        raise ConfigError(f"direction: needs a non-zero {m}-vector per rollout")
-    u /= scale[:, None]  # scaled first, so that neither 1e308 nor 1e-200 over- or underflows
-    u /= np.linalg.norm(u, axis=1)[:, None]
-    if robot.pose:  # x_d = (x0, r0) + s (u, 0)
-        u = np.hstack((u, np.zeros((B, robot.m - m))))
-    L, A = _column("length", length, B, float), _column("accel", accel, B, float)
-    methods = [method] * B if isinstance(method, str) else list(method)
-    if len(methods) != B:
-        raise ConfigError(f"method: needs one value or {B}")
-    infos = []
-    for name in methods:
-        try:
-            infos.append(lookup_method(name))
-        except KeyError as error:
-            raise ConfigError(f"method: {error.args[0]}") from None
-    weight = np.array([i.weighting.value for i in infos], dtype=np.int64)
-    is_preview = np.array([i.preview for i in infos], dtype=np.bool_)
-    d = _column("damping", damping, B, float)
-    if window is not None and not window.constant:
-        require_ideal_plant("a changing window", bounded, ideal=True)
-        preview = window.p_max  # its value at rest, and the longest preview the rollouts sample
-    p = _column("preview", preview, B, np.int64)
-    steps_given = _column("preview_steps", preview_steps, B, float)
-    whole = np.isfinite(steps_given) & (steps_given == np.round(steps_given))
-    if not np.all(whole & (steps_given >= 1) & (steps_given <= MAX_PREVIEW_STEPS)):
-        raise ConfigError(f"preview_steps: must be whole numbers 1 … {MAX_PREVIEW_STEPS}")
-    steps = steps_given.astype(np.int64)
-    w = check_weights(weights, "weights")
-    w = np.broadcast_to(w, (B, 2)) if w.ndim == 1 else w
-    if w.shape != (B, 2):
-        raise ConfigError(f"weights: needs one pair or {B}, got shape {w.shape}")
-    kp_, kd_, ts_, hold_ = (
-        _column(k, v, B, float) for k, v in (("kp", kp), ("kd", kd), ("ts", ts), ("hold", hold))
-    )
-    checks = {
-        "length": L > 0,
-        "accel": A > 0,
-        "damping": d >= 0,
-        "preview": p >= 1,
-        "kp": kp_ >= 0,
-        "kd": kd_ >= 0,
-        "ts": ts_ > 0,
-        "hold": hold_ >= 0,
-    }
-    numeric = np.concatenate([q0.ravel(), L, A, d, kp_, kd_, ts_, hold_])
-    if not np.all(np.isfinite(numeric)):
-        raise ConfigError("batch: every number must be finite")
-    for name, ok in checks.items():
-        if not ok.all():
-            raise ConfigError(f"{name}: invalid value in rollout {int(np.argmin(ok))}")
-    x0, J = _start_kinematics(robot, q0)
-    sigma = np.linalg.svd(J, compute_uv=False)
-    singular = sigma[:, -1] <= RANK_TOLERANCE * sigma[:, 0]
-    if singular.any():
-        check_start(robot, q0[int(np.argmax(singular))])  # raises with the full message
-    check_lines(robot, x0, u, L)
-    with np.errstate(over="ignore", divide="ignore"):
-        count = 2.0 * np.sqrt(L / A) / ts_ + hold_ / ts_ + 1
-    too_long = ~(count <= MAX_SAMPLES)
-    if too_long.any():
-        i = int(np.argmax(too_long))
-        raise ConfigError(f"ts: rollout {i} would have {count[i]:.3g} samples; the limit is {MAX_SAMPLES:,}")
-    if (p > MAX_PREVIEW).any():
-        raise ConfigError(f"preview: must be ≤ {MAX_PREVIEW:,}, got {int(p.max())}")
-    if (is_preview & (steps * p > MAX_PREVIEW)).any():
-        raise ConfigError(f"preview_steps: N p must be ≤ {MAX_PREVIEW:,} samples previewed")
-    samples = (
-        np.round(2.0 * np.sqrt(L / A) / ts_).astype(np.int64) + np.round(hold_ / ts_).astype(np.int64) + 1
-    )
-    out = np.zeros((B, N_SCALAR_METRICS + n))
-    previous = numba.get_num_threads()
-    if threads is not None:
-        available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-        numba.set_num_threads(max(1, min(threads, available)))
-    try:
-        gobj = np.where(_column("gravity_compensation", gravity_compensation, B, bool), 0.0, 1.0)
-        wk, wk1 = np.array(w[:, 0]), np.array(w[:, 1])  # copies: a view of one pair is read-only
-        wb = np.ones((B, n))
-        ranged = weight == RANGE_WEIGHT
-        if ranged.any():
-            wb[ranged] = range_weights(Scheme(methods[int(np.argmax(ranged))]), robot)
-        gains = GAINS.columns(
-            weight=weight,
-            preview=is_preview,
-            d=d,
-            wk=wk,
-            wk1=wk1,
-            kp=kp_,
-            kd=kd_,
-            gobj=gobj,
-            steps=steps,
-            wb=wb,
-        )
-        table = np.zeros((B, 0, robot.m))
-        Tf = 2.0 * np.sqrt(L / A)
-        lines = {"line": np.ones(B, dtype=bool), "x0": x0, "u": u, "L": L, "A": A, "Tf": Tf}
-        tasks = TASK.columns(**lines, x=table, xd=table, xdd=table, ts=ts_, samples=samples)
-        records = (tasks, gains, window_record(window, p), arm, limits_record(robot, bounded))
-        rollout.batch(q0, *records, rollout.empty_logs(n, robot.m), out, joint_token(robot))
-    finally:
-        numba.set_num_threads(previous)
-    columns: dict[str, np.ndarray] = {
-        name: out[:, column] for name, column in zip(METRIC_NAMES, range(len(METRIC_NAMES)), strict=True)
-    }
-    for i in range(n):
-        columns[f"peak_torque_j{i + 1}"] = out[:, N_SCALAR_METRICS + i]
-    columns["diverged"] = out[:, DIVERGED] > 0
-    columns["samples"] = out[:, SAMPLES].astype(np.int64)
-    columns.update(_window_stats(out))
-    if bounded:
-        columns["relaxed_steps"] = out[:, rollout.RELAXED_STEPS].astype(np.int64)
-    return columns
 
 
 class CompiledStep:

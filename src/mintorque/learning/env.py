@@ -29,12 +29,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mintorque.fast.simulate import CompiledStep, run_batch
+from mintorque.fast.batch import BatchControl, run_batch
+from mintorque.fast.simulate import CompiledStep
 from mintorque.learning.tasks import TaskSet, random_tasks
+from mintorque.robots.base import Array
 from mintorque.robots.planar import PlanarArm
 from mintorque.schemes.scheme import Scheme
 from mintorque.schemes.window import FEATURES, WindowPolicy
-from mintorque.simulation.loop import DIVERGENCE_SPEED, sample_count
+from mintorque.simulation.loop import diverging, sample_count
+from mintorque.simulation.plants import integrate
 
 ENV_ID = "mintorque/PreviewWindow-v0"
 #: the windows p an action picks (the choice head's candidates)
@@ -106,7 +109,8 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
             draw = int(self.np_random.integers(0, 2**31 - 1))
             tasks, i = random_tasks(1, draw, "train", self.robot), 0
         self.task = tasks.task(i)
-        self.q, self.qd = np.array(tasks.q0[i], dtype=float), np.zeros(self.robot.n)
+        self.q: Array = np.array(tasks.q0[i], dtype=float)
+        self.qd: Array = np.zeros(self.robot.n)
         self.k, self.samples = 0, sample_count(self.task, self.scheme.ts)
         fixed = run_batch(
             self.robot,
@@ -114,8 +118,7 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
             np.asarray(tasks.direction[i])[None, :],
             np.array([tasks.length[i]]),
             np.array([tasks.accel[i]]),
-            self.method,
-            preview=REFERENCE_WINDOW,
+            BatchControl(method=self.method, preview=REFERENCE_WINDOW),
         )
         self.reference_cost = float(fixed["torque_norm_sq_integral"][0])
         self.cost, self.speed = 0.0, 0.0
@@ -128,8 +131,7 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
         for _ in range(self.interval):
             if self.k >= self.samples:
                 break
-            speed = float(np.linalg.norm(self.qd))
-            if not (np.all(np.isfinite(self.q)) and np.isfinite(speed)) or speed > DIVERGENCE_SPEED:
+            if diverging(self.q, self.qd):
                 return self._diverged(cost)
             try:
                 step = self.step_fn(self.q, self.qd, self.task.reference(self.k * ts, p * ts), p)
@@ -138,9 +140,8 @@ class PreviewWindowEnv(gym.Env[np.ndarray, np.int64]):
             if not (np.all(np.isfinite(step.tau)) and np.all(np.isfinite(step.qdd))):
                 return self._diverged(cost)
             cost += float(step.tau @ step.tau) * ts
-            self.speed = speed
-            self.q = self.q + self.qd * ts + 0.5 * step.qdd * ts * ts
-            self.qd = self.qd + step.qdd * ts
+            self.speed = float(np.linalg.norm(self.qd))
+            self.q, self.qd = integrate(self.q, self.qd, step.qdd, ts)
             self.k += 1
         self.cost += cost
         reward = -cost / self.reference_cost

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from mintorque.exceptions import ConfigError
-from mintorque.fast.simulate import run_batch
+from mintorque.fast.batch import BatchControl, run_batch
 from mintorque.files import PNG_SOFTWARE, results_folder
 from mintorque.learning.env import CHOICES, INTERVAL, REFERENCE_WINDOW, PreviewWindowEnv
 from mintorque.learning.tasks import TaskSet, random_tasks
@@ -189,9 +189,10 @@ def train_ppo(
 def cost_ratios(policy: WindowPolicy | None, tasks: TaskSet, p: int = REFERENCE_WINDOW) -> np.ndarray:
     """Each task's cost Σ‖τ‖² T_s with `policy` (None: the fixed p) over its cost with the fixed
     window p = 100, from compiled batch rollouts; a diverged run counts 10."""
-    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, "MBP")
-    ref = run_batch(*args, preview=REFERENCE_WINDOW)["torque_norm_sq_integral"]
-    r = run_batch(*args, window=policy) if policy is not None else run_batch(*args, preview=p)
+    args = (tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel)
+    ref = run_batch(*args, BatchControl("MBP", preview=REFERENCE_WINDOW))["torque_norm_sq_integral"]
+    control = BatchControl("MBP", window=policy) if policy is not None else BatchControl("MBP", preview=p)
+    r = run_batch(*args, control)
     return np.where(r["diverged"], 10.0, r["torque_norm_sq_integral"] / ref)
 
 
@@ -249,7 +250,14 @@ def run_cma(rollouts: int, seed: int, tasks: int, progress: Callable[[int], None
     per_candidate: list[tuple[int, float]] = []
 
     def record(policy: WindowPolicy, batch: Any, reference: np.ndarray) -> None:
-        r = run_batch(batch.robot, batch.q0, batch.direction, batch.length, batch.accel, "MBP", window=policy)
+        r = run_batch(
+            batch.robot,
+            batch.q0,
+            batch.direction,
+            batch.length,
+            batch.accel,
+            BatchControl(method="MBP", window=policy),
+        )
         ratio = np.where(r["diverged"], 10.0, r["torque_norm_sq_integral"] / reference)
         per_candidate.append(((len(per_candidate) + 1) * tasks, float(ratio.mean())))
 

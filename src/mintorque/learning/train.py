@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mintorque.fast.simulate import run_batch
+from mintorque.fast.batch import BatchControl, run_batch
 from mintorque.learning.tasks import TaskSet, random_tasks
 from mintorque.schemes.window import ADAPTIVE, WindowPolicy
 
@@ -37,7 +37,14 @@ class TrainResult:
 
 def score(tasks: TaskSet, policy: WindowPolicy | None, reference: np.ndarray, method: str = "MBP") -> float:
     """J(θ) over the tasks (see the module docstring); `policy` None is the fixed p = 100."""
-    r = run_batch(tasks.robot, tasks.q0, tasks.direction, tasks.length, tasks.accel, method, window=policy)
+    r = run_batch(
+        tasks.robot,
+        tasks.q0,
+        tasks.direction,
+        tasks.length,
+        tasks.accel,
+        BatchControl(method=method, window=policy),
+    )
     ratio = np.where(r["diverged"], 10.0, r["torque_norm_sq_integral"] / reference)
     speed = np.where(r["diverged"], 0.0, r["final_joint_speed"])
     return float(ratio.mean() + SPEED_WEIGHT * speed.mean() + DIVERGENCE_WEIGHT * r["diverged"].mean())
@@ -54,7 +61,14 @@ def train(
     import cma
 
     batch = random_tasks(tasks, seed, "train")
-    fixed = run_batch(batch.robot, batch.q0, batch.direction, batch.length, batch.accel, method, preview=100)
+    fixed = run_batch(
+        batch.robot,
+        batch.q0,
+        batch.direction,
+        batch.length,
+        batch.accel,
+        BatchControl(method=method, preview=100),
+    )
     reference = fixed["torque_norm_sq_integral"]
     baseline = score(batch, None, reference, method)
     x0 = np.asarray(ADAPTIVE.theta) / SCALE

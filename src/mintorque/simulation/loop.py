@@ -20,13 +20,20 @@ from mintorque.input_limits import check_hold, check_series, samples_of
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.schemes.window import Lookahead, require_ideal_plant
-from mintorque.simulation.plants import IdealPlant, Plant
+from mintorque.simulation.plants import IdealPlant, Plant, integrate
 from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
 from mintorque.tasks.reference import TaskReference
 
 #: a joint speed above this (rad/s) counts as divergence
 DIVERGENCE_SPEED = 1e4
+
+
+def diverging(q: Array, qd: Array) -> bool:
+    """Whether a run stops here as diverged: q or q̇ not finite, or ‖q̇‖ > DIVERGENCE_SPEED."""
+    return not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.linalg.norm(qd) <= DIVERGENCE_SPEED)
+
+
 #: smallest σ_min(J)/σ_max(J) accepted at the start configuration
 RANK_TOLERANCE = 1e-6
 
@@ -113,10 +120,7 @@ def simulate(
     with np.errstate(all="ignore"):
         for k in range(K):
             q, qd = plant.state()
-            if (
-                not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
-                or np.linalg.norm(qd) > DIVERGENCE_SPEED
-            ):
+            if diverging(q, qd):
                 diverged = True
                 break
             try:
@@ -174,7 +178,7 @@ def lookahead_choice(
     for c in [p, *(c for c in window.choices if c != p)]:
         q2, qd2, cost = q.copy(), qd.copy(), 0.0
         for j in range(k, end):
-            if not np.linalg.norm(qd2) <= DIVERGENCE_SPEED:
+            if diverging(q2, qd2):
                 cost = math.inf
                 break
             try:
@@ -188,7 +192,7 @@ def lookahead_choice(
             cost += float(u @ weighting.W(robot.M(q2), span) @ u) * ts
             if not cost < best:
                 break
-            q2, qd2 = q2 + qd2 * ts + 0.5 * step.qdd * ts * ts, qd2 + step.qdd * ts
+            q2, qd2 = integrate(q2, qd2, step.qdd, ts)
         if cost < best:
             best, pick = cost, c
     return pick

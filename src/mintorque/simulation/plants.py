@@ -36,20 +36,25 @@ class Plant(Protocol):
     def advance(self, tau: Array, qdd: Array, ts: float) -> None: ...
 
 
+def integrate(q: Array, qd: Array, qdd: Array, ts: float) -> tuple[Array, Array]:
+    """The schemes' integration of one sample: q + q̇ T_s + ½ q̈ T_s², q̇ + q̈ T_s."""
+    return q + qd * ts + 0.5 * qdd * ts**2, qd + qdd * ts
+
+
 class IdealPlant:
-    """The schemes' own model and integration."""
+    """The schemes' own model and integration (`integrate`)."""
 
     name = "ideal"
 
     def reset(self, q0: Array) -> None:
-        self.q, self.qd = np.array(q0, dtype=float), np.zeros(len(q0))
+        self.q: Array = np.array(q0, dtype=float)
+        self.qd: Array = np.zeros(len(q0))
 
     def state(self) -> tuple[Array, Array]:
         return self.q, self.qd
 
     def advance(self, tau: Array, qdd: Array, ts: float) -> None:
-        self.q = self.q + self.qd * ts + 0.5 * qdd * ts**2
-        self.qd = self.qd + qdd * ts
+        self.q, self.qd = integrate(self.q, self.qd, qdd, ts)
 
 
 def planar_mjcf(arm: PlanarArm, timestep: float) -> str:

@@ -111,7 +111,7 @@ def _failure(error: BaseException) -> str:
 
 def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
     """Metrics of rollouts of one arm, run together by the compiled batch on one thread."""
-    from mintorque.fast import run_batch
+    from mintorque.fast import BatchControl, run_batch
 
     s = [e.scheme for e in group]
     lines = [line for line in map(_line, group) if line is not None]
@@ -122,18 +122,20 @@ def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
         np.asarray([task.direction for task in lines]),
         np.asarray([task.length for task in lines]),
         np.asarray([task.accel for task in lines]),
-        method=[x.method for x in s],
-        damping=np.asarray([x.damping for x in s]),
-        preview=np.asarray([x.preview for x in s]),
-        preview_steps=np.asarray([x.preview_steps for x in s]),
-        weights=np.asarray([x.weights for x in s]),
-        kp=np.asarray([x.kp for x in s]),
-        kd=np.asarray([x.kd for x in s]),
-        ts=np.asarray([x.ts for x in s]),
-        hold=np.asarray([e.hold for e in group]),
-        gravity_compensation=np.asarray([x.gravity_compensation for x in s]),
+        BatchControl(
+            method=[x.method for x in s],
+            damping=np.asarray([x.damping for x in s]),
+            preview=np.asarray([x.preview for x in s]),
+            preview_steps=np.asarray([x.preview_steps for x in s]),
+            weights=np.asarray([x.weights for x in s]),
+            kp=np.asarray([x.kp for x in s]),
+            kd=np.asarray([x.kd for x in s]),
+            ts=np.asarray([x.ts for x in s]),
+            hold=np.asarray([e.hold for e in group]),
+            gravity_compensation=np.asarray([x.gravity_compensation for x in s]),
+            bounded=group[0].bounded,
+        ),
         threads=1,
-        bounded=group[0].bounded,
     )
     names = [name for name in metric_columns(joints) if name in cols]
     return [{name: cols[name][i].item() for name in names} for i in range(len(group))]

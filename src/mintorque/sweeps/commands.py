@@ -8,6 +8,7 @@ import click
 
 from mintorque.exceptions import ConfigError
 from mintorque.files import check_new_folder, check_output_file, is_own_png
+from mintorque.options import integer
 
 
 @click.command()
@@ -24,12 +25,7 @@ from mintorque.files import check_new_folder, check_output_file, is_own_png
     default=None,
     help="Submit to this Dask scheduler instead of running on local processes.",
 )
-@click.option(
-    "--workers",
-    type=click.IntRange(1, 4096),
-    default=None,
-    help="Local worker processes (default: all cores); not with --cluster.",
-)
+@integer("--workers", 1, 4096, None, "Local worker processes (default: all cores); not with --cluster.")
 @click.pass_context
 def sweep(
     ctx: click.Context, sweep_file: Path, out: Path | None, cluster: str | None, workers: int | None

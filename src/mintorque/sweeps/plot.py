@@ -118,37 +118,13 @@ def plot_sweep(
     """The figure of `metric` over swept key `x` (and `y`) of the sweep whose results are in `out`."""
     doc = read_document(out)
     spec = doc["sweep"]
-    grid = {a["key"]: a["kind"] for a in spec["grid"]}
-    random = {a["key"]: a["kind"] for a in (spec["random"] or {}).get("keys", [])}
-    kinds = grid | random
-    for option, key in (("--x", x), ("--y", y)):
-        if key is None:
-            continue
-        if key not in kinds:
-            raise SweepError(f"{option} {key}: not a swept key (swept: {', '.join(kinds)})")
-        if kinds[key] in ("floats", "strs"):
-            raise SweepError(
-                f"{option} {key}: a list-valued key; sweep its components (e.g. {key}.1) to plot them"
-            )
-    if y == x:
-        raise SweepError("--x and --y: need two different keys")
+    grid, kinds = _swept_keys(spec, x, y)
     metrics = metric_columns(int(doc["joints"]))
     if metric not in metrics:
         raise SweepError(f"--metric {metric}: unknown (known: {', '.join(metrics)})")
     fixed = _parse_where(where or {}, kinds)
     panel_keys = [k for k in grid if k not in (x, y) and k not in fixed]
-    columns = list(dict.fromkeys(["run", "status", metric, x, *([y] if y else []), *panel_keys, *fixed]))
-    rows = read_results(out, columns).to_pydict()
-    keep = [i for i in range(len(rows["run"])) if all(rows[k][i] == v for k, v in fixed.items())]
-    if not keep:
-        raise SweepError(f"{out}: no rows with {', '.join(f'{k} = {v}' for k, v in fixed.items())}")
-    rows = {k: [v[i] for i in keep] for k, v in rows.items()}
-    panels = list(dict.fromkeys(tuple(rows[k][i] for k in panel_keys) for i in range(len(keep))))
-    if len(panels) > MAX_PANELS:
-        raise SweepError(
-            f"{len(panels)} panels (one per value of {', '.join(panel_keys)}); "
-            "fix some keys with --where KEY=VALUE"
-        )
+    rows, panels = _panels(out, [metric, x, *([y] if y else [])], panel_keys, fixed)
 
     value = np.array([np.nan if v is None else float(v) for v in rows[metric]])
     status = np.asarray(rows["status"])
@@ -163,7 +139,9 @@ def plot_sweep(
     mappable = None
     for n, panel in enumerate(panels):
         ax = axes.flat[n]
-        members = np.array([i for i in range(len(keep)) if tuple(rows[k][i] for k in panel_keys) == panel])
+        members = np.array(
+            [i for i in range(len(rows["run"])) if tuple(rows[k][i] for k in panel_keys) == panel]
+        )
         title = ", ".join(f"{k} = {v}" for k, v in zip(panel_keys, panel, strict=True))
         failed = int(np.sum(status[members] == "failed"))
         diverged = int(np.sum(status[members] == "diverged"))
@@ -190,21 +168,68 @@ def plot_sweep(
     for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
     if mappable is not None:
-        fig.colorbar(mappable, ax=axes[:, -1].tolist(), label=metric_label(metric), shrink=0.9, extend=extend)
-        legend: list[Any] = [
-            Patch(color=FAILED_COLOR, label="failed (not run)"),
-            Patch(color=DIVERGED_COLOR, label="diverged"),
-        ]
         assert y is not None
-        bx, by = _base_value(spec["base"], x), _base_value(spec["base"], y)
-        if bx is not None and by is not None and x_labels is None and y_labels is None:
-            for ax in axes.flat[: len(panels)]:
-                ax.plot(bx, by, **BASE_MARK)
-            legend.append(Line2D([], [], ls="", **BASE_MARK, label="the base experiment"))
-        fig.legend(handles=legend, loc="outside lower center", ncol=len(legend), fontsize=8, frameon=False)
+        fig.colorbar(mappable, ax=axes[:, -1].tolist(), label=metric_label(metric), shrink=0.9, extend=extend)
+        base = (_base_value(spec["base"], x), _base_value(spec["base"], y))
+        numeric = x_labels is None and y_labels is None
+        _map_legend(fig, axes.flat[: len(panels)], base if numeric else (None, None))
     over = f"{x} and {y}" if y else x
     fig.suptitle(f"{doc.get('name', 'sweep')}: {metric_label(metric)} over {over}")
     return fig
+
+
+def _swept_keys(spec: dict[str, Any], x: str, y: str | None) -> tuple[dict[str, str], dict[str, str]]:
+    """The grid's keys and all swept keys with their kinds, once --x and --y are checked against them."""
+    grid = {a["key"]: a["kind"] for a in spec["grid"]}
+    random = {a["key"]: a["kind"] for a in (spec["random"] or {}).get("keys", [])}
+    kinds = grid | random
+    for option, key in (("--x", x), ("--y", y)):
+        if key is None:
+            continue
+        if key not in kinds:
+            raise SweepError(f"{option} {key}: not a swept key (swept: {', '.join(kinds)})")
+        if kinds[key] in ("floats", "strs"):
+            raise SweepError(
+                f"{option} {key}: a list-valued key; sweep its components (e.g. {key}.1) to plot them"
+            )
+    if y == x:
+        raise SweepError("--x and --y: need two different keys")
+    return grid, kinds
+
+
+def _panels(
+    out: Path, plotted: list[str], panel_keys: list[str], fixed: dict[str, Any]
+) -> tuple[dict[str, list[Any]], list[tuple[Any, ...]]]:
+    """The rows (those with the --where values) of the plotted columns, and the panels: one per
+    combination of the other grid keys' values, at most MAX_PANELS."""
+    columns = list(dict.fromkeys(["run", "status", *plotted, *panel_keys, *fixed]))
+    rows = read_results(out, columns).to_pydict()
+    keep = [i for i in range(len(rows["run"])) if all(rows[k][i] == v for k, v in fixed.items())]
+    if not keep:
+        raise SweepError(f"{out}: no rows with {', '.join(f'{k} = {v}' for k, v in fixed.items())}")
+    rows = {k: [v[i] for i in keep] for k, v in rows.items()}
+    panels = list(dict.fromkeys(tuple(rows[k][i] for k in panel_keys) for i in range(len(keep))))
+    if len(panels) > MAX_PANELS:
+        raise SweepError(
+            f"{len(panels)} panels (one per value of {', '.join(panel_keys)}); "
+            "fix some keys with --where KEY=VALUE"
+        )
+    return rows, panels
+
+
+def _map_legend(fig: Figure, axes: Any, base: tuple[Any, Any]) -> None:
+    """The legend of a map (failed, diverged) and, when both its values are known, the base
+    experiment's mark on every panel."""
+    legend: list[Any] = [
+        Patch(color=FAILED_COLOR, label="failed (not run)"),
+        Patch(color=DIVERGED_COLOR, label="diverged"),
+    ]
+    bx, by = base
+    if bx is not None and by is not None:
+        for ax in axes:
+            ax.plot(bx, by, **BASE_MARK)
+        legend.append(Line2D([], [], ls="", **BASE_MARK, label="the base experiment"))
+    fig.legend(handles=legend, loc="outside lower center", ncol=len(legend), fontsize=8, frameon=False)
 
 
 def _colour_scale(values: np.ndarray, log: bool, metric: str) -> tuple[Normalize, str]:

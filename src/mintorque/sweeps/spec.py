@@ -502,22 +502,36 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     except ValidationError as error:
         raise ConfigError(format_validation_error(error, _Settings)) from None
 
-    base: dict[str, dict[str, Any]] = {}
-    sources: tuple[str, ...] = ()
-    if settings.sweep.base is not None:
-        path = resolve(settings.sweep.base, root)
-        base = {k: dict(v) if isinstance(v, dict) else v for k, v in read_toml(path).items()}
-        _resolve_urdf(base, path.parent)
-        sources = (str(path),)
-    for section in SECTIONS:
-        if section in data:
-            own = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items() if k == section}
-            _resolve_urdf(own, root)
-            base[section] = {**base.get(section, {}), **own[section]}
+    base, sources = _base(data, settings.sweep.base, root)
     config = parse_config(base)
     if not grid_keys and not random_keys:
         raise ConfigError("nothing to sweep: give keys to vary in [grid] or [random]")
 
+    _check_swept(grid_keys, random_keys, config, base)
+
+    if root is not None:  # swept URDF files, like the base's, are relative to this file's folder
+        grid_keys = [(k, _resolved_files(k, raw, root)) for k, raw in grid_keys]
+        random_keys = [(k, _resolved_files(k, raw, root)) for k, raw in random_keys]
+    grid = tuple(_axis("grid", key, raw) for key, raw in grid_keys)
+    random = tuple(_axis("random", key, raw) for key, raw in random_keys)
+    parse_config(base)  # the base with the filled-in vectors
+    sampling, joints = settings.random, _joints(config, grid + random)
+    sweep = Sweep(
+        name, base, grid, random, sampling.samples, sampling.seed, settings.sweep.chunk, joints, sources
+    )
+    if sweep.size > MAX_ROLLOUTS:
+        raise ConfigError(f"the sweep has {sweep.size:,} rollouts; the limit is {MAX_ROLLOUTS:,}")
+    return sweep
+
+
+def _check_swept(
+    grid_keys: list[tuple[str, Any]],
+    random_keys: list[tuple[str, Any]],
+    config: ExperimentConfig,
+    base: dict[str, Any],
+) -> None:
+    """Each swept key once, whole or by component (a component's vector then filled into `base`),
+    and a task key only where the base's path has it."""
     keys = [key for key, _ in grid_keys + random_keys]
     table_of = {key: "random" for key, _ in random_keys} | {key: "grid" for key, _ in grid_keys}
     for key in keys:
@@ -550,19 +564,25 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
                 base_path = f"the base's path is {task_path!r}"
                 raise ConfigError(f"[{table_of[key]}] {key}: only for task.path = {owners}; {base_path}")
 
-    if root is not None:  # swept URDF files, like the base's, are relative to this file's folder
-        grid_keys = [(k, _resolved_files(k, raw, root)) for k, raw in grid_keys]
-        random_keys = [(k, _resolved_files(k, raw, root)) for k, raw in random_keys]
-    grid = tuple(_axis("grid", key, raw) for key, raw in grid_keys)
-    random = tuple(_axis("random", key, raw) for key, raw in random_keys)
-    parse_config(base)  # the base with the filled-in vectors
-    sampling, joints = settings.random, _joints(config, grid + random)
-    sweep = Sweep(
-        name, base, grid, random, sampling.samples, sampling.seed, settings.sweep.chunk, joints, sources
-    )
-    if sweep.size > MAX_ROLLOUTS:
-        raise ConfigError(f"the sweep has {sweep.size:,} rollouts; the limit is {MAX_ROLLOUTS:,}")
-    return sweep
+
+def _base(
+    data: dict[str, Any], base_file: str | None, root: Path | None
+) -> tuple[dict[str, Any], tuple[str, ...]]:
+    """The base experiment: the `[sweep] base` file's tables (URDF paths relative to it) with the
+    sweep file's own tables over them; and the files it was read from."""
+    base: dict[str, dict[str, Any]] = {}
+    sources: tuple[str, ...] = ()
+    if base_file is not None:
+        path = resolve(base_file, root)
+        base = {k: dict(v) if isinstance(v, dict) else v for k, v in read_toml(path).items()}
+        _resolve_urdf(base, path.parent)
+        sources = (str(path),)
+    for section in SECTIONS:
+        if section in data:
+            own = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items() if k == section}
+            _resolve_urdf(own, root)
+            base[section] = {**base.get(section, {}), **own[section]}
+    return base, sources
 
 
 def _joints(config: ExperimentConfig, axes: tuple[Axis, ...]) -> int:

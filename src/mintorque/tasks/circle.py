@@ -22,8 +22,7 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError
 from mintorque.robots.base import Array
-from mintorque.tasks.base import Task
-from mintorque.tasks.line import BangBang, bang_bang, unit_vector
+from mintorque.tasks.line import BangBang, BangBangTask, bang_bang, unit_vector
 
 #: a radius below this (relative to ‖x0‖, at least 1 m) is zero: the centre is the start point
 ZERO_RADIUS = 1e-9
@@ -33,7 +32,7 @@ PERPENDICULAR_TOL = 1e-6
 
 
 @dataclass(frozen=True)
-class CircleTask(Task):
+class CircleTask(BangBangTask):
     """The arc x_d(t) = c + R(φ(t)) (x0 − c), φ = sign(angle) s(t) / r (the module's equations)."""
 
     x0: tuple[float, ...]
@@ -85,14 +84,6 @@ class CircleTask(Task):
     @property
     def radius(self) -> float:
         return float(np.linalg.norm(np.asarray(self.x0) - np.asarray(self.center)))
-
-    @property
-    def duration(self) -> float:
-        return self.profile.duration
-
-    @property
-    def accel(self) -> float:
-        return self.profile.accel
 
     def describe(self) -> str:
         return f"an arc of {math.degrees(self.angle):.1f}° of radius {self.radius:.4f} m ({self.name})"

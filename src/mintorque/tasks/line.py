@@ -83,8 +83,22 @@ class BangBang:
         return float(s), float(sd), float(sdd)
 
 
+class BangBangTask(Task):
+    """A task timed by a bang-bang profile along its path: T_f and the peak s̈ are the profile's."""
+
+    profile: BangBang
+
+    @property
+    def duration(self) -> float:
+        return self.profile.duration
+
+    @property
+    def accel(self) -> float:
+        return self.profile.accel
+
+
 @dataclass(frozen=True)
-class LineTask(Task):
+class LineTask(BangBangTask):
     """Straight line x_d(t) = x0 + s(t) u with a bang-bang profile s."""
 
     x0: tuple[float, ...]
@@ -117,16 +131,8 @@ class LineTask(Task):
         return cls.from_start(x0, SEED_DIRECTION, SEED_LENGTHS[name], SEED_ACCEL, name)
 
     @property
-    def duration(self) -> float:
-        return self.profile.duration
-
-    @property
     def length(self) -> float:
         return self.profile.length
-
-    @property
-    def accel(self) -> float:
-        return self.profile.accel
 
     @property
     def end(self) -> Array:
