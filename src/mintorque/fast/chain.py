@@ -236,7 +236,7 @@ def chain_terms(q, qd, arm, out, scratch, ntok):
     _task_point(arm, J, h, x, W, n)
 
 
-@kernel
+@kernel(inline="always")  # part of the loop over the joints, unrolled with it
 def _joint_motion(q, qd, arm, W, k):
     """Row k of the scratch W: joint k's frame (R, o), motion axis S, velocity v, Ṡ and the
     acceleration at q̈ = 0, from its parent's row (the rows of the ancestors are filled first)."""
@@ -304,7 +304,7 @@ def _joint_motion(q, qd, arm, W, k):
     W[k, ACC + 3], W[k, ACC + 4], W[k, ACC + 5] = b0 + f0 * qdk, b1 + f1 * qdk, b2 + f2 * qdk
 
 
-@kernel
+@kernel(inline="always")  # part of the loop over the joints, unrolled with it
 def _body_inertia(arm, W, k):
     """Row k of the scratch W: body k's spatial inertia in the world (m, h, I_O), its momentum
     and B¹¹, from the frame and the velocity `_joint_motion` wrote in the same row."""
