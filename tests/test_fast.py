@@ -197,3 +197,28 @@ def test_batch_rejects_bad_rows() -> None:
         run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, BatchControl(preview=0))
     with pytest.raises(ConfigError, match="finite"):
         run_batch(arm, q0, [1.0, 1.0], 0.2, 1.0, BatchControl(damping=np.nan))
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["seed_long_mbp", "seed_circle", "panda_pose", "panda_limits-bounded", "seed_long-MTN-bounded"],
+)
+def test_a_compiled_runs_metrics_are_those_of_its_series(name: str) -> None:
+    """The metrics a rollout accumulates (what `Run.metrics` returns for a compiled run) equal
+    `compute_metrics` over the run's own series, the limit and orientation metrics included."""
+    from dataclasses import replace
+
+    from mintorque.experiment import load
+    from mintorque.runner import bounded_experiments
+
+    if name == "seed_long-MTN-bounded":
+        e = next(x for x in bounded_experiments("planar") if x.scheme.method == "MTN")
+    else:
+        e = load(f"examples/{name.removesuffix('-bounded')}.toml")
+    run = simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, bounded=name.endswith("bounded"))
+    assert run.computed is not None
+    accumulated, from_series = run.metrics(), replace(run, computed=None).metrics()
+    assert accumulated.keys() == from_series.keys()
+    for key, value in from_series.items():
+        assert accumulated[key] == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), key
+    assert np.isfinite(accumulated["peak_torque_norm"])

@@ -18,20 +18,19 @@ from mintorque.exceptions import ConfigError
 from mintorque.fast import rollout
 from mintorque.fast.linalg import RANGE_WEIGHT
 from mintorque.fast.reference import TASK
-from mintorque.fast.rollout import DIVERGED, N_SCALAR_METRICS, SAMPLES
+from mintorque.fast.rollout import N_SCALAR_METRICS
 from mintorque.fast.simulate import (
     _start_kinematics,
-    _window_stats,
     arm_record,
     check_lines,
     joint_token,
     limits_record,
+    metric_columns,
     range_weights,
     window_record,
 )
 from mintorque.fast.step import GAINS, Gains
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, MAX_SAMPLES, check_weights
-from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.registry import method as lookup_method
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
@@ -244,17 +243,4 @@ def run_batch(
         rollout.batch(q0, *records, rollout.empty_logs(n, robot.m), out, joint_token(robot))
     finally:
         numba.set_num_threads(previous)
-    return _metric_columns(out, n, control.bounded)
-
-
-def _metric_columns(out: Array, n: int, bounded: bool) -> dict[str, np.ndarray]:
-    """The named columns of the kernels' metric rows."""
-    columns: dict[str, np.ndarray] = {name: out[:, i] for i, name in enumerate(METRIC_NAMES)}
-    for i in range(n):
-        columns[f"peak_torque_j{i + 1}"] = out[:, N_SCALAR_METRICS + i]
-    columns["diverged"] = out[:, DIVERGED] > 0
-    columns["samples"] = out[:, SAMPLES].astype(np.int64)
-    columns.update(_window_stats(out))
-    if bounded:
-        columns["relaxed_steps"] = out[:, rollout.RELAXED_STEPS].astype(np.int64)
-    return columns
+    return metric_columns(out, n, control.bounded)

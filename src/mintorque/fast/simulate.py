@@ -25,6 +25,7 @@ from mintorque.fast.rollout import (
 )
 from mintorque.fast.step import GAINS, WORKSPACE, Gains
 from mintorque.fast.windows import LOOKAHEAD, POLICY, WINDOW, Fixed, Window
+from mintorque.metrics import METRIC_NAMES
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
@@ -199,7 +200,12 @@ def simulate_fast(
     kept = rollout.rollout(q0, *records, logs, metrics, joint_token(robot))
     if progress is not None:
         progress(kept)
-    stats: dict[str, object] = {k: float(v[0]) for k, v in _window_stats(metrics[None, :]).items()}
+    columns = metric_columns(metrics[None, :], n, bounded)
+    stats: dict[str, object] = {k: float(columns[k][0]) for k in _window_stats(metrics[None, :])}
+    # the metrics the kernel accumulated, as `Run.metrics` names them (a run of no sample: from the series)
+    names = (*METRIC_NAMES, *(f"peak_torque_j{i + 1}" for i in range(n)))
+    computed: dict[str, float | bool] = {name: float(columns[name][0]) for name in names}
+    computed["diverged"] = bool(columns["diverged"][0])
     relaxed = np.flatnonzero(stage[:kept] >= RELAXED)
     if len(relaxed):
         stats["relaxed_steps"] = relaxed.tolist()
@@ -207,7 +213,9 @@ def simulate_fast(
     P = robot.position_rows  # the run records the positions, and a pose task's orientation error
     series = (t[:kept], q[:kept], qd[:kept], qdd[:kept], tau[:kept], x[:kept, :P], x_d[:kept, :P])
     rotation = orientation[:kept] if robot.pose else None
-    return Run(robot, task, origin, scheme.ts, *series, diverged, dict(stats), scheme, rotation)
+    run = Run(robot, task, origin, scheme.ts, *series, diverged, dict(stats), scheme, rotation)
+    run.computed = computed if kept else None
+    return run
 
 
 def _window_stats(out: Array) -> dict[str, Array]:
@@ -219,6 +227,20 @@ def _window_stats(out: Array) -> dict[str, Array]:
             "preview_min": np.where(kept > 0, out[:, PREVIEW_MIN], np.nan),
             "preview_max": np.where(kept > 0, out[:, PREVIEW_MAX], np.nan),
         }
+
+
+def metric_columns(out: Array, n: int, bounded: bool) -> dict[str, np.ndarray]:
+    """The named columns of the kernels' metric rows (one row per rollout): the metrics of
+    `mintorque.metrics`, `diverged`, `samples`, the window's statistics and (bounded) `relaxed_steps`."""
+    columns: dict[str, np.ndarray] = {name: out[:, i] for i, name in enumerate(METRIC_NAMES)}
+    for i in range(n):
+        columns[f"peak_torque_j{i + 1}"] = out[:, N_SCALAR_METRICS + i]
+    columns["diverged"] = out[:, DIVERGED] > 0
+    columns["samples"] = out[:, SAMPLES].astype(np.int64)
+    columns.update(_window_stats(out))
+    if bounded:
+        columns["relaxed_steps"] = out[:, rollout.RELAXED_STEPS].astype(np.int64)
+    return columns
 
 
 def _start_kinematics(robot: Robot, q0: Array) -> tuple[Array, Array]:

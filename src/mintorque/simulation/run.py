@@ -91,13 +91,19 @@ class Run:
     extra: dict[str, object] = field(default_factory=dict)
     scheme: Scheme | None = None
     orientation_error: Array | None = None
+    #: the metrics as the engine accumulated them while it ran (the compiled rollout's, equal to
+    #: `compute_metrics` of the series to round-off, tested); None: computed from the series
+    computed: dict[str, float | bool] | None = None
 
     @property
     def samples(self) -> int:
         return len(self.t)
 
     def metrics(self) -> dict[str, float | bool]:
-        """The metrics of the run (see :mod:`mintorque.metrics`)."""
+        """The metrics of the run (see :mod:`mintorque.metrics`): those its engine accumulated,
+        or computed from its series."""
+        if self.computed is not None:
+            return dict(self.computed)
         limits = joint_limits(self.robot)
         series = (self.tau, self.qd, self.x, self.x_d)
         return compute_metrics(*series, self.ts, self.diverged, self.q, limits, self.orientation_error)
