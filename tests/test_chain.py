@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from mintorque import Scheme, TaskReference
 from mintorque.experiment import build, parse_config
 from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast, supports
-from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms
+from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms_entry
 from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.urdf import load_urdf, panda, panda_urdf_path
@@ -72,7 +72,8 @@ def _terms(arm: PinocchioArm, q: np.ndarray, qd: np.ndarray, rolled: bool = Fals
         "x": np.empty(m),
     }
     scratch = np.full((n, SCRATCH_COLUMNS), np.nan)  # nothing may be read before it is written
-    chain_terms(q, qd, chain_record(arm), TERMS.record(**out), scratch, np.zeros(n) if rolled else (0.0,) * n)
+    record, ntok = chain_record(arm), np.zeros(n) if rolled else (0.0,) * n
+    chain_terms_entry(q, qd, record, TERMS.record(**out), scratch, ntok)
     return out
 
 
@@ -265,8 +266,12 @@ def test_packed_records_are_the_same_types(name: str) -> None:
     for a, b in zip(unpacked, record, strict=True):
         np.testing.assert_array_equal(a, b)
     size = step.WORKSPACE.size(**step.workspace_sizes(record, robot.n, 1))
-    views = step.workspace_in(np.zeros(size), record, robot.n, 1)
-    ws = step.make_workspace(record, robot.n, 1)
+
+    @numba.njit  # the kernels have no entry from Python
+    def both(buf: np.ndarray, arm: tuple, n: int, N: int) -> tuple:
+        return step.workspace_in(buf, arm, n, N), step.make_workspace(arm, n, N)
+
+    views, ws = both(np.zeros(size), record, robot.n, 1)
     assert numba.typeof(views) == numba.typeof(ws)
 
     def shapes(record: tuple) -> list:

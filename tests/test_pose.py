@@ -17,7 +17,7 @@ from mintorque import Scheme, TaskReference
 from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.experiment import build, load, parse_config
 from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast
-from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms, exp3, log3, task_error
+from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms_entry, exp3, log3, task_error
 from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import POSE_AXES, PinocchioArm
 from mintorque.robots.urdf import PANDA_Q0_DEG, load_urdf, panda, panda_urdf_path
@@ -60,7 +60,7 @@ def _compiled(
     out.update(J=np.empty((m, n)), h=np.empty(m), x=np.empty(m))
     scratch = np.full((n, SCRATCH_COLUMNS), np.nan)
     record = chain_record(arm)
-    chain_terms(q, qd, record, TERMS.record(**out), scratch, np.zeros(n) if rolled else (0.0,) * n)
+    chain_terms_entry(q, qd, record, TERMS.record(**out), scratch, np.zeros(n) if rolled else (0.0,) * n)
     if x_d is not None:
         out["e"] = np.empty(m)
         task_error(record, np.asarray(x_d, dtype=float), out["x"], out["e"], scratch)

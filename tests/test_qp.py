@@ -13,6 +13,7 @@ from numba import njit
 from proxsuite import proxqp
 from scipy.optimize import linprog
 
+from mintorque.fast import qp
 from mintorque.fast.qp import (
     FAILED,
     INFEASIBLE,
@@ -22,9 +23,19 @@ from mintorque.fast.qp import (
     SOLVED,
     TOL,
     QPProblem,
-    qp_workspace,
-    solve_qp,
 )
+
+
+# the kernels have no entry from Python: these are theirs
+@njit
+def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):  # type: ignore[no-untyped-def]
+    return qp.solve_qp(problem, nz, me, mi, work, z, tol, max_iter)
+
+
+@njit
+def qp_workspace(nz_max, me_max, mi_max):  # type: ignore[no-untyped-def]
+    return qp.qp_workspace(nz_max, me_max, mi_max)
+
 
 NZ_MAX, ME_MAX, MI_MAX = 32, 24, 64
 PROX_SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED

@@ -26,6 +26,12 @@ from numba.core import caching, types
 #: IEEE results but for reciprocals, fused multiply-adds and the sign of zero
 OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "fastmath": {"arcp", "contract", "nsz"}}
 
+#: what a kernel called only from other kernels is compiled without: the entry points from Python
+#: (a CPython wrapper that unboxes every argument and boxes the result, and a C callback). For an
+#: argument or result of a record of tens of arrays (the workspace) the wrapper alone costs about
+#: as much compile time as the kernel; it is built for every compiled signature, called or not.
+INTERNAL: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+
 PACKAGE = Path(__file__).resolve().parent
 #: how a module declares that it compiles code: it imports this module's decorator
 MARKER = b"from mintorque.compiled import"
@@ -88,13 +94,14 @@ def _unliteral(dispatcher: Any) -> Any:
     return dispatcher
 
 
-def kernel(function: Callable[..., Any] | None = None, /, **options: Any) -> Any:
+def kernel(function: Callable[..., Any] | None = None, /, *, internal: bool = False, **options: Any) -> Any:
     """`numba.njit` with `OPTIONS` (and any overrides), `@kernel` or `@kernel(inline="always")`,
     compiled once for each set of argument types whatever literals a caller passes. A compile-time
     constant that pays for itself (the joint count n, whose loops are unrolled) is passed as a type:
-    a tuple of n values (`ntok`)."""
+    a tuple of n values (`ntok`). `internal`: called only from kernels, never from Python (no
+    entry points, `INTERNAL`)."""
     if function is None:
-        return lambda f: kernel(f, **options)
-    merged = {**OPTIONS, **options}
+        return lambda f: kernel(f, internal=internal, **options)
+    merged = {**OPTIONS, **(INTERNAL if internal else {}), **options}
     dispatcher = njit(**merged)(function)
     return dispatcher if merged.get("inline", "never") == "always" else _unliteral(dispatcher)

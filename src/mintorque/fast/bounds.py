@@ -78,7 +78,7 @@ CLOSED_FORM, QP, RELAXED, RELAXED_BOUNDS, FAILED = 0, 1, 2, 3, -1
 QP_TOL = 1e-12
 
 
-@kernel(fastmath=False)
+@kernel(internal=True, fastmath=False)
 def bound_workspace(n, m, N):
     """A `BoundWork` for an n-joint arm, an m-dimensional task and N previewed steps."""
     nz, mz = (N + 1) * n, (N + 1) * m
@@ -117,7 +117,7 @@ def bounded_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
     return CLOSED_FORM
 
 
-@kernel(fastmath=False)
+@kernel(internal=True, fastmath=False)
 def _bounded_qp(limits, qd, ws, bw, nz, mz):
     """Stages 2–4 of a step whose closed-form answer violates a bound (`bounded_step`)."""
     M, S, g, Q, r, A, b = ws.now.M, ws.now.S, ws.now.g, ws.Q, ws.r, ws.A, ws.b
@@ -182,7 +182,7 @@ def _bounded_qp(limits, qd, ws, bw, nz, mz):
     return stage
 
 
-@kernel(fastmath=False)
+@kernel(internal=True, fastmath=False)
 def _relax_bounds(bw, nz, nt, nb):
     """Stage 4 over (z, σ), on the bounded step's workspace: H gains ρ_σ I for the slacks σ, the nt
     torque rows are kept, and each of the nb box rows becomes q̈_b + σ_b ≥ lo_b and q̈_b − σ_b ≤ hi_b."""

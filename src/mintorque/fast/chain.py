@@ -75,12 +75,12 @@ MASS, MOMENT, INERTIA, B11, MOMENTUM = 36, 37, 40, 49, 58
 SCRATCH_COLUMNS = 61
 
 
-@kernel
+@kernel(internal=True)
 def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@kernel
+@kernel(internal=True)
 def _mm(A, B):
     """The product of two 3 × 3 matrices held as row-major 9-tuples."""
     return (
@@ -96,7 +96,7 @@ def _mm(A, B):
     )
 
 
-@kernel
+@kernel(internal=True)
 def _mv(A, v0, v1, v2):
     """A v, A a row-major 9-tuple."""
     return (
@@ -106,13 +106,13 @@ def _mv(A, v0, v1, v2):
     )
 
 
-@kernel
+@kernel(internal=True)
 def _mat3(A):
     """A 3 × 3 array as a row-major 9-tuple."""
     return (A[0, 0], A[0, 1], A[0, 2], A[1, 0], A[1, 1], A[1, 2], A[2, 0], A[2, 1], A[2, 2])
 
 
-@kernel
+@kernel(internal=True)
 def _row9(W, k, c):
     """W[k, c : c + 9] as a 9-tuple (a 3 × 3 matrix, row-major)."""
     return (
@@ -191,7 +191,7 @@ def exp3(w0, w1, w2):
     )
 
 
-@kernel
+@kernel(internal=True)
 def _frame_rotation(arm, W):
     """The task frame's rotation in the world, R_f R_l (R_f its joint's, from the scratch W)."""
     Rl = _mat3(arm.frame_rot)
@@ -214,7 +214,7 @@ def task_error(arm, xr, x, err, W):
         err[3], err[4], err[5] = log3(_mm(D, Rt))  # log(R_d Rᵀ)
 
 
-@kernel
+@kernel(internal=True)
 def chain_terms(q, qd, arm, out, scratch, ntok):
     """Fill the `Terms` out, M(q), S(q, q̇), g(q), J(q), h(q, q̇) and x = f(q), of a `Chain`.
 
@@ -234,6 +234,12 @@ def chain_terms(q, qd, arm, out, scratch, ntok):
                 W[p, c] += W[k, c]
     _pairs(arm, M, S, g, W, n)
     _task_point(arm, J, h, x, W, n)
+
+
+@kernel
+def chain_terms_entry(q, qd, arm, out, scratch, ntok):
+    """`chain_terms` called from Python (the kernels call `chain_terms`, which has no entry from Python)."""
+    chain_terms(q, qd, arm, out, scratch, ntok)
 
 
 @kernel(inline="always")  # part of the loop over the joints, unrolled with it
@@ -354,7 +360,7 @@ def _body_inertia(arm, W, k):
             W[k, B11 + 3 * r + c] = 0.5 * v
 
 
-@kernel
+@kernel(internal=True)
 def _pairs(arm, M, S, g, W, n):
     """M, S and g from the composites: each joint i with its ancestors j (see the module)."""
     parent, g0 = arm.parent, arm.grav
@@ -414,7 +420,7 @@ def _pairs(arm, M, S, g, W, n):
             j = parent[j]
 
 
-@kernel
+@kernel(internal=True)
 def _task_point(arm, J, h, x, W, n):
     """x = f(q), J and h = J̇ q̇ of the task point, on the task's axes (of the 6-vectors
     (linear; angular): for a pose, x's angular rows are log R, J's ω, h's α)."""

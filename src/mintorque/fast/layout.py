@@ -24,7 +24,7 @@ from typing import Any, Union
 import numpy as np
 from numba import njit
 
-from mintorque.compiled import OPTIONS
+from mintorque.compiled import INTERNAL, OPTIONS
 
 Shape = tuple[str | int, ...]
 Spec = Union[Shape, tuple[Shape, str], "Layout"]
@@ -64,7 +64,8 @@ class Layout:
                 scope[f"_views_{field}"] = shape.views
         self.source = self._source()
         exec(compile(self.source, f"<layout {name}>", "exec"), scope)
-        options = {k: v for k, v in OPTIONS.items() if k != "cache"}  # compiled into their callers' caches
+        # compiled into their callers' caches, and called only from kernels
+        options = {**{k: v for k, v in OPTIONS.items() if k != "cache"}, **INTERNAL}
         self.allocate: Any = njit(**options)(scope["allocate"])
         self.views: Any = njit(**options)(scope["views"])
         self.row: Any = njit(**options)(scope["row"])

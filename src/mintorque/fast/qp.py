@@ -129,12 +129,16 @@ QPProblem = namedtuple("QPProblem", ["Q", "r", "A", "b", "C", "lo", "hi"])
 #: the package's kernel options; solve_qp is compiled without the runtime's reference counting
 #: (`_nrt=False`, the option Numba gives its own allocation-free helpers): it cannot allocate, and
 #: takes its two dozen arrays without counting references to them, which cost about 0.5 µs a call (a
-#: third of a solve on 14 variables, most of one on 3); the helpers are inlined into it
+#: third of a solve on 14 variables, most of one on 3). The steps of the method that read the
+#: problem and the workspace records are inlined into it; the small array helpers (the factor and
+#: its updates) are compiled once and called: as fast (4.1 µs a solve on 14 variables either way)
+#: and 5 s less to compile, Numba's inlining of the same helper into each caller costing more than
+#: typing it
 INLINE: dict = {"inline": "always"}
 NO_NRT: dict = {"_nrt": False}
 
 
-@kernel
+@kernel(internal=True)
 def qp_workspace(nz_max, me_max, mi_max):
     """The scratch of problems with nz ≤ nz_max variables, me ≤ me_max equality rows and
     mi ≤ mi_max two-sided rows (the only allocation: `solve_qp` allocates nothing)."""
@@ -159,7 +163,7 @@ def qp_workspace(nz_max, me_max, mi_max):
     )
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _cholesky(Q, nz, L):
     """L Lᵀ = (Q + Qᵀ)/2 on the leading nz × nz block, L lower triangular (two rows at a time);
     False when not positive definite."""
@@ -194,7 +198,7 @@ def _cholesky(Q, nz, L):
     return True
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _inverse(L, nz, Jt):
     """Jt = L⁻¹ (lower triangular, by rows from L Jt = I), i.e. J = L⁻ᵀ stored by columns."""
     for i in range(nz):
@@ -211,7 +215,7 @@ def _inverse(L, nz, Jt):
             Ji[j] *= inv
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _transpose_times(Jt, v, nz, out):
     """out = Jᵀ v (Jt holds J's columns as rows)."""
     for j in range(nz):
@@ -222,7 +226,7 @@ def _transpose_times(Jt, v, nz, out):
         out[j] = s
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _project(Jt, nv, nz, q, d):
     """d = Jᵀn⁺; returns ‖d‖² and ‖d₂‖² (d₂ = d[q:])."""
     _transpose_times(Jt, nv, nz, d)
@@ -235,7 +239,7 @@ def _project(Jt, nv, nz, q, d):
     return dd, d2
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _directions(Jt, R, nv, nz, q, d, step, dual):
     """d = Jᵀn⁺, the primal direction step = J₂ d₂, the dual direction dual = R⁻¹ d₁; returns
     ‖d‖² and ‖d₂‖²."""
@@ -255,7 +259,7 @@ def _directions(Jt, R, nv, nz, q, d, step, dual):
     return dd, d2
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _add(Jt, R, d, nz, q, d2, w):
     """Append the constraint of d = Jᵀn⁺ (‖d₂‖² = d2 > 0) as the (q+1)-th active one: the
     Householder reflection H = I − τ v vᵀ with H d₂ = (ρ, 0, …, 0), applied to J₂ (w: scratch)."""
@@ -282,7 +286,7 @@ def _add(Jt, R, d, nz, q, d2, w):
     R[q, q] = rho
 
 
-@kernel(**INLINE)
+@kernel(internal=True)
 def _drop(Jt, R, nz, q, k, u, active, wnorm, isactive):
     """Remove the k-th of the q active constraints: R's column k out, Givens rotations of rows
     j, j + 1 (and of J's columns j, j + 1) bring the Hessenberg rest back to triangular form."""
@@ -498,7 +502,7 @@ def _towards(problem, p, nz, q, qe, work, z, iterations, max_iter):
         q -= 1
 
 
-@kernel(**NO_NRT)
+@kernel(internal=True, **NO_NRT)
 def solve_qp(problem, nz, me, mi, work, z, tol, max_iter):
     """z[:nz] ← the minimiser of ½ zᵀQz + rᵀz subject to A z = b, lo ≤ C z ≤ hi (a `QPProblem`), on
     the leading blocks Q[:nz, :nz], r[:nz], A[:me, :nz], b[:me], C[:mi, :nz], lo[:mi], hi[:mi] (the

@@ -180,7 +180,7 @@ def _scratch_shape(arm, n):
     return None
 
 
-@kernel
+@kernel(internal=True)
 def make_workspace(arm, n, N):
     """A new `Workspace` of an n-joint arm record and N previewed steps, each field its own array."""
     m = task_size(arm)
@@ -188,7 +188,7 @@ def make_workspace(arm, n, N):
     return allocate_workspace(n, m, (N + 1) * n, (N + 1) * m, max(N, 1), sr, sc)
 
 
-@kernel
+@kernel(internal=True)
 def workspace_in(buf, arm, n, N):
     """The `Workspace` of an n-joint arm record and N previewed steps as views of one zeroed float
     array of `workspace_size` floats (the call from Python: one argument instead of forty)."""
@@ -211,13 +211,13 @@ def workspace_sizes(arm: Planar | Chain, n: int, N: int) -> dict[str, int]:
     return {"n": n, "m": m, "nz": (N + 1) * n, "mz": (N + 1) * m, "np": max(N, 1), "sr": sr, "sc": sc}
 
 
-@kernel
+@kernel(internal=True)
 def evaluate_terms(q, qd, arm, ws, ntok):
     """The terms at (q, q̇) into the workspace's `now`."""
     terms(q, qd, arm, ws.now, ws.scratch, ntok)
 
 
-@kernel(_nrt=False)
+@kernel(internal=True, _nrt=False)
 def control_step(q, qd, T, gains, arm, ws, ntok):
     """One step of a scheme (`Gains`) on an arm record: fill the workspace's q̈_k (qdd) and real τ_k
     (tau) from its reference; False if the solve failed.
@@ -299,7 +299,7 @@ def control_step(q, qd, T, gains, arm, ws, ntok):
     return True
 
 
-@kernel
+@kernel(internal=True)
 def objective_torque(gains, ws, ntok):
     """‖τ − (1 − γ) g‖²_W at the state of the last `control_step` (its τ, M and g in the workspace):
     W = I, M⁻¹, M⁻² or W_B = diag(wb)², γ = `gains.gobj` (0 when gravity is compensated: τ − g); uses
@@ -323,7 +323,7 @@ def objective_torque(gains, ws, ntok):
     return s
 
 
-@kernel
+@kernel(internal=True)
 def _packed_step(q, qd, refs, T, gains, arm, buf, ntok):
     n = len(ntok)
     g = gains_views(gains, n)

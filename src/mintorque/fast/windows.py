@@ -103,7 +103,7 @@ def _changing(window, k, p, q, qd, task, gains, arm, ws, ntok):
     return lookahead_window(window, k, p, q, qd, task, gains, arm, ntok)
 
 
-@kernel
+@kernel(internal=True)
 def window_policy(window, q, qd, t, task, arm, ws, ntok):
     """p_k = `network_window`(φ_k), φ_k as in `mintorque.schemes.window`, at t_k = t:
 
@@ -175,7 +175,7 @@ def policy_loop(window, Q, QD, T, task, arm, ntok):
     return total
 
 
-@kernel
+@kernel(internal=True)
 def lookahead_window(window, k, p, q, qd, task, gains, arm, ntok):
     """p_k by look-ahead: from (q_k, q̇_k), the closed loop on the model run on with each candidate
     fixed window c (the current p first, then `choices`) for the samples k … k + horizon − 1
