@@ -106,3 +106,40 @@ def test_bounded_scheme_rejects_bad_limits() -> None:
         PlanarArm.uniform(3, torque_limits=(1.0, -1.0, 1.0))
     with pytest.raises(ConfigError, match="no torque, velocity or position limits"):
         BoundedScheme.of(Scheme("MBP"), PlanarArm.uniform(3))
+
+
+def test_the_bounded_lq_problem_is_solved_to_its_conditions() -> None:
+    """`BoundedLQ` through `QPSolvers`: with the bounds inactive the closed form of the same LQ
+    problem; with them active, the task and every bound hold, and the cost is no higher than at
+    any feasible point near the solution; an infeasible task relaxed keeps its bounds."""
+    from mintorque.schemes.lq import BoundedLQ, LQProblem, QPSettings, QPSolvers, solve
+
+    rng = np.random.default_rng(4)
+    nz, me = 6, 2
+    G = rng.normal(size=(nz, nz))
+    H, g = G @ G.T + np.eye(nz), rng.normal(size=nz)
+    A, b = rng.normal(size=(me, nz)), rng.normal(size=me)
+    free = solve(LQProblem(H, g, A, b))
+    solvers, settings = QPSolvers(), QPSettings("test")
+    wide = BoundedLQ(H, g, A, b, np.eye(nz), -np.full(nz, 1e3), np.full(nz, 1e3))
+    z, _ = solvers.solve(wide, settings)
+    np.testing.assert_allclose(z, free, atol=1e-7)
+    limit = 0.5 * np.abs(free).max()  # the closed form leaves these bounds
+    tight = BoundedLQ(H, g, A, b, np.eye(nz), -np.full(nz, limit), np.full(nz, limit))
+    solution = solvers.solve(tight, settings)
+    assert solution is not None
+    z = solution[0]
+    assert tight.residual(z) < 1e-8 and tight.violation(z) < 1e-8
+    assert tight.violation(free) > 0.1
+    cost = 0.5 * z @ H @ z + g @ z
+    null = np.linalg.svd(A)[2][me:].T  # moves that keep A z = b
+    for _ in range(50):
+        trial = z + null @ rng.normal(scale=1e-3, size=nz - me)
+        if tight.violation(trial) == 0.0:
+            assert 0.5 * trial @ H @ trial + g @ trial >= cost - 1e-12
+    impossible = BoundedLQ(H, g, A, 1e3 * b, np.eye(nz), -np.full(nz, limit), np.full(nz, limit))
+    assert solvers.solve(impossible, settings) is None
+    relaxed = impossible.relaxed()
+    assert relaxed.A.shape == (0, nz)
+    solution = solvers.solve(relaxed, QPSettings("relaxed", eps_rel=1e-10, max_iter=10_000))
+    assert solution is not None and relaxed.violation(solution[0]) < 1e-8

@@ -22,8 +22,8 @@ from numba.extending import overload
 from mintorque.compiled import kernel
 from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
 from mintorque.robots.limits import Limits
-from mintorque.schemes.bounded import SLACK_WEIGHT
 from mintorque.schemes.limits import acceleration_bounds
+from mintorque.schemes.lq import SLACK_WEIGHT
 
 #: the arm's limits kept each step (the fields of `mintorque.robots.limits.Limits`, ±inf where none)
 Bounds = namedtuple("Bounds", ["lower", "upper", "velocity", "torque", "braking"])

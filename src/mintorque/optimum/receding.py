@@ -89,6 +89,7 @@ from mintorque.exceptions import ConfigError
 from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm
 from mintorque.robots.base import Array, Robot
+from mintorque.schemes.lq import QP_EPS, BoundedLQ, QPSettings, QPSolvers
 from mintorque.schemes.objectives import Weighting
 from mintorque.schemes.receding import RECEDING, RecedingHorizon
 from mintorque.schemes.scheme import Scheme, Step
@@ -98,12 +99,13 @@ from mintorque.simulation.run import Origin, Run
 from mintorque.tasks.base import Task
 from mintorque.tasks.reference import TaskReference
 
-#: accuracy asked of ProxSuite
-QP_EPS = 1e-10
+#: how the bounded problems are solved: the SQP step with the linearised torque bounds (from no
+#: guess), and the step of the plan within the torque limits, tracking or with its task relaxed
+SQP_STEP = QPSettings("sqp step", eps_rel=0.0, max_iter=10_000)
+TRACKING = QPSettings("tracking", eps_rel=0.0, guess="equality")
+RELAXED = QPSettings("relaxed", eps_rel=QP_EPS, max_iter=10_000, guess="equality")
 #: a globalised step's sufficient decrease (Armijo) and its shortest trial
 ARMIJO, MIN_STEP = 1e-4, 1e-6
-#: weight of a relaxed task constraint, relative to the largest entry of M
-SLACK_WEIGHT = 1e4
 #: the weight ω_j of a knot past the run's end (small, not zero: J_R stays invertible)
 OUTSIDE_WEIGHT = 1e-6
 
@@ -180,7 +182,7 @@ class HorizonProblem:
         self.n, self.m, self.H = robot.n, robot.m, controller.knots
         if self.m >= self.n and controller.rest:
             raise ConfigError("control.terminal: 'rest' needs a redundant arm (more joints than task rows)")
-        self._qps: dict[tuple[int, int], Any] = {}
+        self._solvers = QPSolvers()
         self.function = self._build()
 
     def _build(self) -> ca.Function:
@@ -314,25 +316,12 @@ class HorizonProblem:
         tau = lin.tau + lin.Jtau @ sol.delta
         if np.all(np.abs(tau) <= limits):
             return sol
-        from proxsuite import proxqp
-
-        nz, neq, nin = lin.JR.shape[1], lin.JC.shape[0], lin.Jtau.shape[0]
-        key = (neq, nin)
-        if key not in self._qps:
-            qp = proxqp.dense.QP(nz, neq, nin)
-            qp.settings.eps_abs = QP_EPS
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = 10_000
-            qp.settings.verbose = False
-            qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-            self._qps[key] = qp
-        qp = self._qps[key]
         Hq, g = lin.JR.T @ lin.JR, lin.JR.T @ lin.R
-        qp.init(Hq, g, lin.JC, -lin.C, lin.Jtau, -limits - lin.tau, limits - lin.tau)
-        qp.solve()
-        if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+        problem = BoundedLQ(Hq, g, lin.JC, -lin.C, lin.Jtau, -limits - lin.tau, limits - lin.tau)
+        solution = self._solvers.solve(problem, SQP_STEP)
+        if solution is None:
             return sol  # the linearised bounds cannot hold with the task: keep the task
-        return QPSolution(np.array(qp.results.x), np.array(qp.results.y), True)
+        return QPSolution(*solution, True)
 
     def solve(
         self, U: Array, q0: Array, qd0: Array, t_s: float, iterations: int, globalize: bool = False
@@ -444,25 +433,12 @@ class RecedingController:
     def _bounded(self, M: Array, J: Array, b: Array, n_k: Array, u: Array, limits: Array) -> RecedingStep:
         """min ½ (q̈ − u)ᵀ M (q̈ − u) s.t. J q̈ = b, |M q̈ + n| ≤ τmax; relaxed (½ ρ ‖J q̈ − b‖²
         instead of J q̈ = b) when infeasible."""
-        from proxsuite import proxqp
-
-        n = len(u)
-        lo, hi = -limits - n_k, limits - n_k
-        for relaxed in (False, True):
-            if relaxed:
-                rho = SLACK_WEIGHT * max(1.0, float(np.abs(M).max()))
-                H, g = M + rho * J.T @ J, -M @ u - rho * J.T @ b
-                qp = proxqp.dense.QP(n, 0, n)
-                qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = QP_EPS, QP_EPS, False
-                qp.settings.max_iter = 10_000
-                qp.init(H, g, np.zeros((0, n)), np.zeros(0), M, lo, hi)
-            else:
-                qp = proxqp.dense.QP(n, len(b), n)
-                qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = QP_EPS, 0.0, False
-                qp.init(M, -M @ u, J, b, M, lo, hi)
-            qp.solve()
-            if qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED:
-                qdd = np.array(qp.results.x)
+        problem = BoundedLQ(M, -M @ u, J, b, M, -limits - n_k, limits - n_k)
+        solvers = QPSolvers()  # new solvers at each call, started from ProxSuite's own guess
+        for relaxed, settings in ((False, TRACKING), (True, RELAXED)):
+            solution = solvers.solve(problem.relaxed() if relaxed else problem, settings)
+            if solution is not None:
+                qdd = solution[0]
                 return RecedingStep(qdd, M @ qdd + n_k, relaxed)
         raise np.linalg.LinAlgError("the torque limits cannot hold at this state")
 

@@ -27,7 +27,6 @@ same four stages with their own dense QP (`mintorque.fast.qp`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -35,15 +34,17 @@ from mintorque.exceptions import ConfigError
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import Limits, joint_limits
 from mintorque.schemes.limits import acceleration_bounds
-from mintorque.schemes.lq import solve
+from mintorque.schemes.lq import QP_EPS, SLACK_WEIGHT, BoundedLQ, QPSettings, QPSolvers, solve
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.tasks.reference import TaskReference
 
-#: weight ρ of the task slack, relative to the largest entry of Q (and of the bound slack,
-#: relative to the largest entry of the relaxed Hessian)
-SLACK_WEIGHT = 1e4
-#: accuracy asked of ProxSuite
-QP_EPS = 1e-10
+#: how each stage's problem is solved: the bounded QP hot-started from the last one solved, the
+#: relaxed ones too, on residuals relative to their large slack weights
+SETTINGS = {
+    "qp": QPSettings("qp", eps_rel=0.0, max_iter=1_000, warm=True),
+    "relaxed": QPSettings("relaxed", eps_rel=QP_EPS, max_iter=10_000, warm=True),
+    "relaxed bounds": QPSettings("relaxed bounds", eps_rel=QP_EPS, max_iter=10_000, warm=True),
+}
 #: the stages of a bounded step, in the order they are tried
 STAGES = ("closed form", "qp", "relaxed", "relaxed bounds")
 
@@ -66,7 +67,7 @@ class BoundedScheme:
 
     scheme: Scheme
     limits: Limits
-    _qps: dict[tuple[str, int, int, int], Any] = field(default_factory=dict, init=False, repr=False)
+    _solvers: QPSolvers = field(default_factory=QPSolvers, init=False, repr=False)
 
     def __post_init__(self) -> None:
         lim = self.limits
@@ -85,36 +86,6 @@ class BoundedScheme:
     @property
     def horizon(self) -> float:
         return self.scheme.horizon
-
-    def _qp(self, kind: str, nz: int, n_eq: int, n_in: int) -> Any:
-        from proxsuite import proxqp
-
-        key = (kind, nz, n_eq, n_in)
-        if key not in self._qps:
-            qp = proxqp.dense.QP(nz, n_eq, n_in)
-            qp.settings.eps_abs = QP_EPS
-            # the relaxed problems carry the large slack weights: stop on residuals relative to them
-            qp.settings.eps_rel = 0.0 if kind == "qp" else QP_EPS
-            qp.settings.max_iter = 1_000 if kind == "qp" else 10_000
-            qp.settings.verbose = False
-            self._qps[key] = [qp, False]
-        return self._qps[key]
-
-    def _solve(self, kind: str, H: Array, g: Array, A: Array, b: Array, C: Array, l: Array, u: Array) -> Any:
-        from proxsuite import proxqp
-
-        entry = self._qp(kind, H.shape[0], A.shape[0], C.shape[0])
-        qp, warm = entry
-        if warm:  # hot start from the previous step's solution
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(H, g, A, b, C, l, u)
-        else:  # first use, or the previous attempt failed: its iterate is no start
-            qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-            qp.init(H, g, A, b, C, l, u)
-        qp.solve()
-        solved = qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
-        entry[1] = solved
-        return np.array(qp.results.x) if solved else None
 
     def bounds(self, q: Array, qd: Array) -> tuple[Array, Array]:
         """lo_k ≤ q̈_k ≤ hi_k of the velocity, position and viability limits (`schemes.limits`)."""
@@ -142,28 +113,30 @@ class BoundedScheme:
         C[len(torque) + np.arange(len(box)), box] = 1.0
         l = np.concatenate((-lim.torque[torque] - n_k[torque], lo[box]))
         u = np.concatenate((lim.torque[torque] - n_k[torque], hi[box]))
-        x = self._solve("qp", problem.Q, problem.r, problem.A, problem.b, C, l, u)
+        bounded = BoundedLQ(problem.Q, problem.r, problem.A, problem.b, C, l, u)
+        x = self._solve("qp", bounded)
         if x is not None:
             return BoundedStep(x[:n], M @ x[:n] + n_k, "qp")
         # relaxed: s = b − A z eliminated, ½ ρ ‖A z − b‖² added to the cost, the bounds kept
-        rho = SLACK_WEIGHT * max(1.0, float(np.abs(problem.Q).max()))
-        H = problem.Q + rho * problem.A.T @ problem.A
-        g = problem.r - rho * problem.A.T @ problem.b
-        none = np.zeros((0, nz))
-        x = self._solve("relaxed", H, g, none, np.zeros(0), C, l, u)
+        relaxed = bounded.relaxed()
+        x = self._solve("relaxed", relaxed)
         stage = "relaxed"
         if x is None:
-            x = self._relax_bounds(H, g, C[: len(torque)], l[: len(torque)], u[: len(torque)], box, lo, hi)
+            x = self._relax_bounds(relaxed, len(torque), box, lo, hi)
             stage = "relaxed bounds"
         z = x[:nz]
         qdd = z[:n]
-        return BoundedStep(qdd, M @ qdd + n_k, stage, float(np.linalg.norm(problem.b - problem.A @ z)))
+        return BoundedStep(qdd, M @ qdd + n_k, stage, bounded.residual(z))
 
-    def _relax_bounds(
-        self, H: Array, g: Array, C: Array, l: Array, u: Array, box: np.ndarray, lo: Array, hi: Array
-    ) -> Array:
-        """Stage 4: over (z, σ), the relaxed cost + ½ ρ_σ ‖σ‖² with the torque rows C kept and
-        q̈_b + σ ≥ lo_b, q̈_b − σ ≤ hi_b for the bounded joints b."""
+    def _solve(self, stage: str, problem: BoundedLQ) -> Array | None:
+        solution = self._solvers.solve(problem, SETTINGS[stage])
+        return None if solution is None else solution[0]
+
+    def _relax_bounds(self, relaxed: BoundedLQ, torques: int, box: np.ndarray, lo: Array, hi: Array) -> Array:
+        """Stage 4: over (z, σ), the relaxed cost + ½ ρ_σ ‖σ‖² with the torque rows (the first
+        `torques` of C) kept and q̈_b + σ ≥ lo_b, q̈_b − σ ≤ hi_b for the bounded joints b."""
+        H, g = relaxed.H, relaxed.g
+        C, l, u = relaxed.C[:torques], relaxed.l[:torques], relaxed.u[:torques]
         nz, nb = H.shape[0], len(box)
         rho = SLACK_WEIGHT * max(1.0, float(np.abs(H).max()))
         H2 = np.zeros((nz + nb, nz + nb))
@@ -179,7 +152,8 @@ class BoundedScheme:
         inf = np.full(nb, np.inf)
         low = np.concatenate((l, lo[box], -inf))
         high = np.concatenate((u, inf, hi[box]))
-        x = self._solve("relaxed bounds", H2, g2, np.zeros((0, nz + nb)), np.zeros(0), rows, low, high)
+        none = np.zeros((0, nz + nb))
+        x = self._solve("relaxed bounds", BoundedLQ(H2, g2, none, np.zeros(0), rows, low, high))
         if x is None:
             raise np.linalg.LinAlgError("the bounded QP with relaxed bounds was not solved")
         return x
