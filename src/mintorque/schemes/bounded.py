@@ -135,7 +135,7 @@ class BoundedScheme:
     def _relax_bounds(self, relaxed: BoundedLQ, torques: int, box: np.ndarray, lo: Array, hi: Array) -> Array:
         """Stage 4: over (z, σ), the relaxed cost + ½ ρ_σ ‖σ‖² with the torque rows (the first
         `torques` of C) kept and q̈_b + σ ≥ lo_b, q̈_b − σ ≤ hi_b for the bounded joints b."""
-        H, g = relaxed.H, relaxed.g
+        H, g = relaxed.Q, relaxed.r
         C, l, u = relaxed.C[:torques], relaxed.l[:torques], relaxed.u[:torques]
         nz, nb = H.shape[0], len(box)
         rho = SLACK_WEIGHT * max(1.0, float(np.abs(H).max()))

@@ -48,25 +48,22 @@ SLACK_WEIGHT = 1e4
 
 
 @dataclass(frozen=True)
-class BoundedLQ:
-    """min_z ½ zᵀ H z + gᵀ z   subject to   A z = b,   l ≤ C z ≤ u   (H ≻ 0; l, u may be ±inf)."""
+class BoundedLQ(LQProblem):
+    """The `LQProblem` with bounds: min_z ½ zᵀ Q z + rᵀ z subject to A z = b and l ≤ C z ≤ u
+    (l, u may be ±inf)."""
 
-    H: Array
-    g: Array
-    A: Array
-    b: Array
     C: Array
     l: Array
     u: Array
 
     def relaxed(self) -> BoundedLQ:
-        """The task A z = b moved into the cost, ½ ρ ‖A z − b‖² with ρ = SLACK_WEIGHT max(1, max |H|):
-        H + ρ AᵀA and g − ρ Aᵀb, the bounds kept, no equality rows."""
-        rho = SLACK_WEIGHT * max(1.0, float(np.abs(self.H).max()))
-        H = self.H + rho * self.A.T @ self.A
-        g = self.g - rho * self.A.T @ self.b
-        nz = self.H.shape[0]
-        return BoundedLQ(H, g, np.zeros((0, nz)), np.zeros(0), self.C, self.l, self.u)
+        """The task A z = b moved into the cost, ½ ρ ‖A z − b‖² with ρ = SLACK_WEIGHT max(1, max |Q|):
+        Q + ρ AᵀA and r − ρ Aᵀb, the bounds kept, no equality rows."""
+        rho = SLACK_WEIGHT * max(1.0, float(np.abs(self.Q).max()))
+        Q = self.Q + rho * self.A.T @ self.A
+        r = self.r - rho * self.A.T @ self.b
+        nz = self.Q.shape[0]
+        return BoundedLQ(Q, r, np.zeros((0, nz)), np.zeros(0), self.C, self.l, self.u)
 
     def residual(self, z: Array) -> float:
         """‖A z − b‖: how far z is from the task."""
@@ -104,7 +101,7 @@ class QPSolvers:
         from proxsuite import proxqp
 
         p = problem
-        key = (settings, p.H.shape[0], p.A.shape[0], p.C.shape[0])
+        key = (settings, p.Q.shape[0], p.A.shape[0], p.C.shape[0])
         if key not in self._qps:
             qp = proxqp.dense.QP(*key[1:])
             qp.settings.eps_abs = QP_EPS
@@ -117,11 +114,11 @@ class QPSolvers:
         qp, solved_before = entry
         if settings.warm and solved_before:
             qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.update(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
+            qp.update(p.Q, p.r, p.A, p.b, p.C, p.l, p.u)
         else:  # first use, or the previous attempt failed: its iterate is no start
             if settings.guess == "none":
                 qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-            qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u)
+            qp.init(p.Q, p.r, p.A, p.b, p.C, p.l, p.u)
         qp.solve()
         entry[1] = solved = qp.results.info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
         return (np.array(qp.results.x), np.array(qp.results.y)) if solved else None

@@ -9,6 +9,7 @@ read the same values sampled at t_k = k T_s (`sampled`).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 
@@ -76,3 +77,21 @@ class Task(ABC):
             f"task: the {self.name} path leaves the reachable workspace of the {robot.describe()} "
             f"at t = {t[first]:.4f} s of {self.duration:.4f} s, x = ({coords}) m"
         )
+
+
+class TimedTask(Task):
+    """A task that follows another's time law (`timing`: a profile along its path, or the position
+    task of a pose task): its duration T_f and peak acceleration are those of its timing."""
+
+    @property
+    @abstractmethod
+    def timing(self) -> Any:
+        """What times the motion: anything with a `duration` and an `accel`."""
+
+    @property
+    def duration(self) -> float:
+        return float(self.timing.duration)
+
+    @property
+    def accel(self) -> float:
+        return float(self.timing.accel)

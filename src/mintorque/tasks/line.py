@@ -19,7 +19,7 @@ import numpy as np
 from mintorque.compiled import kernel
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.robots.base import Array, Robot
-from mintorque.tasks.base import REACH_SAMPLES, Task
+from mintorque.tasks.base import REACH_SAMPLES, TimedTask
 from mintorque.tasks.reference import TaskReference
 
 #: the seed's paths: direction (1, 1)/√2, 1 m/s² per axis, and their lengths
@@ -83,18 +83,14 @@ class BangBang:
         return float(s), float(sd), float(sdd)
 
 
-class BangBangTask(Task):
+class BangBangTask(TimedTask):
     """A task timed by a bang-bang profile along its path: T_f and the peak s̈ are the profile's."""
 
     profile: BangBang
 
     @property
-    def duration(self) -> float:
-        return self.profile.duration
-
-    @property
-    def accel(self) -> float:
-        return self.profile.accel
+    def timing(self) -> BangBang:
+        return self.profile
 
 
 @dataclass(frozen=True)

@@ -31,12 +31,12 @@ from scipy.spatial.transform import Rotation
 from mintorque.exceptions import ConfigError
 from mintorque.input_limits import MAX_MAGNITUDE
 from mintorque.robots.base import Array, Robot
-from mintorque.tasks.base import Task
+from mintorque.tasks.base import Task, TimedTask
 from mintorque.tasks.waypoints import WaypointsTask
 
 
 @dataclass(frozen=True)
-class PoseTask(Task):
+class PoseTask(TimedTask):
     """The position task `position` (x0, its start, is a position) with the orientation held at
     the rotation vector `rotation` (r_d, rad, in the world frame), or, for waypoints, turning to
     exp(ρ_i) R_0 at waypoint i, ρ_i = `turns[i]` (rad, world axes; the module's equations)."""
@@ -96,12 +96,8 @@ class PoseTask(Task):
         return tuple(self.position.x0)
 
     @property
-    def duration(self) -> float:
-        return self.position.duration
-
-    @property
-    def accel(self) -> float:
-        return self.position.accel
+    def timing(self) -> Task:
+        return self.position
 
     def describe(self) -> str:
         if self.turns:
