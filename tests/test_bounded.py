@@ -22,7 +22,7 @@ def bounded_run(
     scheme = Scheme(method, damping=damping)
     bounded = BoundedScheme.of(scheme, arm)
     task = LineTask.seed(path, arm.f(Q0))
-    return simulate(arm, task, scheme, Q0, stepper=lambda q, qd, ref: bounded.step(arm, q, qd, ref))
+    return simulate(arm, task, scheme, Q0, controller=bounded.on(arm))
 
 
 @pytest.mark.slow  # a second or more

@@ -188,7 +188,7 @@ def test_compiled_bounded_run_equals_the_reference(method: str) -> None:
     scheme = Scheme(method, damping=10.0)
     fast = simulate_fast(arm, task, scheme, SEED, bounded=True)
     bounded = BoundedScheme.of(scheme, arm)
-    ref = simulate(arm, task, scheme, SEED, stepper=lambda q, qd, ref: bounded.step(arm, q, qd, ref))
+    ref = simulate(arm, task, scheme, SEED, controller=bounded.on(arm))
     assert fast.extra.get("relaxed_steps", []) == ref.extra.get("relaxed_steps", [])
     np.testing.assert_allclose(fast.q, ref.q, rtol=0, atol=1e-7)
     np.testing.assert_allclose(fast.tau, ref.tau, rtol=0, atol=1e-5)

@@ -350,9 +350,7 @@ def run_bench(repeat: int = 20, batch_size: int = 1000, pin_steps: int = 300) ->
     from mintorque.schemes.bounded import BoundedScheme
 
     bounded = BoundedScheme.of(scheme, limited)
-    bounded_run = simulate(
-        limited, task, scheme, q0, stepper=lambda q, qd, ref: bounded.step(limited, q, qd, ref)
-    )
+    bounded_run = simulate(limited, task, scheme, q0, controller=bounded.on(limited))
     picks = np.linspace(0, bounded_run.samples - 1, pin_steps).astype(int)
     bounded_states = [
         (bounded_run.q[k], bounded_run.qd[k], task.reference(bounded_run.t[k], scheme.horizon)) for k in picks

@@ -57,19 +57,10 @@ def _run(e: Experiment, progress: Callable[[int], None] | None, compiled: bool) 
         from mintorque.schemes.bounded import BoundedScheme
 
         bounded = BoundedScheme.of(e.scheme, e.robot)
-        run = simulate(
-            e.robot,
-            e.task,
-            e.scheme,
-            e.q0,
-            e.hold,
-            progress,
-            plant,
-            lambda q, qd, ref: bounded.step(e.robot, q, qd, ref),
-        )
+        run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, bounded.on(e.robot))
         return replace(run, origin=replace(run.origin, bounded=True))
-    stepper = CompiledStep(e.robot, e.scheme) if fast else None
-    return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, stepper)
+    controller = CompiledStep(e.robot, e.scheme) if fast else None
+    return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, controller)
 
 
 def _add_deviation(run: Run, ideal: Run) -> None:

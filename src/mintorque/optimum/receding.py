@@ -375,8 +375,9 @@ class RecedingStep(Step):
 
 @dataclass
 class RecedingController:
-    """The closed loop's stepper: called once per sample with (q, q̇, ref) in order (sample k at
-    t_k = k T_s), it re-plans every m samples and returns the corrected knot's q̈_k and τ_k."""
+    """The closed loop's controller (`mintorque.simulation.loop.Controller`): called once per
+    sample with (q, q̇, ref) in order (sample k at t_k = k T_s), it re-plans every m samples and
+    returns the corrected knot's q̈_k and τ_k."""
 
     robot: Robot
     task: Task
@@ -454,10 +455,10 @@ def simulate_receding(
 ) -> Run:
     """The closed loop of the receding-horizon `controller` on `robot` along `task` from rest at
     q0 (samples k = 0 … N plus `hold`), through `mintorque.simulation.loop.simulate` with a
-    `RecedingController` as its stepper. The run's origin is method "RH"; its `scheme` is the
+    `RecedingController` as its controller. The run's origin is method "RH"; its `scheme` is the
     instantaneous scheme of the same W, gains and compensation (`RecedingHorizon.scheme`), and
     its extra holds the solves, their time and the loop's wall time per sample."""
-    stepper = RecedingController(robot, task, controller, hold)
+    stepper = RecedingController(robot, task, controller, hold)  # the controller of the loop
     started = time.perf_counter()
     run = simulate(robot, task, stepper.scheme, q0, hold, progress, plant, stepper)
     elapsed = time.perf_counter() - started

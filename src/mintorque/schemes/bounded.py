@@ -26,6 +26,7 @@ same four stages with their own dense QP (`mintorque.fast.qp`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,6 +87,10 @@ class BoundedScheme:
     @property
     def horizon(self) -> float:
         return self.scheme.horizon
+
+    def on(self, robot: Robot) -> Callable[[Array, Array, TaskReference], BoundedStep]:
+        """The bounded step on `robot` as the closed loop calls it, (q, q̇, ref) → step."""
+        return lambda q, qd, ref: self.step(robot, q, qd, ref)
 
     def bounds(self, q: Array, qd: Array) -> tuple[Array, Array]:
         """lo_k ≤ q̈_k ≤ hi_k of the velocity, position and viability limits (`schemes.limits`)."""

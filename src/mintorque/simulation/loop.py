@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -32,6 +33,13 @@ DIVERGENCE_SPEED = 1e4
 def diverging(q: Array, qd: Array) -> bool:
     """Whether a run stops here as diverged: q or q̇ not finite, or ‖q̇‖ > DIVERGENCE_SPEED."""
     return not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.linalg.norm(qd) <= DIVERGENCE_SPEED)
+
+
+class Controller(Protocol):
+    """What chooses each sample's command, beside the `Plant` that applies it: the state
+    (q_k, q̇_k) and the task's reference at t_k give the `Step` (q̈_k, τ_k)."""
+
+    def __call__(self, q: Array, qd: Array, ref: TaskReference, /) -> Step: ...
 
 
 #: smallest σ_min(J)/σ_max(J) accepted at the start configuration
@@ -92,19 +100,20 @@ def simulate(
     hold: float = 0.0,
     progress: Callable[[int], None] | None = None,
     plant: Plant | None = None,
-    stepper: Callable[[Array, Array, TaskReference], Step] | None = None,
+    controller: Controller | None = None,
 ) -> Run:
     """Run the closed loop of `scheme` on `robot` along `task` from rest at q0.
 
-    `plant` defaults to the ideal one; `stepper(q, q̇, ref)` defaults to `scheme.step` on `robot`
-    (the compiled path passes its own, with the same result).
+    `plant` defaults to the ideal one; `controller(q, q̇, ref)` to `scheme.step` on `robot` (the
+    compiled step, `CompiledStep`, gives the same result; a bounded scheme's is `BoundedScheme.on`,
+    a receding horizon's `RecedingController`).
     """
     q0 = check_run(robot, task, q0, hold)
     plant = plant or IdealPlant()
-    step_fn = stepper or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
+    step_fn = controller or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     variable = scheme.window is not None and scheme.info.preview
-    if variable:  # a stepper of its own: the bounded or the compiled step
-        require_ideal_plant("a changing window", stepper is not None, isinstance(plant, IdealPlant))
+    if variable:  # a controller of its own: the bounded or the compiled step
+        require_ideal_plant("a changing window", controller is not None, isinstance(plant, IdealPlant))
     windows: list[int] = []
     every, p_k = scheme.window.every if variable and scheme.window else 1, scheme.window_steps
     ts, K, n = scheme.ts, check_size(robot, task, scheme.ts, hold), robot.n
