@@ -7,10 +7,25 @@ bar; `plot` draws a metric over the swept keys, `commands` is the command line (
 sweep`, `mintorque plot-sweep`).
 """
 
-from mintorque.sweeps.chunks import evaluate_chunk
-from mintorque.sweeps.run import ChunkDone, SweepSummary, run_sweep
-from mintorque.sweeps.spec import Axis, Sweep, load_sweep, parse_sweep
-from mintorque.sweeps.store import SweepError, read_results
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: each name's module, imported on first use: the command line loads none of it (nor NumPy, Numba
+#: and Dask behind it) to start, or to answer `--help`
+_HOMES = {
+    "Axis": "spec",
+    "ChunkDone": "run",
+    "Sweep": "spec",
+    "SweepError": "store",
+    "SweepSummary": "run",
+    "evaluate_chunk": "chunks",
+    "load_sweep": "spec",
+    "parse_sweep": "spec",
+    "read_results": "store",
+    "run_sweep": "run",
+}
 
 __all__ = [
     "Axis",
@@ -24,3 +39,17 @@ __all__ = [
     "read_results",
     "run_sweep",
 ]
+
+if TYPE_CHECKING:
+    from mintorque.sweeps.chunks import evaluate_chunk
+    from mintorque.sweeps.run import ChunkDone, SweepSummary, run_sweep
+    from mintorque.sweeps.spec import Axis, Sweep, load_sweep, parse_sweep
+    from mintorque.sweeps.store import SweepError, read_results
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOMES:
+        value = getattr(importlib.import_module(f"mintorque.sweeps.{_HOMES[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mintorque.sweeps' has no attribute {name!r}")
