@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import weakref
 from collections.abc import Callable
 from typing import Any
 
@@ -65,27 +67,39 @@ def supports(robot: Robot) -> bool:
     return True
 
 
+@functools.singledispatch
 def arm_record(robot: Robot) -> ArmRecord:
     """The kernels' arm record: a `Planar` (masses, lengths, com, inertias, gravity) for a planar
-    arm, a `Chain` (the model's tree, placements and inertias) for a Pinocchio arm.
+    arm, a `Chain` (the model's tree, placements and inertias) for a Pinocchio arm: one adapter
+    per kind of robot, registered below.
 
     Raises TypeError for a robot the compiled path has no terms for.
     """
-    if isinstance(robot, PlanarArm):
-        return Planar(
-            np.asarray(robot.masses, dtype=float),
-            np.asarray(robot.lengths, dtype=float),
-            np.asarray(robot.com, dtype=float),
-            np.asarray(robot.inertias, dtype=float),
-            np.asarray(robot.gravity_vector, dtype=float),
-        )
-    if isinstance(robot, PinocchioArm):
-        record = getattr(robot, "_chain", None)
-        if record is None:
-            record = chain_record(robot)
-            robot._chain = record  # type: ignore[attr-defined]
-        return record
     raise TypeError(f"the compiled path has no kernels for {type(robot).__name__}")
+
+
+@arm_record.register
+def _(robot: PlanarArm) -> Planar:
+    return Planar(
+        np.asarray(robot.masses, dtype=float),
+        np.asarray(robot.lengths, dtype=float),
+        np.asarray(robot.com, dtype=float),
+        np.asarray(robot.inertias, dtype=float),
+        np.asarray(robot.gravity_vector, dtype=float),
+    )
+
+
+#: each live Pinocchio arm's `Chain`, built once (its model's tree walked in Python)
+_CHAINS: dict[int, Chain] = {}
+
+
+@arm_record.register
+def _(robot: PinocchioArm) -> Chain:
+    key = id(robot)
+    if key not in _CHAINS:
+        _CHAINS[key] = chain_record(robot)
+        weakref.finalize(robot, _CHAINS.pop, key, None)
+    return _CHAINS[key]
 
 
 def task_record(task: Task, scheme: Scheme, samples: int) -> TaskRecord:

@@ -76,6 +76,7 @@ so that Ṁ = S + Sᵀ.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
@@ -311,11 +312,12 @@ def symbolic_chain(robot: PinocchioArm) -> SymbolicArm:
     return SymbolicArm.of(q, qd, qdd, target, **terms)
 
 
+@functools.singledispatch
 def symbolic_model(robot: Robot) -> SymbolicArm:
     """The CasADi model of `robot`: `symbolic_arm` for a PlanarArm, `symbolic_chain` for a
-    PinocchioArm; TypeError for any other robot."""
-    if isinstance(robot, PlanarArm):
-        return symbolic_arm(robot)
-    if isinstance(robot, PinocchioArm):
-        return symbolic_chain(robot)
+    PinocchioArm (one adapter per kind of robot); TypeError for any other robot."""
     raise TypeError(f"no symbolic model for {type(robot).__name__}")
+
+
+symbolic_model.register(PlanarArm, symbolic_arm)
+symbolic_model.register(PinocchioArm, symbolic_chain)
