@@ -11,6 +11,7 @@ load the same prepared URDF that built their Pinocchio model.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Protocol
 
 import numpy as np
@@ -98,6 +99,47 @@ def _one_line(error: Exception) -> str:
     return " ".join(line.strip() for line in str(error).splitlines() if line.strip()).removeprefix("Error: ")
 
 
+@functools.singledispatch
+def mujoco_model(robot: Robot, dt: float) -> tuple[Any, np.ndarray]:
+    """MuJoCo's model of `robot` with the time step dt, and the index of each of the arm's joints
+    in MuJoCo's q and q̇: one adapter per kind of robot, registered below."""
+    raise ConfigError(f"control.plant: no MuJoCo model for {robot.describe()}")
+
+
+@mujoco_model.register
+def _(robot: PlanarArm, dt: float) -> tuple[Any, np.ndarray]:
+    import mujoco
+
+    try:
+        model = mujoco.MjModel.from_xml_string(planar_mjcf(robot, dt))
+    except ValueError as error:
+        raise ConfigError(f"control.plant: MuJoCo cannot load this arm: {_one_line(error)}") from None
+    return model, np.arange(robot.n)
+
+
+@mujoco_model.register
+def _(robot: PinocchioArm, dt: float) -> tuple[Any, np.ndarray]:
+    import mujoco
+
+    if robot.urdf is None:
+        raise ConfigError(f"control.plant: no MuJoCo model for {robot.describe()} (it has no URDF)")
+    gravity = np.asarray(robot.model.gravity.linear)
+    spec = urdf_mjcf_options(robot.urdf, dt, gravity)
+    try:
+        model = mujoco.MjModel.from_xml_string(spec)
+    except ValueError as error:
+        raise ConfigError(f"control.plant: MuJoCo cannot load this robot: {_one_line(error)}") from None
+    model.opt.timestep = dt
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model.opt.gravity[:] = gravity
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+    missing = [name for name in robot.joint_names if name not in names]
+    if missing or model.nv != robot.n:
+        raise ConfigError(f"control.plant: MuJoCo's model of this robot has other joints ({missing})")
+    return model, np.array([model.jnt_dofadr[names.index(name)] for name in robot.joint_names])
+
+
 class MujocoPlant:
     """MuJoCo integrating the arm under the applied joint torque (held for one sample)."""
 
@@ -113,34 +155,7 @@ class MujocoPlant:
         check_substeps(substeps)
         self.substeps = substeps
         dt = ts / substeps
-        if isinstance(robot, PlanarArm):
-            try:
-                self.model = mujoco.MjModel.from_xml_string(planar_mjcf(robot, dt))
-            except ValueError as error:
-                raise ConfigError(f"control.plant: MuJoCo cannot load this arm: {_one_line(error)}") from None
-            self._index = np.arange(robot.n)
-        elif isinstance(robot, PinocchioArm) and robot.urdf is not None:
-            gravity = np.asarray(robot.model.gravity.linear)
-            spec = urdf_mjcf_options(robot.urdf, dt, gravity)
-            try:
-                self.model = mujoco.MjModel.from_xml_string(spec)
-            except ValueError as error:
-                raise ConfigError(
-                    f"control.plant: MuJoCo cannot load this robot: {_one_line(error)}"
-                ) from None
-            self.model.opt.timestep = dt
-            self.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-            self.model.opt.gravity[:] = gravity
-            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
-            names = [
-                mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(self.model.njnt)
-            ]
-            missing = [name for name in robot.joint_names if name not in names]
-            if missing or self.model.nv != robot.n:
-                raise ConfigError(f"control.plant: MuJoCo's model of this robot has other joints ({missing})")
-            self._index = np.array([self.model.jnt_dofadr[names.index(name)] for name in robot.joint_names])
-        else:
-            raise ConfigError(f"control.plant: no MuJoCo model for {robot.describe()}")
+        self.model, self._index = mujoco_model(robot, dt)
         self.data = mujoco.MjData(self.model)
 
     def reset(self, q0: Array) -> None:
