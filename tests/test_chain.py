@@ -201,14 +201,8 @@ def test_panda_batch_equals_single_runs() -> None:
     direction = rng.normal(size=(B, 3))
     length, accel = rng.uniform(0.05, 0.2, B), rng.uniform(0.5, 2.0, B)
     methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
-    cols = run_batch(
-        arm,
-        q0,
-        direction,
-        length,
-        accel,
-        BatchControl(method=methods, damping=10.0, preview=60, gravity_compensation=True),
-    )
+    control = BatchControl(methods, damping=10.0, preview=60, gravity_compensation=True)
+    cols = run_batch(arm, q0, direction, length, accel, control)
     for i in range(B):
         from mintorque.tasks.line import LineTask
 

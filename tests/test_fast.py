@@ -115,14 +115,8 @@ def test_batch_equals_single_runs() -> None:
     damping = np.where(np.arange(B) % 2, 10.0, 0.0)
     preview = rng.integers(1, 150, B)
     given = direction.copy()
-    cols = run_batch(
-        arm,
-        q0,
-        direction,
-        length,
-        accel,
-        BatchControl(method=methods, damping=damping, preview=preview, hold=0.1),
-    )
+    lines, control = (q0, direction, length, accel), BatchControl(methods, damping, preview, hold=0.1)
+    cols = run_batch(arm, *lines, control)
     np.testing.assert_array_equal(direction, given)  # inputs are not modified
     for i in range(B):
         task = LineTask.from_start(arm.f(q0[i]), direction[i], length[i], accel[i])
@@ -130,15 +124,7 @@ def test_batch_equals_single_runs() -> None:
         single = simulate_fast(arm, task, scheme, q0[i], hold=0.1).metrics()
         for key, value in single.items():
             assert cols[key][i] == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), (i, key)
-    one = run_batch(
-        arm,
-        q0,
-        direction,
-        length,
-        accel,
-        BatchControl(method=methods, damping=damping, preview=preview, hold=0.1),
-        threads=1,
-    )
+    one = run_batch(arm, *lines, control, threads=1)
     for key in cols:
         np.testing.assert_array_equal(one[key], cols[key])
 
