@@ -203,8 +203,22 @@ def test_a_compiled_runs_metrics_are_those_of_its_series(name: str) -> None:
         e = load(f"examples/{name.removesuffix('-bounded')}.toml")
     run = simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, bounded=name.endswith("bounded"))
     assert run.computed is not None
-    accumulated, from_series = run.metrics(), replace(run, computed=None).metrics()
+    accumulated, from_series = run.metrics(), replace(run).metrics()  # a copy computes its own
     assert accumulated.keys() == from_series.keys()
     for key, value in from_series.items():
         assert accumulated[key] == pytest.approx(value, rel=1e-12, abs=1e-15, nan_ok=True), key
     assert np.isfinite(accumulated["peak_torque_norm"])
+
+
+def test_a_batch_is_told_its_control_and_a_copied_run_computes_its_own_metrics() -> None:
+    from dataclasses import replace
+
+    arm, q0 = PlanarArm.seed(), np.radians([[-45.0, 135.0, -135.0]])
+    with pytest.raises(TypeError, match="BatchControl"):
+        run_batch(arm, q0, (1.0, 1.0), 0.1, 1.0, "MBP")  # type: ignore[arg-type]
+    task = LineTask.from_start(arm.f(q0[0]), (1.0, 1.0), 0.1, 1.0)
+    run = simulate_fast(arm, task, Scheme("MBP"), q0[0])
+    assert run.computed is not None
+    doubled = replace(run, tau=2.0 * run.tau)  # another run's series: its metrics are its own
+    assert doubled.computed is None
+    assert doubled.metrics()["peak_torque_norm"] == pytest.approx(2.0 * run.metrics()["peak_torque_norm"])

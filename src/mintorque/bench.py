@@ -54,6 +54,13 @@ def pinocchio_mbp_step(
     The task is the frame's position on `axes`; with gravity compensation the objective's
     torques leave g out. Returns (q̈_k, τ_k); equal to `scheme.step` on the same arm (tested).
     """
+    if (
+        scheme.method != "MBP"
+        or scheme.damping
+        or scheme.previewed != 1
+        or tuple(scheme.weights) != (1.0, 1.0)
+    ):
+        raise ValueError(f"pinocchio_mbp_step: the undamped one-step MBP only, got {scheme.label()}")
     T, kp, kd = scheme.horizon, scheme.kp, scheme.kd
     import pinocchio as pin
 

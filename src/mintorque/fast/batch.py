@@ -211,6 +211,11 @@ def run_batch(
     settings). Returns the SPEC metrics plus `samples`, preview_mean, _min and _max, and
     (bounded) `relaxed_steps`.
     """
+    if control is not None and not isinstance(control, BatchControl):
+        raise TypeError(
+            f"run_batch: control must be a BatchControl (method, damping, preview, … are its fields), "
+            f"got {type(control).__name__}"
+        )
     control = control or BatchControl()
     arm = arm_record(robot)
     q0 = np.array(np.atleast_2d(np.asarray(q0, dtype=float)), order="C")  # writable and contiguous

@@ -92,8 +92,9 @@ class Run:
     scheme: Scheme | None = None
     orientation_error: Array | None = None
     #: the metrics as the engine accumulated them while it ran (the compiled rollout's, equal to
-    #: `compute_metrics` of the series to round-off, tested); None: computed from the series
-    computed: dict[str, float | bool] | None = None
+    #: `compute_metrics` of the series to round-off, tested); None: computed from the series. Not
+    #: an argument: a run made from another (`dataclasses.replace`) computes its own
+    computed: dict[str, float | bool] | None = field(default=None, init=False)
 
     @property
     def samples(self) -> int:

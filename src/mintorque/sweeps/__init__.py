@@ -47,6 +47,10 @@ if TYPE_CHECKING:
     from mintorque.sweeps.store import SweepError, read_results
 
 
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
 def __getattr__(name: str) -> Any:
     if name in _HOMES:
         value = getattr(importlib.import_module(f"mintorque.sweeps.{_HOMES[name]}"), name)
