@@ -50,6 +50,8 @@ def cells(row: dict[str, Any]) -> list[str]:
             value = ""  # the arm has no such limit
         if key in ("peak_tracking_error", "peak_orientation_error") and value != "":
             value = 1e3 * value
+        elif key == "bounded" and value and row.get("relaxed_steps"):
+            value = f"yes, task relaxed at {row['relaxed_steps']} steps"  # what the tracking error says
         elif key in ("diverged", "bounded"):
             value = "yes" if value else "no"
         elif key == "method" and value == OPTIMUM and row.get("weighting") in Weighting.__members__:
