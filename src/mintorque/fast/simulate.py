@@ -215,7 +215,7 @@ def simulate_fast(
     if progress is not None:
         progress(kept)
     columns = metric_columns(metrics[None, :], n, bounded)
-    stats: dict[str, object] = {k: float(columns[k][0]) for k in _window_stats(metrics[None, :])}
+    stats: dict[str, object] = {k: float(columns[k][0]) for k in WINDOW_STATS}
     # the metrics the kernel accumulated, as `Run.metrics` names them (a run of no sample: from the series)
     names = (*METRIC_NAMES, *(f"peak_torque_j{i + 1}" for i in range(n)))
     computed: dict[str, float | bool] = {name: float(columns[name][0]) for name in names}
@@ -230,6 +230,10 @@ def simulate_fast(
     run = Run(robot, task, origin, scheme.ts, *series, diverged, dict(stats), scheme, rotation)
     run.computed = computed if kept else None
     return run
+
+
+#: the window's statistics of a run, `_window_stats`
+WINDOW_STATS = ("preview_mean", "preview_min", "preview_max")
 
 
 def _window_stats(out: Array) -> dict[str, Array]:
