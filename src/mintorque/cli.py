@@ -10,12 +10,13 @@ results left as they were. `--out` never replaces what mintorque did not write
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from pathlib import Path
 
 import click
 
-from mintorque.exceptions import INTERRUPTED, TERMINATED, MintorqueError, Terminated
+from mintorque.exceptions import INTERRUPTED, TERMINATED, ConfigError, MintorqueError, Terminated
 from mintorque.files import check_output_file, check_results_folder
 from mintorque.options import (
     ANIMATION,
@@ -98,7 +99,7 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
     from mintorque.runner import SIMULATORS, run_experiments
 
     setup = load(experiment)
-    out = out or Path("runs") / setup.name
+    out = out or default_out(setup.name, experiment)
     inputs = _inputs(experiment, setup)
     check_results_folder(out, inputs)
     (run,) = run_experiments([setup], SIMULATORS[engine])
@@ -123,7 +124,6 @@ def optimal(
 ) -> None:
     """The whole-trajectory optimum of an experiment (CasADi + IPOPT, multi-start from the
     local schemes); exit status 1 when no start converges."""
-    from mintorque.exceptions import ConfigError
     from mintorque.experiment import load
     from mintorque.optimum import TrajectoryProblem, multistart
     from mintorque.optimum.trajectory import check_model
@@ -143,7 +143,7 @@ def optimal(
         limits = setup.robot.torque_limits
     weighting = Weighting.parse(weight) if weight else setup.scheme.info.weighting
     name = f"{setup.name}_opt"
-    out = out or Path("runs") / name
+    out = out or default_out(name, experiment)
     inputs = _inputs(experiment, setup)
     check_results_folder(out, inputs)
     s = setup.scheme
@@ -351,7 +351,6 @@ def evaluate_preview(
     from rich.console import Console
     from rich.table import Table
 
-    from mintorque.exceptions import ConfigError
     from mintorque.learning.evaluate import default_policies, evaluate, held_out, set_name, verdicts, write
     from mintorque.schemes.registry import HORIZONS
     from mintorque.schemes.window import load_policy
@@ -487,6 +486,15 @@ def methods() -> None:
     for info in METHODS.values():
         click.echo(info.summary)
     click.echo(SUMMARY)
+
+
+def default_out(name: str, experiment: Path) -> Path:
+    """runs/<name>, the default results folder of an experiment named after its file; a name that
+    is not one folder's (the stem of `..toml` is `.`) is refused: it would make `runs` itself, or
+    its parent, the results folder."""
+    if name.strip(".") == "" or "/" in name or os.sep in name:
+        raise ConfigError(f"{experiment}: its name {name!r} cannot name a results folder; give --out")
+    return Path("runs") / name
 
 
 def _inputs(experiment: Path, setup: object) -> list[Path]:

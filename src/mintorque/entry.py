@@ -6,10 +6,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from mintorque.exceptions import INTERRUPTED, TERMINATED, Terminated
-
-#: the signals already turned into an exception (each one once per process)
-_raised: set[int] = set()
+from mintorque.exceptions import INTERRUPTED, SIGNALLED, TERMINATED, Terminated
 
 
 def _signal(signum: int, frame: object) -> None:
@@ -17,9 +14,9 @@ def _signal(signum: int, frame: object) -> None:
     kind already raised is absorbed: the program is unwinding, and a Ctrl-C sent to a whole
     process group can reach this process again while it reports the first or shuts its workers
     down. A SIGTERM after a Ctrl-C still ends a clean-up that hangs."""
-    if signum in _raised:
+    if signum in SIGNALLED:
         return
-    _raised.add(signum)
+    SIGNALLED.add(signum)
     raise KeyboardInterrupt if signum == signal.SIGINT else Terminated
 
 
@@ -30,7 +27,7 @@ def _ignore_signals() -> None:
 
 
 def entry() -> None:
-    _raised.clear()
+    SIGNALLED.clear()
     signal.signal(signal.SIGINT, _signal)
     signal.signal(signal.SIGTERM, _signal)
     code = 130

@@ -8,12 +8,26 @@ status 130), SIGTERM as :class:`Terminated` (143).
 
 from __future__ import annotations
 
+import signal
+
+#: the signals already turned into an exception in this process (each kind once, `mintorque.entry`)
+SIGNALLED: set[int] = set()
+
 INTERRUPTED = "mintorque: interrupted; earlier results are left as they were\n"
 TERMINATED = "mintorque: terminated; earlier results are left as they were\n"
 
 
 class Terminated(BaseException):
     """SIGTERM: unwinds like Ctrl-C, so that what was half written is removed."""
+
+
+def raise_signalled() -> None:
+    """Raise again the exception of a signal that a library swallowed: CasADi turns the
+    KeyboardInterrupt raised inside an IPOPT solve into a stopped solve and returns."""
+    if signal.SIGTERM in SIGNALLED:
+        raise Terminated
+    if signal.SIGINT in SIGNALLED:
+        raise KeyboardInterrupt
 
 
 class MintorqueError(Exception):

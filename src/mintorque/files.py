@@ -19,13 +19,14 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import stat
 import tempfile
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from mintorque.exceptions import ConfigError
@@ -38,6 +39,12 @@ MANIFEST_KEY = "mintorque_results"
 #: the hidden names of what is written beside a target before it is swapped in
 TMP_PREFIX = ".mintorque-tmp-"
 OLD_PREFIX = ".mintorque-old-"
+#: the largest manifest read
+MANIFEST_BYTES = 16 * 2**20
+#: the most files a manifest may list (a manifest that lists more was not written by mintorque)
+MAX_LISTED = 100_000
+#: the installed package, never written to (its shipped policy among its files)
+PACKAGE = Path(os.path.realpath(Path(__file__).parent))
 #: what a PNG written by mintorque says in its "Software" text chunk
 PNG_SOFTWARE = "mintorque"
 
@@ -111,6 +118,10 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
     for candidate in {absolute, real}:
         if candidate == Path(candidate.anchor):
             raise OutputError(f"{option} {target}: the root folder; name a folder for the results")
+        if _within(candidate, PACKAGE) or _within(PACKAGE, candidate):
+            raise OutputError(
+                f"{option} {target}: inside the installed mintorque package; name another place"
+            )
         if _within(cwd, candidate):
             raise OutputError(
                 f"{option} {target}: is the current folder or one of its parents; name a new folder"
@@ -148,13 +159,33 @@ def _probe_parent(target: Path, option: str) -> None:
     os.rmdir(probe)
 
 
-def is_results_folder(path: Path) -> bool:
-    """Whether `path` is a folder mintorque wrote: it carries a readable manifest."""
+def listed_files(path: Path) -> list[Path] | None:
+    """The files a results folder's manifest lists, as paths relative to it; None unless `path`
+    carries a manifest mintorque wrote (its mark, and `files`: a list of relative paths that stay
+    inside the folder)."""
     try:
-        doc = json.loads((path / MANIFEST).read_text())
-    except (OSError, ValueError, UnicodeDecodeError):
-        return False
-    return isinstance(doc, dict) and MANIFEST_KEY in doc
+        doc = json.loads(read_input(path / MANIFEST, "a manifest", MANIFEST_BYTES))
+    except (ConfigError, ValueError, RecursionError):
+        return None
+    if not isinstance(doc, dict) or doc.get(MANIFEST_KEY) != 1:
+        return None
+    files = doc.get("files")
+    if not isinstance(files, list) or len(files) > MAX_LISTED:
+        return None
+    listed = []
+    for name in files:
+        if not isinstance(name, str) or "\\" in name or "\0" in name:
+            return None
+        parts = PurePosixPath(name).parts
+        if not parts or name.startswith("/") or any(part in ("", ".", "..") for part in parts):
+            return None
+        listed.append(Path(*parts))
+    return listed
+
+
+def is_results_folder(path: Path) -> bool:
+    """Whether `path` is a folder mintorque wrote: it carries a manifest that lists its files."""
+    return listed_files(path) is not None
 
 
 def check_results_folder(target: Path, inputs: Sequence[Path] = (), option: str = "--out") -> Path:
@@ -184,11 +215,11 @@ def check_new_folder(target: Path, inputs: Sequence[Path] = (), option: str = "-
 
 @contextlib.contextmanager
 def _no_interrupt() -> Iterator[None]:
-    """Hold Ctrl-C back for the few renames that swap folders, so that none is left half done."""
+    """Hold Ctrl-C and SIGTERM back for the few renames that swap folders, so that none is left half done."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         yield
     finally:
@@ -218,42 +249,161 @@ def _remove_empty(folders: Sequence[Path]) -> None:
             folder.rmdir()
 
 
+def _stale(folder: Path) -> None:
+    """Remove what an earlier process that was killed (SIGKILL, a crash) left beside its target:
+    the hidden folders and files named after a process that no longer runs."""
+    try:
+        names = [entry.name for entry in os.scandir(folder)]
+    except OSError:
+        return
+    for name in names:
+        match = _HIDDEN.fullmatch(name)
+        if match is None or int(match.group(2)) == os.getpid() or _running(int(match.group(2))):
+            continue
+        path = folder / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                path.unlink()
+
+
+#: the hidden names beside a target: TMP_PREFIX or OLD_PREFIX, the writing process's id, a random tail
+_HIDDEN = re.compile(r"\.mintorque-(tmp|old)-(\d{1,10})-[A-Za-z0-9_]+")
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
+def _hidden(prefix: str) -> str:
+    return f"{prefix}{os.getpid()}-"
+
+
+def _unsafe(root: Path, relative: Path) -> bool:
+    """Whether a folder on the way from `root` to `root/relative` is a symbolic link or not a folder
+    (a write there would land outside the results folder, or fail)."""
+    folder = root
+    for part in relative.parts[:-1]:
+        folder = folder / part
+        if os.path.lexists(folder) and (folder.is_symlink() or not folder.is_dir()):
+            return True
+    return False
+
+
+def _own_files(absolute: Path) -> set[Path]:
+    """The files of a results folder that its manifest lists and that are still regular files
+    inside it (one the user replaced by a link or a folder is no longer its)."""
+    own = set()
+    for relative in listed_files(absolute) or []:
+        path = absolute / relative
+        if not _unsafe(absolute, relative) and path.is_file() and not path.is_symlink():
+            own.add(relative)
+    return own
+
+
+def _files(folder: Path) -> list[Path]:
+    """The regular files under `folder`, relative to it."""
+    return sorted(p.relative_to(folder) for p in folder.rglob("*") if p.is_file() and not p.is_symlink())
+
+
+def _write_manifest(folder: Path, doc: dict[str, Any]) -> None:
+    fd, name = tempfile.mkstemp(prefix=_hidden(TMP_PREFIX), dir=folder)
+    with os.fdopen(fd, "w") as handle:
+        handle.write(json.dumps(doc, indent=1) + "\n")
+    os.chmod(name, 0o666 & ~_umask())
+    os.replace(name, folder / MANIFEST)
+
+
+def _merge(tmp: Path, absolute: Path, target: Path, doc: dict[str, Any]) -> None:
+    """Replace the files of results folder `absolute` that its manifest lists by the new ones in
+    `tmp`; everything else in it (a user's file, another command's results, a dataset) stays. The
+    manifest first lists both, so that an interrupted merge leaves every file of ours listed."""
+    own, new = _own_files(absolute), [Path(name) for name in doc["files"]]
+    for relative in new:
+        if _unsafe(absolute, relative) or (os.path.lexists(absolute / relative) and relative not in own):
+            raise OutputError(
+                f"--out {target}: holds {absolute / relative}, which mintorque did not write; "
+                "move it or name another folder"
+            )
+    old = Path(tempfile.mkdtemp(prefix=_hidden(OLD_PREFIX), dir=absolute.parent))
+    with _no_interrupt():
+        both = sorted({str(p) for p in own} | set(doc["files"]))
+        _write_manifest(absolute, {**doc, "files": both})
+        for relative in sorted(own):
+            (old / relative).parent.mkdir(parents=True, exist_ok=True)
+            (absolute / relative).rename(old / relative)
+        for relative in new:
+            (absolute / relative).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / relative).rename(absolute / relative)
+        os.replace(tmp / MANIFEST, absolute / MANIFEST)
+        # the folders that held only files of ours, now empty, go (deepest first)
+        for folder in sorted({p.parent for p in own} - {Path(".")}, key=lambda p: -len(p.parts)):
+            for parent in (folder, *folder.parents[:-1]):
+                with contextlib.suppress(OSError):
+                    (absolute / parent).rmdir()
+    shutil.rmtree(old, ignore_errors=True)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _swap(tmp: Path, absolute: Path, target: Path, doc: dict[str, Any]) -> None:
+    """Put the new results folder `tmp` in the place of `absolute`: with two renames where the old
+    folder holds only files of ours (or nothing), file by file otherwise (`_merge`)."""
+    if os.path.lexists(absolute):
+        own = _own_files(absolute)
+        listed = {absolute / p for p in own} | {absolute / MANIFEST}
+        parents = {absolute / q for p in own for q in p.parents if q != Path(".")}
+        everything = set(absolute.rglob("*"))
+        if not everything <= listed | parents:
+            _merge(tmp, absolute, target, doc)
+            return
+    with _no_interrupt():
+        old = None
+        if os.path.lexists(absolute):
+            old = Path(tempfile.mkdtemp(prefix=_hidden(OLD_PREFIX), dir=absolute.parent))
+            absolute.rename(old / absolute.name)
+        tmp.rename(absolute)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def results_folder(
     target: Path, manifest: dict[str, Any] | None = None, inputs: Sequence[Path] = ()
 ) -> Iterator[Path]:
-    """Yield a new folder beside `target`; on success it gets the manifest and replaces `target`.
+    """Yield a new folder beside `target`; on success it gets the manifest and takes the place of
+    the files the old one listed (`_swap`): a file or folder in `target` that mintorque did not
+    write stays.
 
     On any error (or Ctrl-C) the new folder is removed, so are the parents made for it, and
     `target` is left as it was. `target` is checked first (`check_results_folder`).
     """
     absolute = check_results_folder(Path(target), inputs)
     made = _made_parents(absolute)
+    _stale(absolute.parent)
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=TMP_PREFIX, dir=absolute.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=_hidden(TMP_PREFIX), dir=absolute.parent))
     except OSError as error:
         _remove_empty(made)
         raise OutputError(f"--out {target}: cannot write in {absolute.parent}: {error.strerror}") from None
     try:
         tmp.chmod(0o777 & ~_umask())
         yield tmp
-        files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*") if p.is_file())
-        doc = {MANIFEST_KEY: 1, **(manifest or {}), "files": files}
-        (tmp / MANIFEST).write_text(json.dumps(doc, indent=1) + "\n")
+        doc = {MANIFEST_KEY: 1, **(manifest or {}), "files": [p.as_posix() for p in _files(tmp)]}
+        _write_manifest(tmp, doc)
         # the target is checked again: it may have changed while the results were computed
         check_results_folder(Path(target), inputs)
+        _swap(tmp, absolute, target, doc)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(made)
         raise
-    with _no_interrupt():
-        old = None
-        if absolute.exists():
-            old = Path(tempfile.mkdtemp(prefix=OLD_PREFIX, dir=absolute.parent))
-            absolute.rename(old / absolute.name)
-        tmp.rename(absolute)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 def is_own_png(path: Path) -> bool:
@@ -287,7 +437,8 @@ def write_file(
     """Write a file through `write(tmp)` beside `target`, then rename it in one step."""
     absolute = check_output_file(Path(target), ours, inputs)
     made = _made_parents(absolute)
-    fd, name = tempfile.mkstemp(prefix=TMP_PREFIX, dir=absolute.parent)
+    _stale(absolute.parent)
+    fd, name = tempfile.mkstemp(prefix=_hidden(TMP_PREFIX), dir=absolute.parent)
     os.close(fd)
     tmp = Path(name)
     try:

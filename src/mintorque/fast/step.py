@@ -227,7 +227,7 @@ def control_step(q, qd, T, gains, arm, ws, ntok):
     """
     now, ahead = ws.now, ws.ahead
     M, S, g, J, h, x = now.M, now.S, now.g, now.J, now.h, now.x
-    Mp, Sp, gp, Jp = ahead.M, ahead.S, ahead.g, ahead.J
+    Jp = ahead.J
     scratch, Q, r, A, b, Phi, e = ws.scratch, ws.Q, ws.r, ws.A, ws.b, ws.Phi, ws.e
     z, q_plus, err, Jprev, qdd, tau = ws.z, ws.q_plus, ws.err, ws.Jprev, ws.qdd, ws.tau
     xr, xdr, xddr, xdd_prev = ws.xr, ws.xdr, ws.xddr, ws.xdd_prev
@@ -253,29 +253,28 @@ def control_step(q, qd, T, gains, arm, ws, ntok):
             A[i, c] = J[i, c]
             Jprev[i, c] = J[i, c]
         b[i] = xddr[i] + kd * (xdr[i] - Jqd) + kp * err[i] - h[i]
-    # stage k: Φ₀ = [M, 0], e₀ = (S + dM) q̇ + γ g (γ = 0 when gravity is compensated outside the objective)
-    for i in range(n):
-        s = gobj * g[i]
-        for c in range(n):
-            s += (S[i, c] + d * M[i, c]) * qd[c]
-            Phi[i, c] = M[i, c]
-        e[i] = s
-    add_stage(ws, M, wk, gains, n, nz, ntok)
-    for j in range(1, N + 1):  # the previewed steps, at q_j = q + j T q̇
+    # stage j at q_j = q + j T q̇ (j = 0: q_k, the terms above): Φ_j = [T (S_j + dM_j) (j blocks), M_j],
+    # e_j = (S_j + dM_j) q̇ + γ g_j (γ = 0 when gravity is compensated outside the objective); one
+    # loop for all stages, so that the stage's code is compiled once
+    for j in range(N + 1):
+        at = now if j == 0 else ahead
+        if j > 0:
+            for i in range(n):
+                q_plus[i] = q[i] + qd[i] * (j * T)
+            terms(q_plus, qd, arm, ahead, scratch, ntok)
+        Mj, Sj, gj = at.M, at.S, at.g
         for i in range(n):
-            q_plus[i] = q[i] + qd[i] * (j * T)
-        terms(q_plus, qd, arm, ahead, scratch, ntok)
-        # stage j: Φ_j = [T (S_j + dM_j) (j blocks), M_j], e_j = (S_j + dM_j) q̇ + γ g_j
-        for i in range(n):
-            s = gobj * gp[i]
+            s = gobj * gj[i]
             for c in range(n):
-                Sd = Sp[i, c] + d * Mp[i, c]
+                Sd = Sj[i, c] + d * Mj[i, c]
                 s += Sd * qd[c]
                 for block in range(j):
                     Phi[i, block * n + c] = T * Sd
-                Phi[i, j * n + c] = Mp[i, c]
+                Phi[i, j * n + c] = Mj[i, c]
             e[i] = s
-        add_stage(ws, Mp, wk1, gains, (j + 1) * n, nz, ntok)
+        add_stage(ws, Mj, wk if j == 0 else wk1, gains, (j + 1) * n, nz, ntok)
+        if j == 0:
+            continue
         # row block j of A: [J_j − J_j−1 (j blocks), J_j], b_j = ẍ_d(t + j T) − (J_j − J_j−1) q̇ / T
         for i in range(m):
             s = 0.0

@@ -49,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mintorque.exceptions import ConfigError, MintorqueError
+from mintorque.exceptions import ConfigError, MintorqueError, raise_signalled
 from mintorque.input_limits import MAX_OPTIMUM_SAMPLES, check_hold
 from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm, weighted_norm_sq
@@ -443,6 +443,7 @@ class TrajectoryNLP:
         p = self.problem
         started = time.perf_counter()
         sol = self.solver(x0=self.pack(guess), lbg=self.lbg, ubg=self.ubg)
+        raise_signalled()  # a Ctrl-C or SIGTERM during the solve, which CasADi swallows
         solve_time = time.perf_counter() - started
         stats = self.solver.stats()
         status = str(stats.get("return_status", "unknown"))
