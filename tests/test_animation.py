@@ -74,7 +74,11 @@ def test_an_arm_in_space_moves_in_a_3d_view(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow  # a second or more
-def test_a_run_that_diverged_at_once_is_a_page_with_its_gif(tmp_path: Path) -> None:
+def test_a_run_that_diverged_at_once_is_a_page_with_its_gif(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # an arm of 1e-300 kg has no first step: refused when built, unless that check is bypassed
+    monkeypatch.setattr("mintorque.experiment.check_first_step", lambda *args: None)
     (tmp_path / "exp.toml").write_text('[robot]\nmass = 1e-300\n[task]\npath = "short"\n')
     out = tmp_path / "out"
     assert cli(["simulate", str(tmp_path / "exp.toml"), "--out", str(out)]) == 0

@@ -28,7 +28,7 @@ def viable_states(draw: st.DrawFn) -> tuple[float, ...]:
     lo = draw(st.floats(-4.0, -1e-3, **finite))
     hi = draw(st.floats(1e-3, 4.0, **finite))
     v = draw(st.floats(1e-2, 10.0, **finite))
-    a = draw(st.floats(1e-2, 1e4, **finite))
+    a = 10.0 ** draw(st.floats(-2.0, 150.0, **finite))  # up to any value an experiment accepts
     q = draw(st.floats(lo, hi, **finite))
     up, down = min(v, math.sqrt(2 * a * (hi - q))), min(v, math.sqrt(2 * a * (q - lo)))
     qd = draw(st.floats(-down, up, **finite))
@@ -55,10 +55,12 @@ def test_admitted_accelerations_keep_the_next_sample_viable(state: tuple[float, 
     slack = 1e-9 * max(1.0, abs(q), abs(hi), abs(lo))
     assert lo - slack <= q1 <= hi + slack
     assert abs(qd1) <= v * (1 + 1e-9) + 1e-12
+    # a braking distance is known to the rounding of the positions, which a large a multiplies
+    ulp = 1e-15 * max(1.0, abs(q), abs(hi), abs(lo))
     if qd1 > 0:
-        assert qd1 * qd1 <= 2 * a * (hi - q1) * (1 + 1e-7) + 1e-9
+        assert qd1 * qd1 <= 2 * a * (hi - q1 + ulp) * (1 + 1e-7) + 1e-9
     if qd1 < 0:
-        assert qd1 * qd1 <= 2 * a * (q1 - lo) * (1 + 1e-7) + 1e-9
+        assert qd1 * qd1 <= 2 * a * (q1 - lo + ulp) * (1 + 1e-7) + 1e-9
 
 
 def test_the_bounds_are_tight() -> None:
@@ -72,6 +74,17 @@ def test_the_bounds_are_tight() -> None:
     assert high == pytest.approx((2.0 - 1.5) / T)
     low, high = _bounds(T, -np.inf, np.inf, np.inf, 1.0, 0.0, 0.0)
     assert (low, high) == (-np.inf, np.inf)
+
+
+@settings(max_examples=200, deadline=None)
+@given(viable_states(), st.sampled_from([1e20, 1e50, 1e100, 1e150]))
+def test_a_braking_beyond_any_arms_gives_the_position_bound(state: tuple[float, ...], a: float) -> None:
+    """As a → ∞ the viability bound tends to the position bound 2 (q_hi − q_k − T q̇_k) / T²: no
+    round-off of a T − a T (which froze the arm at a = 1e50) and no overflow."""
+    T, lo, hi, v, _, q, qd = state
+    bounds, position = _bounds(T, lo, hi, v, a, q, qd), _bounds(T, lo, hi, v, math.inf, q, qd)
+    for bound, expected in zip(bounds, position, strict=True):
+        assert bound == pytest.approx(expected, rel=1e-9, abs=1e-9 * (1 + abs(qd) / T))
 
 
 def test_a_state_past_its_braking_distance_is_told_to_brake() -> None:

@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mintorque.cli import run
+from mintorque.exceptions import ConfigError
 from mintorque.experiment import build, load, parse_config
 from mintorque.files import MANIFEST, read_input
 from mintorque.input_limits import MAX_SAMPLES
@@ -254,7 +255,14 @@ def test_a_huge_gain_diverges_without_a_warning(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "simulator", [compiled_simulator, reference_simulator], ids=["compiled", "reference"]
 )
-def test_a_run_that_diverges_at_its_first_sample_is_a_row(simulator: Any) -> None:
+def test_a_run_that_diverges_at_its_first_sample_is_a_row(
+    simulator: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An arm of 1e-300 kg has no first step (M W M underflows): refused when an experiment is
+    built; a run of it made all the same (the API takes any arm) is a diverged row."""
+    with pytest.raises(ConfigError, match="overflows double precision"):
+        build(parse_config({"robot": {"mass": 1e-300}, "task": {"path": "short"}}))
+    monkeypatch.setattr("mintorque.experiment.check_first_step", lambda *args: None)
     e = build(parse_config({"robot": {"mass": 1e-300}, "task": {"path": "short"}}))
     r = simulator(e)
     assert r.samples == 0 and r.diverged
@@ -263,7 +271,10 @@ def test_a_run_that_diverges_at_its_first_sample_is_a_row(simulator: Any) -> Non
 
 @pytest.mark.slow  # a second or more
 @pytest.mark.parametrize("engine", ["compiled", "reference"])
-def test_a_report_of_a_run_that_diverges_at_once(engine: str, tmp_path: Path) -> None:
+def test_a_report_of_a_run_that_diverges_at_once(
+    engine: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("mintorque.experiment.check_first_step", lambda *args: None)  # see above
     file, out = write(tmp_path, SHORT + "[robot]\nmass = 1e-300\n"), tmp_path / "out"
     status, said = cli(["simulate", str(file), "--out", str(out), "--engine", engine])
     assert status == 0, said
@@ -619,9 +630,16 @@ SPATIAL = (
 
 
 @pytest.mark.slow  # a second or more
-def test_an_arm_in_space_that_diverges_at_once_is_a_row_and_figures(tmp_path: Path) -> None:
+def test_an_arm_in_space_that_diverges_at_once_is_a_row_and_figures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     (tmp_path / "arm.urdf").write_text(spatial_urdf(None))  # no inertia: M is singular
     file, out = write(tmp_path, SPATIAL), tmp_path / "out"
+    status, said = cli(["simulate", str(file), "--out", str(out)])
+    assert status == 2 and "M(q0) is singular (λ_min/λ_max = 0e+00): joint 'j1'" in said, said
+    # made all the same (the checks bypassed, as the API allows): a diverged row and its figures
+    monkeypatch.setattr("mintorque.simulation.loop.check_inertia", lambda *args: None)
+    monkeypatch.setattr("mintorque.experiment.check_first_step", lambda *args: None)
     status, said = cli(["simulate", str(file), "--out", str(out)])
     assert status == 0, said
     header, row = ((out / "metrics.csv").read_text().splitlines()[i].split(",") for i in (0, 1))

@@ -10,6 +10,7 @@ results left as they were. `--out` never replaces what mintorque did not write
 from __future__ import annotations
 
 import dataclasses
+import errno
 import os
 import sys
 from pathlib import Path
@@ -41,7 +42,10 @@ def main(debug: bool) -> None:
 
 
 @main.command()
-@out_option(Path("results"), "Folder for metrics.csv, figures, time series and index.html (replaced whole).")
+@out_option(
+    Path("results"),
+    "Folder for metrics.csv, figures, time series and index.html (a re-run replaces the files it wrote).",
+)
 @robot_option("planar: the seed's 3R and its two paths; panda: the same comparison on a line in space.")
 @choice(
     "--plant",
@@ -508,6 +512,10 @@ def _one_line(text: str) -> str:
     return text.replace("\r", "\\r").replace("\n", "\\n")
 
 
+#: what the machine refuses, not a bug: a full disk or quota, a read-only or forbidden place
+REFUSED_BY_THE_MACHINE = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM)
+
+
 def run(argv: list[str] | None = None) -> int:
     """Entry point: run the command line and map errors to exit statuses (0, 1, 2, 130)."""
     args = list(sys.argv[1:] if argv is None else argv)
@@ -517,16 +525,23 @@ def run(argv: list[str] | None = None) -> int:
 
     try:
         # overflow in a run that diverges is reported in its metrics (diverged), not as warnings
-        with np.errstate(all="ignore"):
-            code = main.main(args=args, prog_name="mintorque", standalone_mode=False)
+        # the context made and invoked here, not by click's `main`, which writes a blank line before
+        # re-raising a Ctrl-C: the message below is the only output of an interrupt
+        with np.errstate(all="ignore"), main.make_context("mintorque", args) as context:
+            code = main.invoke(context)
     except click.exceptions.Exit as stop:
         return int(stop.exit_code)
+    except click.exceptions.NoArgsIsHelpError as bare:  # `mintorque` alone: its help, as --help shows it
+        assert bare.ctx is not None
+        click.echo(bare.ctx.get_help())
+        return 0
     except click.UsageError as error:
         message = error.format_message().replace("\n", " ")
         click.echo(f"mintorque: error: {_one_line(message)}", err=True)
         return 2
     except (click.Abort, KeyboardInterrupt):
-        click.echo(INTERRUPTED, err=True, nl=False)
+        # on a terminal the message starts a line of its own, after the "^C" the terminal echoed
+        click.echo(("\n" if sys.stderr.isatty() else "") + INTERRUPTED, err=True, nl=False)
         return 130
     except Terminated:
         click.echo(TERMINATED, err=True, nl=False)
@@ -534,7 +549,11 @@ def run(argv: list[str] | None = None) -> int:
     except MintorqueError as error:
         click.echo(f"mintorque: error: {_one_line(str(error))}", err=True)
         return error.exit_status
-    except Exception as error:  # a bug: one line, the traceback on request
+    except Exception as error:  # a bug (or the machine's refusal): one line, the traceback on request
+        if isinstance(error, OSError) and error.errno in REFUSED_BY_THE_MACHINE:
+            where = f"{error.filename}: " if error.filename else ""
+            click.echo(f"mintorque: error: {_one_line(where)}{error.strerror}", err=True)
+            return 1
         if debug:
             import traceback
 

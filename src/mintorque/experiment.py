@@ -3,9 +3,10 @@
     [robot]   model = "planar" | "panda" | "urdf"
               planar: links, mass, length (scalar or one per link), com, inertia
               urdf: urdf (path), frame, space ("position" | "planar" | "pose"), lock (joints to fix)
-              all: gravity, q0_deg, torque_limits ("paper", "urdf", "none" or one per joint),
-              velocity_limits, position_limits ("urdf", "none" or one value / [lower, upper] per
-              joint, rad/s and rad), acceleration_limits ("auto", "none" or one per joint, rad/s²)
+              all: gravity, q0_deg (or q0: rad, and m for prismatic joints), torque_limits ("paper",
+              "urdf", "none" or one per joint), velocity_limits, position_limits ("urdf", "none" or one
+              value / [lower, upper] per joint, rad/s and rad), acceleration_limits ("auto", "none" or
+              one per joint, rad/s²)
     [task]    path = "long" | "short" | "line" | "circle" | "waypoints" | "file"; for "line": direction,
               length, accel; "circle": center, angle, normal (3-D), accel; "waypoints": points,
               accel or duration, orientation (pose tasks: a rotation vector per waypoint, from the
@@ -48,7 +49,7 @@ from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.objectives import Weighting, torque_span
 from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
 from mintorque.schemes.window import named_policy, require_ideal_plant
-from mintorque.simulation.loop import check_size, check_start
+from mintorque.simulation.loop import check_first_step, check_size, check_start
 from mintorque.tasks import (
     SEED_ACCEL,
     SEED_DIRECTION,
@@ -94,6 +95,8 @@ class RobotConfig(BaseModel):
     # all
     gravity: Annotated[list[Real], Field(max_length=3)] | None = None
     q0_deg: Reals | None = None
+    #: the start in the joints' own units, rad and (prismatic joints) m; instead of q0_deg
+    q0: Reals | None = None
     torque_limits: Literal["paper", "urdf", "none"] | Positives | None = None
     velocity_limits: Literal["urdf", "none"] | Positives | None = None
     #: [lower, upper] per joint (rad, or m for a prismatic joint); ±inf for a joint without a range
@@ -289,7 +292,8 @@ def format_validation_error(error: ValidationError, model: type[BaseModel], wher
             return f"{where}: at most {limit:,} values, got {_short(value)}"
         shown_limit = f"{limit:g}" if isinstance(limit, float) else f"{limit:,}"
         return f"{where}: must be {sign} {shown_limit}{shown}"
-    return f"{where}: {first['msg'].lower()}{shown}"
+    message = first["msg"]  # "Input should be 'I', 'Minv' …": only its first letter lowered
+    return f"{where}: {message[:1].lower()}{message[1:]}{shown}"
 
 
 def _short(value: Any, width: int = 80) -> str:
@@ -426,12 +430,31 @@ def resolve(file: str | Path, root: Path | None) -> Path:
 def build_robot(rc: RobotConfig, root: Path | None = None) -> tuple[Robot, np.ndarray]:
     """The robot and its start configuration (rad); a relative URDF path is from `root`."""
     robot: Robot = _planar_robot(rc) if rc.model == "planar" else _urdf_robot(rc, root)
-    q0_deg = rc.q0_deg if rc.q0_deg is not None else default_q0_deg(rc.model)
-    if q0_deg is None:
-        raise ConfigError("robot.q0_deg: needed for model = 'urdf' (one angle per joint, degrees)")
-    q0 = np.radians(np.asarray(q0_deg, dtype=float))
+    q0 = start_of(rc, robot)
     check_start(robot, q0)
     return _with_braking(robot, rc.acceleration_limits, q0), q0
+
+
+def start_of(rc: RobotConfig, robot: Robot) -> np.ndarray:
+    """q0 (rad, and m for prismatic joints): robot.q0 as given, or robot.q0_deg in radians (an arm
+    with a prismatic joint takes q0, as a length in degrees means nothing), or the model's default."""
+    if rc.q0 is not None:
+        if rc.q0_deg is not None:
+            raise ConfigError("robot.q0 or robot.q0_deg: give one of them")
+        return np.asarray(rc.q0, dtype=float)
+    q0_deg = rc.q0_deg if rc.q0_deg is not None else default_q0_deg(rc.model)
+    if q0_deg is None:
+        raise ConfigError(
+            "robot.q0_deg: needed for model = 'urdf' (one angle per joint, degrees; or robot.q0 in rad and m)"
+        )
+    sliding = [i for i, slides in enumerate(robot.prismatic) if slides]
+    if sliding:
+        names = getattr(robot, "joint_names", ())
+        joint = repr(names[sliding[0]]) if len(names) > sliding[0] else f"{sliding[0] + 1}"
+        raise ConfigError(
+            f"robot.q0_deg: joint {joint} is prismatic; give robot.q0 instead (rad, and m for a slide)"
+        )
+    return np.radians(np.asarray(q0_deg, dtype=float))
 
 
 def _with_braking(robot: Robot, given: str | list[float] | None, q0: np.ndarray) -> Robot:
@@ -530,7 +553,9 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
     if window is not None:
         require_ideal_plant(repr(cc.preview), cc.bounded, cc.plant == "ideal")
+    task.check_reachable(robot)  # before the run's size: a path out of reach is blamed on the path
     samples = check_size(robot, task, scheme.ts, cc.hold)
+    check_first_step(robot, task, scheme, q0)
     if cc.plant != "ideal":
         check_plant_steps(samples, cc.substeps)
     if cc.bounded:
@@ -543,7 +568,6 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
                 '("paper" or "urdf", or one per joint)'
             )
         start_within(robot, q0)
-    task.check_reachable(robot)
     if receding is not None and receding.torque_bounds and torque_span(robot.torque_limits) is None:
         raise ConfigError("control.bounded: RH keeps the torque limits and needs one for every joint")
     return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded, receding)

@@ -78,6 +78,11 @@ class Robot(ABC):
         """Drift of the task acceleration, h(q, q̇) = J̇(q, q̇) q̇ ∈ R^m."""
 
     @property
+    def prismatic(self) -> tuple[bool, ...]:
+        """Which joints are prismatic (their coordinate in m, not rad): none of a revolute arm's."""
+        return (False,) * self.n
+
+    @property
     def position_rows(self) -> int:
         """The task's rows that are a position: all m of them, or 3 for a pose task."""
         return self.m

@@ -109,8 +109,13 @@ def start_within(robot: Robot, q0: Array) -> None:
     """Refuse a start configuration outside the position limits."""
     if robot.position_limits is None:
         return
-    for i, ((lo, hi), q) in enumerate(zip(robot.position_limits, q0, strict=True)):
+    for i, ((lo, hi), q, slides) in enumerate(zip(robot.position_limits, q0, robot.prismatic, strict=True)):
         if not lo <= q <= hi:
+            if slides:  # a prismatic joint's start is a length
+                raise ConfigError(
+                    f"robot.q0: joint {i + 1} starts at {q:.6g} m outside its position limits "
+                    f"[{lo:.6g} m, {hi:.6g} m]"
+                )
             raise ConfigError(
                 f"robot.q0_deg: joint {i + 1} starts at {math.degrees(q):.6g}° outside its position limits "
                 f"[{math.degrees(lo):.6g}°, {math.degrees(hi):.6g}°]"

@@ -16,6 +16,7 @@ be checked against each other.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -159,11 +160,20 @@ class PinocchioArm(Robot):
         points.append(self.data.oMf[self.frame].translation)
         return np.array(points)[:, self._point_axes]
 
+    @property
+    def prismatic(self) -> tuple[bool, ...]:
+        """Which joints are prismatic (Pinocchio's JointModelP…: PX, PY, PZ, PrismaticUnaligned)."""
+        return tuple(
+            self.model.joints[j].shortname().startswith("JointModelP") for j in range(1, self.model.njoints)
+        )
+
     def unreachable(self, points: Array) -> int | None:
         """Conservative: a point farther from the first joint than the chain's total length.
 
-        The reach is the sum of the distances between consecutive joint origins and the frame,
-        an upper bound for any configuration; points beyond it are certainly unreachable.
+        The reach is the sum of the distances between consecutive joint origins and the frame at
+        q = 0, plus each prismatic joint's largest travel from 0, max(|q_lo|, |q_hi|) of its
+        `position_limits` (without a range there, nothing is unreachable): an upper bound for any
+        configuration, so that points beyond it are certainly unreachable.
         """
         pin = _pin()
         if self._reach is None:
@@ -172,10 +182,14 @@ class PinocchioArm(Robot):
             origins.append(np.array(self.data.oMf[self.frame].translation))
             self._base = origins[0][self._point_axes]
             self._reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(origins))
+        ranges = self.position_limits or ((-math.inf, math.inf),) * self.n
+        slides = self.prismatic
+        travel = sum(max(abs(lo), abs(hi)) for (lo, hi), s in zip(ranges, slides, strict=True) if s)
+        reach = self._reach + travel
         # the position's columns of the points (a pose task's points carry the orientation too)
         positions = np.atleast_2d(points)[:, : len(self._point_axes)]
         radius = np.linalg.norm(positions - self._base, axis=1)
-        bad = radius >= self._reach
+        bad = radius >= reach
         return int(np.argmax(bad)) if bad.any() else None
 
     def describe(self) -> str:

@@ -79,6 +79,34 @@ def _check_numbers(root: ET.Element, source: str) -> None:
                     raise ConfigError(f"robot.urdf: {source}: {where} must be finite and within ±1e150")
                 if element.tag == "mass" and values and values[0] < 0:
                     raise ConfigError(f"robot.urdf: {source}: {where}: a mass cannot be negative")
+                if element.tag == "limit" and name in ("effort", "velocity") and values and values[0] < 0:
+                    raise ConfigError(f"robot.urdf: {source}: {where}: a limit cannot be negative")
+        _check_element(owner, source)
+
+
+def _check_element(owner: ET.Element, source: str) -> None:
+    """Refuse what the URDF parser takes but no arm has: an inertia that is not positive
+    semi-definite, a moving joint's axis of length 0, and a position range with lower > upper."""
+    what = f"robot.urdf: {source}: {owner.tag} {owner.get('name')!r}"
+    inertia = owner.find("inertial/inertia")
+    if owner.tag == "link" and inertia is not None:
+        i = {k: float(inertia.get(k, "0")) for k in NUMERIC["inertia"]}
+        matrix = np.array(
+            [[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]]
+        )
+        scale = float(np.max(np.abs(matrix)))
+        if scale > 0 and np.linalg.eigvalsh(matrix / scale)[0] < -1e-12:
+            raise ConfigError(f"{what}: its inertia is not positive semi-definite (no body's is negative)")
+    if owner.tag != "joint" or owner.get("type") in ("fixed", "floating", "planar"):
+        return
+    axis = owner.find("axis")
+    if axis is not None and not any(float(v) != 0 for v in axis.get("xyz", "1 0 0").split()):
+        raise ConfigError(f"{what}: <axis xyz={axis.get('xyz')!r}> has no direction")
+    limit = owner.find("limit")
+    if limit is not None and owner.get("type") != "continuous":
+        lower, upper = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+        if lower > upper:
+            raise ConfigError(f"{what}: its position range has lower {lower:g} > upper {upper:g}")
 
 
 def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") -> str:

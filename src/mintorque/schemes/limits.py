@@ -31,9 +31,38 @@ from mintorque.compiled import kernel
 
 
 @kernel(fastmath=False, inline="always")
+def viable_bound(qd, d, a, T):
+    """The viability bound on q̈_k toward an upper limit d = q_hi − q_k away, braking at a:
+    (−B + √disc) / (2T), B = 2 q̇_k + a T, disc = a² T² − 4 a T q̇_k + 8 a d; −a where disc < 0.
+
+    Written without cancellation: where B > 0 as (disc − B²) / (√disc + B) with
+    disc − B² = 8 a (d − T q̇_k) − 4 q̇_k², and for a T ≥ 1 with a divided out of every term, so
+    that a braking deceleration of 1e100 gives the position bound 2 (d − T q̇_k) / T² it tends to,
+    not round-off (or an overflow) of a T − a T."""
+    if a * T >= 1.0:  # every term over a: disc / a² = T² − 4 T q̇ / a + 8 d / a, B / a = u
+        u = T + 2.0 * qd / a
+        disc = T * T - 4.0 * T * qd / a + 8.0 * d / a
+        if not disc >= 0.0:
+            return -a
+        root = math.sqrt(disc)
+        if u > 0.0:
+            return (8.0 * (d - T * qd) - 4.0 * qd * qd / a) / (root + u) / (2.0 * T)
+        return a * (root - u) / (2.0 * T)
+    B = 2.0 * qd + a * T
+    disc = a * a * T * T - 4.0 * a * T * qd + 8.0 * a * d
+    if not disc >= 0.0:
+        return -a
+    root = math.sqrt(disc)
+    if B > 0.0:
+        return (8.0 * a * (d - T * qd) - 4.0 * qd * qd) / (root + B) / (2.0 * T)
+    return (root - B) / (2.0 * T)
+
+
+@kernel(fastmath=False, inline="always")
 def acceleration_bounds(q, qd, ts, lower, upper, velocity, braking, lo, hi):
     """lo ≤ q̈_k ≤ hi per joint from the velocity, position and viability bounds above (±inf where
-    a joint has none of them); lo > hi only where the state is not viable."""
+    a joint has none of them); lo > hi only where the state is not viable. The bound toward q_lo
+    is the mirror image of the one toward q_hi (`viable_bound` of −q̇_k and q_k − q_lo)."""
     T = ts
     for i in range(q.shape[0]):
         v, a = velocity[i], braking[i]
@@ -45,11 +74,9 @@ def acceleration_bounds(q, qd, ts, lower, upper, velocity, braking, lo, hi):
         if math.isfinite(upper[i]):
             high = min(high, 2.0 * (upper[i] - q_next) / (T * T))
             if math.isfinite(a):
-                disc = a * a * T * T - 4.0 * a * T * qd[i] + 8.0 * a * (upper[i] - q[i])
-                high = min(high, (-2.0 * qd[i] - a * T + math.sqrt(disc)) / (2.0 * T) if disc >= 0.0 else -a)
+                high = min(high, viable_bound(qd[i], upper[i] - q[i], a, T))
         if math.isfinite(lower[i]):
             low = max(low, 2.0 * (lower[i] - q_next) / (T * T))
             if math.isfinite(a):
-                disc = a * a * T * T + 4.0 * a * T * qd[i] + 8.0 * a * (q[i] - lower[i])
-                low = max(low, (-2.0 * qd[i] + a * T - math.sqrt(disc)) / (2.0 * T) if disc >= 0.0 else a)
+                low = max(low, -viable_bound(-qd[i], q[i] - lower[i], a, T))
         lo[i], hi[i] = low, high

@@ -70,6 +70,11 @@ class Weighting(Enum):
             raise ValueError(f"unknown weighting {name!r} (known: {known})") from None
 
 
+#: the largest s_max / s_min W_B accepts: its condition (s_max / s_min)² ≤ 1e6 keeps a step's
+#: solution to about 1e-9 (measured: 1e-7 at 1e4, 1e-5 at 1e5, and no Cholesky factor at 1e8)
+MAX_RANGE_RATIO = 1e3
+
+
 def range_weights(span: Sequence[float] | Array) -> Array:
     """s_min / s_i of each joint: W_B = diag(w²), the torque in units of its range scaled to the smallest."""
     s = np.asarray(span, dtype=float)

@@ -45,7 +45,7 @@ from mintorque.exceptions import ConfigError
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, check_weights
 from mintorque.robots.base import Array, Robot, matvec
 from mintorque.schemes.lq import LQProblem, solve
-from mintorque.schemes.objectives import TorqueStage, torque_objective, torque_span
+from mintorque.schemes.objectives import MAX_RANGE_RATIO, TorqueStage, torque_objective, torque_span
 from mintorque.schemes.registry import Method, method
 from mintorque.schemes.window import Lookahead, WindowPolicy
 from mintorque.tasks.reference import TaskReference
@@ -180,6 +180,13 @@ class Scheme:
             raise ConfigError(
                 f"control.method: {self.method} weights each torque by its range and needs "
                 "robot.torque_limits (a finite limit for every joint)"
+            )
+        ratio = float(span.max() / span.min())
+        if not ratio <= MAX_RANGE_RATIO:
+            raise ConfigError(
+                f"robot.torque_limits: {self.method} weights each torque by its range, and these are "
+                f"{ratio:.3g} times apart; W_B = diag((s_min / s_i)²) is solvable to double precision for "
+                f"ranges within {MAX_RANGE_RATIO:g} of each other"
             )
         return span
 

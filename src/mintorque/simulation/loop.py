@@ -71,6 +71,33 @@ def check_start(robot: Robot, q0: Array) -> None:
             f"robot.q0_deg: the task Jacobian loses rank at the start configuration "
             f"{np.round(np.degrees(q0), 6).tolist()} deg (σ_min/σ_max = {sigma[-1] / sigma[0]:.2e})"
         )
+    check_inertia(robot, q0)
+
+
+#: smallest λ_min/λ_max of M(q0) accepted: below it the arm has a joint that moves (almost) nothing
+INERTIA_TOLERANCE = 1e-12
+
+
+def check_inertia(robot: Robot, q0: Array) -> None:
+    """Raise if M(q0) or g(q0) is not finite (the model's numbers overflow), or M(q0) is not positive
+    definite (λ_min ≤ INERTIA_TOLERANCE λ_max): a joint that moves no mass or inertia has no torque
+    to minimise and M⁻¹ does not exist."""
+    M, g = np.asarray(robot.M(q0)), np.asarray(robot.g(q0))
+    if not (np.all(np.isfinite(M)) and np.all(np.isfinite(g))):
+        raise ConfigError(
+            "robot: M(q0) or g(q0) is not finite: the model's masses, lengths, inertias or gravity overflow"
+        )
+    scale = float(np.max(np.abs(M)))
+    values, vectors = np.linalg.eigh(M / scale) if scale > 0 else (np.zeros(robot.n), np.eye(robot.n))
+    if not values[0] > INERTIA_TOLERANCE * values[-1]:
+        ratio = max(values[0], 0.0) / values[-1] if values[-1] > 0 else 0.0
+        joint = int(np.argmax(np.abs(vectors[:, 0])))
+        names = getattr(robot, "joint_names", ())
+        shown = repr(names[joint]) if len(names) > joint else str(joint + 1)
+        raise ConfigError(
+            f"robot: the mass matrix M(q0) is singular (λ_min/λ_max = {ratio:.0e}"
+            f"): joint {shown} moves no mass or inertia; each joint needs mass or inertia after it"
+        )
 
 
 def check_run(robot: Robot, task: Task, q0: Array, hold: float) -> Array:
@@ -85,9 +112,34 @@ def check_run(robot: Robot, task: Task, q0: Array, hold: float) -> Array:
     return q0
 
 
+def check_first_step(robot: Robot, task: Task, scheme: Scheme, q0: Array) -> None:
+    """Raise if the scheme's first step at rest at q0 does not solve in double precision or its
+    torque overflows (‖τ_0‖² not finite): values that are each finite but whose products are not
+    (masses × accelerations, the damping D M, gravity × mass, an arm of 1e-150 m)."""
+    ref = task.reference(0.0, scheme.horizon, max(scheme.previewed, 1))
+    with np.errstate(all="ignore"):
+        try:
+            step = scheme.step(robot, q0, np.zeros(robot.n), ref)
+            tau, qdd = np.asarray(step.tau), np.asarray(step.qdd)
+            finite = bool(np.all(np.isfinite(qdd)) and math.isfinite(float(tau @ tau)))
+        except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError):
+            finite = False
+    if not finite:
+        raise ConfigError(
+            "the first control step overflows double precision: the experiment's values (masses, "
+            "lengths, gravity, accelerations, gains, damping) are each finite but too far apart"
+        )
+
+
 def check_size(robot: Robot, task: Task, ts: float, hold: float) -> int:
-    """The samples of a run, refused when they or their time series exceed the input limits."""
+    """The samples of a run, refused when they or their time series exceed the input limits, or
+    when the task's motion is shorter than half a sample (T_f < T_s / 2: no sample would see it)."""
     samples = sample_count(task, ts, hold)
+    if round(task.duration / ts) == 0:
+        raise ConfigError(
+            f"task: its motion lasts {task.duration:.3g} s, less than half a sample (control.ts = {ts:g} s), "
+            "so no sample would follow it; make it longer or slower, or lower control.ts"
+        )
     check_series(samples, robot.n, robot.m)
     return samples
 

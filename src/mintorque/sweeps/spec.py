@@ -465,17 +465,36 @@ def _base_vector(config: ExperimentConfig, section: str, field: str) -> list[Any
     return list(value) if isinstance(value, list) else None
 
 
+#: the keys that name a file (a URDF, a trajectory CSV): relative to the file that names them
+FILE_KEYS = ("robot.urdf", "task.file")
+
+
 def _resolve_urdf(doc: dict[str, Any], root: Path | None) -> None:
-    """Make a relative robot.urdf of a file's document absolute: relative to that file's folder."""
-    robot = doc.get("robot")
-    if isinstance(robot, dict) and isinstance(robot.get("urdf"), str) and root is not None:
-        robot["urdf"] = str(resolve(robot["urdf"], root).absolute())
+    """Make a relative robot.urdf or task.file of a file's document absolute: relative to that
+    file's folder."""
+    for key in FILE_KEYS:
+        section, field = key.split(".")
+        table = doc.get(section)
+        if isinstance(table, dict) and isinstance(table.get(field), str) and root is not None:
+            table[field] = str(resolve(table[field], root).absolute())
 
 
 def _resolved_files(key: str, raw: Any, root: Path) -> Any:
-    if key != "robot.urdf" or not isinstance(raw, list):
+    if key not in FILE_KEYS or not isinstance(raw, list):
         return raw
     return [str(resolve(v, root).absolute()) if isinstance(v, str) else v for v in raw]
+
+
+def _check_files(base: dict[str, Any], swept: list[tuple[str, str, Any]]) -> None:
+    """Every file the rollouts read, the base's and each swept one (`swept`: table, key, values),
+    exists: a missing one is an error of the sweep file, not a failed row of each rollout naming it."""
+    named = [(key, base.get(key.split(".")[0], {}).get(key.split(".")[1])) for key in FILE_KEYS]
+    for where, key, raw in swept:
+        if key in FILE_KEYS and isinstance(raw, list):  # a grid's values or a [random] key's choices
+            named += [(f"[{where}] {key}", value) for value in raw]
+    for where, value in named:
+        if isinstance(value, str) and not Path(value).is_file():
+            raise ConfigError(f"{where}: no such file {value}")
 
 
 def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = None) -> Sweep:
@@ -512,6 +531,9 @@ def parse_sweep(data: dict[str, Any], name: str = "sweep", root: Path | None = N
     if root is not None:  # swept URDF files, like the base's, are relative to this file's folder
         grid_keys = [(k, _resolved_files(k, raw, root)) for k, raw in grid_keys]
         random_keys = [(k, _resolved_files(k, raw, root)) for k, raw in random_keys]
+    _check_files(
+        base, [("grid", k, raw) for k, raw in grid_keys] + [("random", k, raw) for k, raw in random_keys]
+    )
     grid = tuple(_axis("grid", key, raw) for key, raw in grid_keys)
     random = tuple(_axis("random", key, raw) for key, raw in random_keys)
     parse_config(base)  # the base with the filled-in vectors

@@ -62,6 +62,8 @@ class CircleTask(BangBangTask):
                     "task.normal: must be perpendicular to x0 − center (the start point lies on the circle), "
                     f"got a component {float(n @ v):.3g} m along it"
                 )
+            if n.shape != (3,):
+                raise ConfigError(f"task.normal: needs 3 components (an axis in space), got {n.size}")
             object.__setattr__(self, "normal", tuple(float(c) for c in n))
         elif self.normal is not None:
             raise ConfigError("task.normal: only for 3-D tasks; a planar circle turns in its plane")
@@ -73,6 +75,10 @@ class CircleTask(BangBangTask):
         if not (math.isfinite(angle) and angle != 0):
             raise ConfigError(f"task.angle: must be non-zero and finite (radians), got {angle}")
         x0_, c = tuple(float(v) for v in x0), tuple(float(v) for v in center)
+        if len(c) != len(x0_):
+            raise ConfigError(f"task.center: needs {len(x0_)} components for this robot, got {len(c)}")
+        if normal is not None and len(normal) != 3:
+            raise ConfigError(f"task.normal: needs 3 components (an axis in space), got {len(normal)}")
         radius = float(np.linalg.norm(np.asarray(x0_) - np.asarray(c)))
         if not (radius > ZERO_RADIUS * max(1.0, float(np.linalg.norm(x0_))) and math.isfinite(radius)):
             raise ConfigError("task.center: the circle's radius is zero (the centre is the start point)")
