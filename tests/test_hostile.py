@@ -68,6 +68,15 @@ def test_a_motion_shorter_than_half_a_sample_is_refused(tmp_path: Path) -> None:
     )
 
 
+def test_a_single_waypoint_at_the_start_typed_to_nine_digits_is_refused(tmp_path: Path) -> None:
+    """f(q0) = (1.41421356237…, −0.41421356237…): a waypoint 5e-10 m away repeats it (it ran)."""
+    refused(
+        tmp_path,
+        '[task]\npath = "waypoints"\npoints = [[1.414213562, -0.414213562]]\nduration = 1.0\n',
+        "waypoint 1 repeats the start point f(q0)",
+    )
+
+
 def test_a_weighting_message_keeps_the_names_as_written(tmp_path: Path) -> None:
     refused(
         tmp_path,

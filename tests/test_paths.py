@@ -192,7 +192,10 @@ def test_every_path_on_the_panda_and_bounded() -> None:
 @pytest.mark.parametrize(
     ("task", "message"),
     [
-        ({"path": "circle", "angle": 1.0}, "task.center and task.angle: both are needed"),
+        (
+            {"path": "circle", "angle": 1.0},
+            "task.center (or task.radius and task.toward: the centre from the start): needed",
+        ),
         (
             {"path": "circle", "center": [1.4142135623730951, -0.41421356237309515], "angle": 1.0},
             "radius is zero",

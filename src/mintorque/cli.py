@@ -14,6 +14,7 @@ import errno
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -96,9 +97,16 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
 @out_option(None, "Folder for the results (default: runs/<experiment name>).")
 @ENGINE
 @ANIMATION
-def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -> None:
+@click.option(
+    "--optimum",
+    is_flag=True,
+    help="Solve the whole-trajectory optimum of the same task and W (bounded runs: with the torque "
+    "limits) and add cost / optimum, both in the scheme's own measure (τ − g where it compensates gravity).",
+)
+def simulate(experiment: Path, out: Path | None, engine: str, animation: bool, optimum: bool) -> None:
     """One experiment described by a TOML file."""
     from mintorque.experiment import load
+    from mintorque.report.arm import run_warnings, start_warnings
     from mintorque.report.pages import write_run_report
     from mintorque.runner import SIMULATORS, run_experiments
 
@@ -106,9 +114,68 @@ def simulate(experiment: Path, out: Path | None, engine: str, animation: bool) -
     out = out or default_out(setup.name, experiment)
     inputs = _inputs(experiment, setup)
     check_results_folder(out, inputs)
+    problem = _optimum_problem(setup, experiment) if optimum else None  # its errors before any run
+    _warn(start_warnings(setup.robot, setup.q0))
     (run,) = run_experiments([setup], SIMULATORS[engine])
-    write_run_report(out, run, setup.name, inputs=inputs, animation=animation)
+    _warn(run_warnings(len(run.extra.get("relaxed_steps", [])), run.samples))  # type: ignore[arg-type]
+    if problem is not None:
+        run.extra["cost_ratio"] = _cost_ratio(problem, run)
+    write_run_report(out, run, setup.name, inputs=inputs, animation=animation, command="simulate")
     click.echo(f"wrote {out}/index.html", err=True)
+
+
+def _optimum_problem(setup: Any, experiment: Path) -> Any:
+    """The optimum `simulate --optimum` measures the run against (`TrajectoryProblem.of`)."""
+    from mintorque.optimum import TrajectoryProblem
+    from mintorque.optimum.trajectory import check_model
+
+    if setup.receding is not None:
+        raise ConfigError(f"{experiment}: --optimum: a receding horizon reports its own cost ratio")
+    try:
+        check_model(setup.robot)
+        return TrajectoryProblem.of(setup, bounded=setup.bounded and setup.robot.torque_limits is not None)
+    except ConfigError as error:
+        raise ConfigError(f"{experiment}: --optimum: {error}") from None
+
+
+def _cost_ratio(problem: Any, run: Any) -> float:
+    """The run's Σ‖τ‖²_W Ts over the optimum's (multi-start from the local schemes); exit status 1
+    when no start converges (`NoOptimum`)."""
+    from mintorque.optimum import multistart, run_cost
+    from mintorque.runner import local_starts
+
+    label = problem.weighting.label
+    with status(f"whole-trajectory optimum, W = {label}: IPOPT from the local schemes' runs"):
+        result = multistart(problem, local_starts(problem))
+    ratio = run_cost(run, problem.weighting) / result.cost
+    measured = "τ − g" if problem.gravity_compensation else "τ"
+    click.echo(
+        f"cost / optimum = {ratio:.6g} (Σ‖{measured}‖²_W Ts, W = {label}: the run's "
+        f"{run_cost(run, problem.weighting):.6g}, the optimum's {result.cost:.6g})",
+        err=True,
+    )
+    return ratio
+
+
+def _warn(lines: list[str]) -> None:
+    """Each warning as one line on stderr."""
+    for line in lines:
+        click.echo(f"mintorque: warning: {_one_line(line)}", err=True)
+
+
+@main.command()
+@click.argument("experiment", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the lines.")
+def inspect(experiment: Path, as_json: bool) -> None:
+    """The arm of an experiment (or robot) file: its joints in q0's order with their limits, the
+    locked joints, the task frame and f(q0), the redundancy, g(q0) against the torque limits."""
+    import json
+
+    from mintorque.experiment import inspect_robot
+    from mintorque.report.arm import format_summary, json_ready
+
+    info = inspect_robot(experiment)
+    click.echo(json.dumps(json_ready(info), indent=2) if as_json else format_summary(info))
 
 
 @main.command()
@@ -140,39 +207,21 @@ def optimal(
         check_model(setup.robot)
     except ConfigError as error:
         raise ConfigError(f"{experiment}: {error}") from None
-    limits = None
-    if bounded:
-        if setup.robot.torque_limits is None:
-            raise ConfigError(f"{experiment}: --bounded needs robot.torque_limits")
-        limits = setup.robot.torque_limits
     weighting = Weighting.parse(weight) if weight else setup.scheme.info.weighting
     name = f"{setup.name}_opt"
     out = out or default_out(name, experiment)
     inputs = _inputs(experiment, setup)
     check_results_folder(out, inputs)
-    s = setup.scheme
     try:
-        problem = TrajectoryProblem(
-            setup.robot,
-            setup.task,
-            tuple(float(v) for v in setup.q0),
-            weighting,
-            rest,
-            limits,
-            s.kp,
-            s.kd,
-            s.ts,
-            setup.hold,
-            s.gravity_compensation,
-        )
+        problem = TrajectoryProblem.of(setup, weighting, rest, bounded)
     except ConfigError as error:
         raise ConfigError(f"{experiment}: {error}") from None
     with status(f"whole-trajectory optimum, W = {weighting.label}: IPOPT from the local schemes' runs"):
         result = multistart(problem, local_starts(problem), max_iter=max_iter)
-    write_run_report(out, result.run, name, inputs=inputs)
+    write_run_report(out, result.run, name, inputs=inputs, command="optimal")
     converged = sum(a.success for a in result.attempts)
     starts = f"{converged} of {len(result.attempts)} starts converged"
-    measured = "τ − g" if s.gravity_compensation else "τ"
+    measured = "τ − g" if setup.scheme.gravity_compensation else "τ"
     click.echo(
         f"IPOPT {result.status} from {result.start} ({starts}), "
         f"{result.iterations} iterations, cost Σ‖{measured}‖²_W Ts = {result.cost:.6g}, "

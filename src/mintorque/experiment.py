@@ -8,9 +8,10 @@
               value / [lower, upper] per joint, rad/s and rad), acceleration_limits ("auto", "none" or
               one per joint, rad/s²)
     [task]    path = "long" | "short" | "line" | "circle" | "waypoints" | "file"; for "line": direction,
-              length, accel; "circle": center, angle, normal (3-D), accel; "waypoints": points,
-              accel or duration, orientation (pose tasks: a rotation vector per waypoint, from the
-              start orientation, rad); "file": file (CSV of t, x, y (, z) and optional derivatives)
+              length, accel; "circle": center (or radius and toward: from the start), angle, normal
+              (3-D), accel; "waypoints": points, accel or duration, orientation (pose tasks: a
+              rotation vector per waypoint, from the start orientation, rad); "file": file (CSV of
+              t, x, y (, z) and optional derivatives)
     [control] method, preview, preview_steps, damping, weights, kp, kd, ts, hold,
               plant ("ideal" | "mujoco"), substeps, gravity_compensation, bounded; for
               method = "RH": weighting, knots, spacing, resolve_every, iterations, terminal
@@ -32,7 +33,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mintorque.exceptions import ConfigError, MintorqueError
-from mintorque.files import read_text
+from mintorque.files import MAX_TOML_BYTES, read_text
 from mintorque.input_limits import (
     MAX_JOINTS,
     MAX_MAGNITUDE,
@@ -48,7 +49,7 @@ from mintorque.robots.limits import auto_braking, check_pairs, check_values, def
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.objectives import Weighting, torque_span
 from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
-from mintorque.schemes.window import named_policy, require_ideal_plant
+from mintorque.schemes.window import Lookahead, named_policy, require_ideal_plant
 from mintorque.simulation.loop import check_first_step, check_size, check_start
 from mintorque.tasks import (
     SEED_ACCEL,
@@ -61,6 +62,7 @@ from mintorque.tasks import (
     WaypointsTask,
     read_trajectory,
 )
+from mintorque.tasks.line import unit_vector
 from mintorque.tasks.waypoints import MAX_WAYPOINTS
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -115,6 +117,9 @@ class TaskConfig(BaseModel):
     accel: Positive | None = None
     # circles
     center: Annotated[list[Real], Field(max_length=3)] | None = None
+    #: or the centre from the start: `radius` m along `toward` (a direction, normalised)
+    radius: Positive | None = None
+    toward: Annotated[list[Real], Field(max_length=3)] | None = None
     angle: Real | None = None
     normal: Annotated[list[Real], Field(max_length=3)] | None = None
     # waypoints
@@ -132,7 +137,7 @@ class TaskConfig(BaseModel):
 #: the [task] keys each path takes (the seed's paths take none)
 TASK_KEYS = {
     "line": ("direction", "length", "accel"),
-    "circle": ("center", "angle", "normal", "accel"),
+    "circle": ("center", "radius", "toward", "angle", "normal", "accel"),
     "waypoints": ("points", "accel", "duration", "orientation"),
     "file": ("file",),
     "long": (),
@@ -310,9 +315,9 @@ def parse_config(data: dict[str, Any]) -> ExperimentConfig:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Decode a TOML file (a regular file, at most `files.MAX_INPUT_BYTES`); ConfigError naming it."""
+    """Decode a TOML file (a regular file, at most `files.MAX_TOML_BYTES`); ConfigError naming it."""
     path = Path(path)
-    text = read_text(path, "a TOML file")
+    text = read_text(path, "a TOML file", MAX_TOML_BYTES)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
@@ -489,9 +494,9 @@ def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray, root: Path | None =
     defaults = default_line(planar)
     accel = tc.accel if tc.accel is not None else defaults["accel"]
     if path == "circle":
-        if tc.center is None or tc.angle is None:
-            raise ConfigError("task.center and task.angle: both are needed for path = 'circle'")
-        return CircleTask.from_start(x0, tc.center, tc.angle, float(accel), tc.normal)
+        return CircleTask.from_start(
+            x0, circle_center(tc, x0), _needed(tc.angle, "task.angle"), float(accel), tc.normal
+        )
     if path == "waypoints":
         if tc.points is None:
             raise ConfigError(
@@ -509,6 +514,31 @@ def build_task(tc: TaskConfig, robot: Robot, x0: np.ndarray, root: Path | None =
     direction = tc.direction if tc.direction is not None else defaults["direction"]
     length = tc.length if tc.length is not None else defaults["length"]
     return LineTask.from_start(x0, direction, float(length), float(accel))
+
+
+def _needed(value: float | None, key: str) -> float:
+    if value is None:
+        raise ConfigError(f"{key}: needed for path = 'circle'")
+    return value
+
+
+def circle_center(tc: TaskConfig, x0: np.ndarray) -> list[float]:
+    """A circle's centre: task.center, or x0 + radius u from the start, u = toward / ‖toward‖."""
+    relative = (tc.radius, tc.toward)
+    if tc.center is not None:
+        if any(v is not None for v in relative):
+            raise ConfigError("task.center or task.radius and task.toward: give the centre one way")
+        return list(tc.center)
+    if tc.radius is None or tc.toward is None:
+        raise ConfigError(
+            "task.center (or task.radius and task.toward: the centre from the start): needed for a circle"
+        )
+    if len(tc.toward) != len(x0):
+        raise ConfigError(f"task.toward: needs {len(x0)} components for this robot, got {len(tc.toward)}")
+    return [
+        float(c)
+        for c in np.asarray(x0, dtype=float) + tc.radius * unit_vector(np.asarray(tc.toward), "task.toward")
+    ]
 
 
 def build(config: ExperimentConfig, name: str = "experiment", root: Path | None = None) -> Experiment:
@@ -555,6 +585,8 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
         require_ideal_plant(repr(cc.preview), cc.bounded, cc.plant == "ideal")
     task.check_reachable(robot)  # before the run's size: a path out of reach is blamed on the path
     samples = check_size(robot, task, scheme.ts, cc.hold)
+    if isinstance(scheme.window, Lookahead):  # its rollouts grow with the samples²
+        scheme.window.check_run(task.duration, scheme.ts, cc.hold, robot.n)
     check_first_step(robot, task, scheme, q0)
     if cc.plant != "ideal":
         check_plant_steps(samples, cc.substeps)
@@ -597,6 +629,19 @@ def _receding(cc: ControlConfig, compensate: bool) -> RecedingHorizon | None:
         gravity_compensation=compensate,
         torque_bounds=cc.bounded,
     )
+
+
+def inspect_robot(path: str | Path) -> dict[str, Any]:
+    """`mintorque.report.arm.summary` of the robot an experiment (or a file of only [robot]) builds."""
+    from mintorque.report.arm import summary
+
+    path = Path(path)
+    config = parse_config(read_toml(path))
+    try:
+        robot, q0 = build_robot(config.robot, path.parent)
+    except MintorqueError as error:
+        raise type(error)(f"{path}: {error}") from None
+    return summary(robot, q0)
 
 
 def load(path: str | Path) -> Experiment:

@@ -1,14 +1,18 @@
 """The files a user gives and the ones mintorque writes.
 
-Inputs (experiment, sweep, URDF, policy files) are read only when they are regular files of
-at most `MAX_INPUT_BYTES`, so a FIFO, a device or a huge file is refused instead of blocking or
-filling the memory.
+Inputs (experiment, sweep, URDF, policy, trajectory files) are read only when they are regular
+files of at most their kind's byte limit (`MAX_TOML_BYTES` for a TOML file, `MAX_INPUT_BYTES`
+for the others), checked on the file's size before it is read, so a FIFO, a device or a huge
+file is refused instead of blocking or filling the memory. Text is UTF-8, with or without the
+byte order mark that editors on Windows write.
 
 Outputs never touch what a user owns. A *results folder* carries a manifest,
 `mintorque.json`, that mintorque writes last; `--out` may replace a folder only if it carries
 that mark, is empty, or does not exist. Everything else is refused before any work starts:
 a file, a symbolic link, a non-empty folder without the mark, "", the current folder or one of
-its parents, a folder that holds an input file. New results are written beside the target
+its parents, a folder that holds an input file, a path through a loop of symbolic links, a path
+the system cannot name (a part longer than NAME_MAX, or, with `PATH_ROOM` bytes left for what is
+written in it, longer than PATH_MAX). New results are written beside the target
 and swapped in at the end, so on any failure (or Ctrl-C) the previous results stay and no
 temporary folder is left. A single output file (a PNG, a policy) is refused likewise when it
 exists and is not one that mintorque wrote.
@@ -17,6 +21,7 @@ exists and is not one that mintorque wrote.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import re
@@ -31,8 +36,14 @@ from typing import Any
 
 from mintorque.exceptions import ConfigError
 
-#: the largest input file read (experiment, sweep, URDF, policy, trajectory)
+#: the largest input file read (URDF, policy, trajectory)
 MAX_INPUT_BYTES = 64 * 2**20
+#: the largest TOML file read (experiment, sweep): a real one is a few kB
+MAX_TOML_BYTES = 2**20
+#: the bytes an output path leaves below PATH_MAX for the names written in it and beside it
+PATH_ROOM = 128
+#: how much of an over-long path a message shows (its start and its end)
+SHOWN_PATH = 60
 #: the mark of a results folder
 MANIFEST = "mintorque.json"
 MANIFEST_KEY = "mintorque_results"
@@ -54,7 +65,8 @@ class OutputError(ConfigError):
 
 
 def read_input(path: str | Path, what: str = "file", limit: int = MAX_INPUT_BYTES) -> bytes:
-    """The bytes of a regular file of at most `limit` bytes; ConfigError (one line) otherwise."""
+    """The bytes of a regular file of at most `limit` bytes; ConfigError (one line) otherwise. The
+    size is checked before reading."""
     path = Path(path)
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
@@ -83,9 +95,14 @@ def read_input(path: str | Path, what: str = "file", limit: int = MAX_INPUT_BYTE
 
 
 def read_text(path: str | Path, what: str = "file", limit: int = MAX_INPUT_BYTES) -> str:
-    """`read_input` decoded as UTF-8."""
+    """`read_input` decoded as UTF-8 (`decode_text`)."""
+    return decode_text(read_input(path, what, limit), path)
+
+
+def decode_text(data: bytes, path: str | Path) -> str:
+    """The bytes of file `path` decoded as UTF-8, a leading byte order mark dropped."""
     try:
-        return read_input(path, what, limit).decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
         raise ConfigError(f"{path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
 
@@ -107,12 +124,8 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
     if str(target).strip() == "":
         raise OutputError(f"{option}: an empty path; name a folder for the results")
     absolute = _absolute(target)
-    longest = _name_max(absolute.parent)
-    for part in absolute.parts:
-        if len(os.fsencode(part)) > longest:
-            raise OutputError(
-                f"{option} {target}: a name longer than the {longest} bytes the file system allows"
-            )
+    _check_length(target, absolute, option)
+    _check_loops(target, absolute, option)
     real = Path(os.path.realpath(target))
     cwd = Path.cwd()
     for candidate in {absolute, real}:
@@ -133,6 +146,66 @@ def _check_place(target: Path, option: str, inputs: Sequence[Path]) -> Path:
     if target.is_symlink():
         raise OutputError(f"{option} {target}: is a symbolic link; name a folder, not a link")
     return absolute
+
+
+def _shown(path: Path) -> str:
+    """A path for a message: whole, or its start and end if it is long."""
+    text = str(path)
+    return text if len(text) <= 2 * SHOWN_PATH else f"{text[:SHOWN_PATH]}…{text[-SHOWN_PATH:]}"
+
+
+def _check_length(target: Path, absolute: Path, option: str) -> None:
+    """Refuse a path the system cannot name: a part longer than NAME_MAX, or a whole (with
+    `PATH_ROOM` bytes for the names written in it and beside it) longer than PATH_MAX."""
+    longest = _name_max(absolute.parent)
+    for part in absolute.parts:
+        size = len(os.fsencode(part))
+        if size > longest:
+            raise OutputError(
+                f"{option} {_shown(target)}: path too long: a name of {size:,} bytes, longer than the "
+                f"{longest} the file system allows (NAME_MAX)"
+            )
+    size = max(len(os.fsencode(target)), len(os.fsencode(absolute)))
+    most = _path_max(absolute.parent) - 1
+    if size + PATH_ROOM > most:
+        raise OutputError(
+            f"{option} {_shown(target)}: path too long: {size:,} bytes, longer than the {most - PATH_ROOM:,} "
+            f"that leave {PATH_ROOM} for the names written in it (PATH_MAX is {most + 1:,})"
+        )
+
+
+def _check_loops(target: Path, absolute: Path, option: str) -> None:
+    """Refuse a path that runs through a loop of symbolic links (or that cannot be looked up)."""
+    try:
+        os.stat(absolute)
+    except (FileNotFoundError, NotADirectoryError):
+        return  # a missing folder is made; a file on the way is `_probe_parent`'s message
+    except OSError as error:
+        if error.errno != errno.ELOOP:
+            raise OutputError(f"{option} {_shown(target)}: cannot be looked up: {error.strerror}") from None
+        culprit = absolute
+        for depth in range(1, len(absolute.parts) + 1):
+            prefix = Path(*absolute.parts[:depth])
+            try:
+                os.stat(prefix)
+            except OSError as inner:
+                if inner.errno == errno.ELOOP:
+                    culprit = prefix
+                    break
+        raise OutputError(
+            f"{option} {_shown(target)}: {_shown(culprit)} is a loop of symbolic links "
+            "(too many levels of links); name another place"
+        ) from None
+
+
+def _path_max(folder: Path) -> int:
+    """The longest path (bytes, with its terminating zero) of the system, where `folder` is."""
+    while folder != folder.parent and not os.path.lexists(folder):
+        folder = folder.parent
+    try:
+        return int(os.pathconf(folder, "PC_PATH_MAX"))
+    except (OSError, ValueError):
+        return 4096
 
 
 def _name_max(folder: Path) -> int:

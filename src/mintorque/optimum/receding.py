@@ -37,6 +37,12 @@ and the step δ solves the equality-constrained least-squares QP
 
     min_δ ½ ‖R̄ + J_R δ‖²   s.t.   J_C δ = −C̄.
 
+That function's size grows as H² n G (G the operations of the arm's model at one knot: each of the
+H n unknowns is swept through the knots after it), about 100 bytes each while it is built: 0.9 GB
+for the Panda's 20 knots, 2.8 GB for its 40, 1.7 GB for the 3R's 200. A horizon estimated above
+`mintorque.input_limits.MAX_HORIZON_BYTES` is refused (ConfigError naming control.knots) before
+anything is built.
+
 With W = I the converged iteration is a KKT point of the horizon problem (checked against IPOPT
 in the tests); with W = M⁻¹ or M⁻² it is the fixed point of the frozen weights, which leaves out
 the derivative of W(q) in the gradient.
@@ -86,6 +92,7 @@ import numpy as np
 import scipy.linalg
 
 from mintorque.exceptions import ConfigError
+from mintorque.input_limits import check_horizon
 from mintorque.optimum.chain_model import error_parameters, symbolic_model
 from mintorque.optimum.model import SymbolicArm
 from mintorque.robots.base import Array, Robot
@@ -160,6 +167,12 @@ def solve_qp(lin: Linearization) -> QPSolution:
     return QPSolution(delta, multipliers)
 
 
+def model_operations(model: SymbolicArm) -> int:
+    """G, the operations of the arm's model at one knot (M, S q̇, g, J, h and the task error): what
+    the size of a horizon's linearisation is estimated from (`mintorque.input_limits.horizon_bytes`)."""
+    return sum(getattr(model, name).n_instructions() for name in ("M", "Sqd", "g", "J", "h", "error"))
+
+
 class HorizonProblem:
     """The horizon problem of a `RecedingHorizon` on a robot and task: the CasADi linearisation,
     built once, and the SQP solve."""
@@ -182,6 +195,8 @@ class HorizonProblem:
         self.n, self.m, self.H = robot.n, robot.m, controller.knots
         if self.m >= self.n and controller.rest:
             raise ConfigError("control.terminal: 'rest' needs a redundant arm (more joints than task rows)")
+        # the linearisation's size grows with H² n G: refused before it is built
+        check_horizon(self.H, self.n, model_operations(self.model), 2 if self.limits is not None else 1)
         self._solvers = QPSolvers()
         self.function = self._build()
 

@@ -131,6 +131,30 @@ class TrajectoryProblem:
     #: τmax − τmin of each joint for W = W_B (None for the other W), from the robot's torque limits
     span: Array | None = field(init=False, repr=False, compare=False)
 
+    @classmethod
+    def of(
+        cls, experiment: Any, weighting: Weighting | None = None, rest: bool = False, bounded: bool = False
+    ) -> TrajectoryProblem:
+        """The optimum an experiment's run is measured against: its robot, task, start, gains, T_s,
+        hold and gravity compensation, W the scheme's own unless given, and with `bounded` its
+        torque limits."""
+        s = experiment.scheme
+        if bounded and experiment.robot.torque_limits is None:
+            raise ConfigError("--bounded needs robot.torque_limits")
+        return cls(
+            experiment.robot,
+            experiment.task,
+            tuple(float(v) for v in experiment.q0),
+            weighting or s.info.weighting,
+            rest,
+            experiment.robot.torque_limits if bounded else None,
+            s.kp,
+            s.kd,
+            s.ts,
+            experiment.hold,
+            s.gravity_compensation,
+        )
+
     def __post_init__(self) -> None:
         check_model(self.robot)
         q0 = np.asarray(self.q0, dtype=float).ravel()

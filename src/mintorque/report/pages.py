@@ -186,12 +186,13 @@ def write_run_report(
     console: Console | None = None,
     inputs: Sequence[Path] = (),
     animation: bool = True,
+    command: str = "simulate",
 ) -> dict[str, Any]:
     """metrics.csv, series.csv, the figures and index.html for one run, as a results folder
-    (`mintorque.files.results_folder`: never over a folder or file mintorque did not write);
-    with `animation`, the run's motion as motion.gif too."""
+    (`mintorque.files.results_folder`: never over a folder or file mintorque did not write) that
+    names the `command` that wrote it; with `animation`, the run's motion as motion.gif too."""
     row = run_row(run)
-    with results_folder(out, {"command": "run", "name": name}, inputs) as tmp:
+    with results_folder(out, {"command": command, "name": name}, inputs) as tmp:
         write_rows(tmp / "metrics.csv", [row])
         run.write_csv(str(tmp / "series.csv"))
         figures = []

@@ -72,6 +72,8 @@ class PinocchioArm(Robot):
     joint_names: tuple[str, ...] = field(default=(), init=False, repr=False)
     #: the URDF file the arm was loaded from
     source: str | None = field(default=None, init=False, repr=False)
+    #: the URDF's joints held fixed (`robot.lock`), each at q = 0, its URDF origin
+    locked_joints: tuple[str, ...] = field(default=(), init=False, repr=False)
     #: joints the URDF calls continuous (revolute, without a position limit)
     continuous_joints: tuple[str, ...] = field(default=(), init=False, repr=False)
 

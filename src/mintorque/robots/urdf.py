@@ -167,6 +167,43 @@ def _captured_stderr() -> Iterator[Callable[[], list[str]]]:
             lines.extend(sink.read().decode(errors="replace").splitlines())
 
 
+#: words of a frame name that suggest a tool or end effector
+TOOL_WORDS = ("tcp", "tool", "ee", "end_effector", "effector", "hand", "gripper", "flange", "tip", "wrist")
+
+
+def ranked_frames(model: Any) -> list[str]:
+    """The model's frame names, the end-effector-like first: frames at the end of a branch (no
+    other frame hangs from them), then names with a tool word, then deeper in the tree (more joints
+    above); the model's order breaks ties."""
+    frames = [f for f in model.frames if f.name != "universe"]
+    parents = {model.frames[int(f.parentFrame)].name for f in frames}
+
+    def depth(joint: int) -> int:
+        count = 0
+        while joint > 0:
+            joint, count = int(model.parents[joint]), count + 1
+        return count
+
+    def words(name: str) -> bool:
+        parts = name.lower().replace("-", "_").split("_")
+        return any(w in parts or (len(w) > 3 and w in name.lower()) for w in TOOL_WORDS)
+
+    ranked = sorted(
+        enumerate(frames),
+        key=lambda item: (
+            item[1].name in parents,
+            not words(item[1].name),
+            -depth(int(item[1].parentJoint)),
+            item[0],
+        ),
+    )
+    seen: list[str] = []
+    for _, f in ranked:
+        if f.name not in seen:
+            seen.append(f.name)
+    return seen
+
+
 def load_urdf(
     path: str | Path,
     frame: str,
@@ -207,9 +244,12 @@ def load_urdf(
             "nor prismatic (floating and planar joints are not supported)"
         )
     if not model.existFrame(frame):
-        names = [f.name for f in model.frames if f.name != "universe"]
-        shown = ", ".join(names[-12:]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
-        raise ConfigError(f"robot.frame: no frame {frame!r} in {path} (frames: {shown})")
+        names = ranked_frames(model)
+        shown = ", ".join(names[:12]) + (f", … ({len(names)} in all)" if len(names) > 12 else "")
+        raise ConfigError(
+            f"robot.frame: no frame {frame!r} in {path} (frames, the end-effector-like first: {shown}; "
+            "mintorque inspect lists them)"
+        )
     if gravity is not None:
         if len(gravity) != 3:
             raise ConfigError(f"robot.gravity: needs 3 components for a URDF arm, got {len(gravity)}")
@@ -225,6 +265,7 @@ def load_urdf(
     )
     arm.urdf = prepared
     arm.source = str(path)
+    arm.locked_joints = tuple(locked)
     arm.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
     continuous = {j.get("name") for j in ET.fromstring(prepared).iter("joint") if j.get(CONTINUOUS_MARK)}
     arm.continuous_joints = tuple(name for name in arm.joint_names if name in continuous)

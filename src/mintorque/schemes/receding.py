@@ -15,7 +15,8 @@ from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_TS, Scheme
 
 #: the method of a receding-horizon run
 RECEDING = "RH"
-#: most knots a horizon may have (the QP is dense, O((H n)³))
+#: most knots a horizon may have (the QP is dense, O((H n)³)); its linearisation's memory, which
+#: grows with H² and the arm, is bounded too: `mintorque.input_limits.MAX_HORIZON_BYTES`
 MAX_KNOTS = 200
 #: most SQP iterations per solve
 MAX_ITERATIONS = 1000

@@ -39,7 +39,7 @@ import numpy as np
 from mintorque.compiled import kernel
 from mintorque.exceptions import ConfigError
 from mintorque.files import read_text
-from mintorque.input_limits import MAX_MAGNITUDE, MAX_PREVIEW
+from mintorque.input_limits import MAX_MAGNITUDE, MAX_PREVIEW, check_lookahead, samples_of
 from mintorque.robots.base import Array, Robot
 
 FEATURES = (
@@ -375,7 +375,9 @@ class Lookahead:
 
     a candidate that diverges costing inf; the current window is tried first, so that a tie
     keeps it. It costs what those rollouts cost (about len(choices) × the rest of the run at
-    each decision), not a formula's few operations.
+    each decision), not a formula's few operations: to the end of the run, samples² × len(choices)
+    / (2 every) in all, bounded by `mintorque.input_limits.MAX_LOOKAHEAD` (`check_run`; far lower
+    in the NumPy loop, MAX_LOOKAHEAD_REFERENCE).
     """
 
     name: str = "lookahead"
@@ -396,6 +398,17 @@ class Lookahead:
                 raise ConfigError(
                     f"preview policy {self.name!r}: {label} must be an integer {low} … {MAX_PREVIEW:,}"
                 )
+
+    def check_run(
+        self, duration: float, ts: float, hold: float, joints: int, reference: bool = False
+    ) -> None:
+        """Refuse a run (T_f = duration, T_s = ts, `hold` s at rest, an arm of `joints` joints) whose
+        look-ahead would roll out more than `mintorque.input_limits.MAX_LOOKAHEAD` joint-samples
+        (MAX_LOOKAHEAD_REFERENCE with `reference`: the NumPy loop); the error names control.hold
+        when the hold is the longer part of the run, else control.preview."""
+        samples = samples_of(duration, ts, hold)
+        culprit = "control.hold" if hold > duration else "control.preview"
+        check_lookahead(samples, joints, len(self.choices), self.every, self.horizon, culprit, reference)
 
     @property
     def p_min(self) -> int:

@@ -169,6 +169,8 @@ def simulate(
     windows: list[int] = []
     every, p_k = scheme.window.every if variable and scheme.window else 1, scheme.window_steps
     ts, K, n = scheme.ts, check_size(robot, task, scheme.ts, hold), robot.n
+    if variable and isinstance(scheme.window, Lookahead):  # its rollouts grow with the samples²
+        scheme.window.check_run(task.duration, ts, hold, n, reference=True)
     t = np.arange(K) * ts
     q_log, qd_log, qdd_log, tau_log = (np.empty((K, n)) for _ in range(4))
     P = robot.position_rows  # x and x_d record the positions; a pose task its orientation error

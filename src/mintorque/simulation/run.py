@@ -121,14 +121,21 @@ class Run:
         return out
 
     def columns(self) -> dict[str, Array]:
-        """The time series as named columns (t, q1 …, qd1 …, qdd1 …, tau1 …, x1 …, xd1 …, and
+        """The time series as named columns (t, q1 …, qd1 …, qdd1 …, tau1 …, g1 … (the gravity
+        torque g(q_k), which τ − g of a gravity-compensating scheme leaves out), x1 …, xd1 …, and
         orientation_error for a pose task)."""
         cols: dict[str, Array] = {"t": self.t}
+        gravity = (
+            self.robot.along(self.robot.g, self.q).reshape(len(self.t), -1) + 0.0  # no −0
+            if len(self.t)
+            else np.empty((0, self.q.shape[1]))
+        )
         for name, data in (
             ("q", self.q),
             ("qd", self.qd),
             ("qdd", self.qdd),
             ("tau", self.tau),
+            ("g", gravity),
             ("x", self.x),
             ("x_d", self.x_d),
         ):

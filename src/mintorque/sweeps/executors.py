@@ -9,10 +9,16 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
+import pickle
 import signal
+import socket
+import ssl
+import struct
+import sys
 import threading
+import time
 from collections.abc import Generator, Iterator
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack, contextmanager, suppress
 from multiprocessing import resource_tracker
 from typing import TYPE_CHECKING, Any
 
@@ -22,10 +28,23 @@ from mintorque.sweeps.spec import Sweep
 from mintorque.sweeps.store import SweepError
 
 if TYPE_CHECKING:
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster, Security
 
 
+#: how long reaching a scheduler, its handshake and its first worker may each take [s]
 CONNECT_TIMEOUT = 5.0
+#: the network protocols of a `--cluster` address
+PROTOCOLS = ("tcp", "tls")
+#: the most bytes a scheduler's handshake, its first message on a connection, may take (it takes
+#: about 60); a peer that announces more is not a scheduler
+MAX_HANDSHAKE = 64 * 1024
+#: the most bytes a scheduler's description of itself may take (a few hundred for each worker)
+MAX_IDENTITY = 64 * 2**20
+#: the wait before a refused connection is tried again [s]
+PROBE_RETRY = 0.1
+#: Dask's size of a message and of a frame: an unsigned 8-byte integer
+_FRAME_SIZE = "Q"
+_SPEAKS_FIRST = "a scheduler sends one at once, an HTTP server (such as Dask's dashboard) waits for a request"
 #: chunks in flight per worker thread: one, so that a chunk waits on the scheduler, not in a
 #: worker's queue, where Dask would count the worker's death against it too
 IN_FLIGHT = 1
@@ -136,15 +155,232 @@ def _is_address(address: str) -> bool:
     return protocol in backends and protocol != "inproc" and bool(host) and 0 < int(port) < 65536
 
 
+def _security(address: str) -> tuple[Security, dict[str, Any]]:
+    """The Dask security settings a client of `address` uses (Dask's configuration, or its
+    `distributed.client.security-loader`), and the connection arguments they give a client."""
+    from distributed import Security
+    from distributed import client as dask_client
+
+    try:
+        loader = getattr(dask_client, "_maybe_call_security_loader", None)
+        security = loader(address) if loader is not None else None
+        if not isinstance(security, Security):
+            security = Security()
+        return security, security.get_connection_args("client")
+    except (ImportError, OSError, TypeError, ValueError) as error:
+        raise SweepError(f"--cluster {address}: Dask's security settings cannot be used: {error}") from None
+
+
+def _resolve(address: str, host: str, port: int, deadline: float) -> list[tuple[Any, ...]]:
+    """The socket addresses of `host`, looked up in a thread of its own: a name server that does
+    not answer is given up at `deadline` like any other part of the connection."""
+    found: list[Any] = []
+
+    def lookup() -> None:
+        try:
+            found.append(socket.getaddrinfo(host, port, type=socket.SOCK_STREAM))
+        except (OSError, UnicodeError) as error:
+            found.append(error)
+
+    thread = threading.Thread(target=lookup, name="mintorque-resolve", daemon=True)
+    thread.start()
+    thread.join(max(0.0, deadline - time.monotonic()))
+    if not found:
+        raise SweepError(f"cannot reach the Dask scheduler at {address}: cannot look up {host} in time")
+    if isinstance(found[0], BaseException) or not found[0]:
+        raise SweepError(f"cannot reach the Dask scheduler at {address}: cannot look up {host}: {found[0]}")
+    return list(found[0])
+
+
+def _open(address: str, host: str, port: int, timeout: float, deadline: float) -> socket.socket:
+    """A TCP connection to `host`:`port`, tried again (as Dask does) until `deadline` while it is
+    refused: a scheduler that is starting listens a moment later."""
+    infos = _resolve(address, host, port, deadline)
+    last: OSError | None = None
+    while True:
+        for family, kind, proto, _, sockaddr in infos:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            sock = socket.socket(family, kind, proto)
+            sock.settimeout(left)
+            try:
+                sock.connect(sockaddr)
+            except OSError as error:
+                sock.close()
+                last = error
+                continue
+            return sock
+        left = deadline - time.monotonic()
+        if left <= 0:
+            reason = (last.strerror or str(last)) if last is not None else "timed out"
+            raise SweepError(
+                f"cannot reach the Dask scheduler at {address}: {reason} (tried for {timeout:g} s)"
+            )
+        time.sleep(min(PROBE_RETRY, left))
+
+
+def _receive(sock: socket.socket, size: int, deadline: float) -> bytes:
+    """The next `size` bytes the peer sends; fewer if it closes or breaks the connection or
+    `deadline` passes first."""
+    data = bytearray()
+    while len(data) < size:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        sock.settimeout(left)
+        try:
+            part = sock.recv(min(size - len(data), MAX_HANDSHAKE))
+        except OSError:  # a time-out too
+            break
+        if not part:
+            break
+        data += part
+    return bytes(data)
+
+
+def _decode(body: bytes) -> dict[Any, Any] | None:
+    """The message in the frames of `body` (Dask's framing: the number of frames, their sizes,
+    then the frames, the first one the message in msgpack) if it is a map, as Dask's are."""
+    import msgpack
+
+    word = struct.calcsize(_FRAME_SIZE)
+    if len(body) < 2 * word:
+        return None
+    (frames,) = struct.unpack_from(_FRAME_SIZE, body)
+    if not 1 <= frames <= len(body) // word - 1:
+        return None
+    sizes = struct.unpack_from(f"{frames}{_FRAME_SIZE}", body, word)
+    start = word * (1 + frames)
+    if start + sizes[0] > len(body):
+        return None
+    try:  # as Dask reads it: arrays as tuples, which may be keys
+        message = msgpack.unpackb(
+            body[start : start + sizes[0]], raw=False, strict_map_key=False, use_list=False
+        )
+    except (ValueError, TypeError, OverflowError, msgpack.UnpackException):
+        return None
+    return message if isinstance(message, dict) else None
+
+
+def _encode(message: dict[str, Any]) -> bytes:
+    """`message` in Dask's framing: its size, the number of frames and their sizes, the frames."""
+    from distributed.protocol import dumps
+    from distributed.protocol.utils import pack_frames_prelude
+
+    frames = [bytes(f) for f in dumps(message)]
+    prelude = pack_frames_prelude(frames)
+    size = len(prelude) + sum(len(f) for f in frames)
+    return struct.pack(_FRAME_SIZE, size) + prelude + b"".join(frames)
+
+
+def _read(
+    sock: socket.socket, address: str, deadline: float, seconds: float, limit: int, expected: str
+) -> dict[Any, Any]:
+    """The next message of Dask's protocol that the peer sends, at most `limit` bytes; SweepError
+    if it sends something else, or not all of it before `deadline`, `seconds` after the connection
+    was opened (`expected`: the message that is due)."""
+    not_dask = f"--cluster {address}: not a Dask scheduler"
+    word = struct.calcsize(_FRAME_SIZE)
+    head = _receive(sock, word, deadline)
+    if head.startswith(b"HTTP/"):
+        raise SweepError(f"{not_dask}: it answers like an HTTP server")
+    if len(head) < word:
+        what = f"it sent only {len(head)} bytes" if head else "it sent nothing"
+        if time.monotonic() < deadline:
+            raise SweepError(f"{not_dask}: {what} and closed the connection")
+        hint = f"; {_SPEAKS_FIRST}" if expected == "handshake" else ""
+        raise SweepError(f"{not_dask}: no {expected} in {seconds:g} s ({what}){hint}")
+    (size,) = struct.unpack(_FRAME_SIZE, head)
+    if not 2 * word <= size <= limit:
+        raise SweepError(f"{not_dask}: what it sends is not Dask's protocol")
+    body = _receive(sock, size, deadline)
+    if len(body) < size:
+        raise SweepError(f"{not_dask}: its {expected} was cut short")
+    message = _decode(body)
+    if message is None:
+        raise SweepError(f"{not_dask}: what it sends is not Dask's protocol")
+    return message
+
+
+def _probe(address: str, timeout: float, context: ssl.SSLContext | None) -> None:
+    """SweepError unless the server at `address` is a Dask scheduler: it opens the conversation
+    with Dask's handshake (a scheduler sends it as soon as a connection is accepted) and calls
+    itself a scheduler when asked, all within `timeout`.
+
+    Dask's client waits for that handshake without a time limit, and reads its first 8 bytes as
+    the size of a buffer it allocates at once: from an HTTP server, which waits for a request, it
+    would wait for ever, and from one that sends a status line first it would ask for exabytes.
+    Here every read ends at the deadline, and a message may take at most `MAX_HANDSHAKE` bytes
+    (`MAX_IDENTITY` for the scheduler's description), held only as they arrive."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    deadline = time.monotonic() + timeout
+    host, port = parse_host_port(parse_address(address)[1])
+    sock = _open(address, host, int(port), timeout, deadline)
+    not_dask = f"--cluster {address}: not a Dask scheduler"
+    try:
+        if context is not None:
+            sock = context.wrap_socket(sock, server_hostname=host, do_handshake_on_connect=False)
+            sock.settimeout(max(0.001, deadline - time.monotonic()))
+            try:
+                sock.do_handshake()
+            except (OSError, ValueError) as error:
+                reason = "timed out" if isinstance(error, TimeoutError) else str(error)
+                raise SweepError(f"--cluster {address}: TLS handshake failed: {reason}") from None
+        _read(sock, address, deadline, timeout, MAX_HANDSHAKE, "handshake")
+        handshake = {
+            "compression": None,
+            "python": tuple(sys.version_info)[:3],
+            "pickle-protocol": pickle.HIGHEST_PROTOCOL,
+        }
+        try:
+            sock.settimeout(max(0.001, deadline - time.monotonic()))
+            sock.sendall(_encode(handshake) + _encode({"op": "identity", "reply": True}))
+        except OSError:
+            raise SweepError(f"{not_dask}: it closed the connection after its handshake") from None
+        identity = _read(sock, address, deadline, timeout, MAX_IDENTITY, "answer to Dask's identity call")
+        kind = identity.get("type")
+        if not isinstance(kind, str) or "Scheduler" not in kind:
+            named = isinstance(kind, str) and kind.isidentifier() and len(kind) <= 40
+            what = f"a Dask {kind}" if named else "no scheduler"
+            raise SweepError(f"{not_dask}: it says it is {what}")
+        with suppress(OSError):  # the connection ends as Dask's own do
+            sock.sendall(_encode({"op": "close", "reply": False}))
+    finally:
+        sock.close()
+
+
 def connect(address: str, timeout: float | None = None) -> Client:
-    """A client of the Dask scheduler at `address` that has at least one worker; SweepError if not."""
+    """A client of the Dask scheduler at `address` that has at least one worker; SweepError if not.
+
+    Only tcp:// and tls:// addresses (TLS with Dask's configuration, `distributed.comm.tls.*`),
+    and only a server that sends Dask's handshake and says it is a scheduler, are handed to Dask's
+    client: see `_probe`."""
     from distributed import Client
+    from distributed.comm.addressing import parse_address
 
     timeout = CONNECT_TIMEOUT if timeout is None else timeout
     if not _is_address(address):
         raise SweepError(f"--cluster {address}: not a scheduler address like tcp://HOST:PORT")
+    protocol = parse_address(address)[0]
+    if protocol not in PROTOCOLS:
+        raise SweepError(f"--cluster {address}: only tcp:// and tls:// scheduler addresses are supported")
+    security, args = _security(address)
+    context = args.get("ssl_context")
+    if protocol == "tls" and not isinstance(context, ssl.SSLContext):
+        raise SweepError(
+            f"--cluster {address}: tls:// needs Dask's TLS settings distributed.comm.tls.ca-file and "
+            f"distributed.comm.tls.client.cert (and .key if the key is in a file of its own)"
+        )
+    if protocol == "tcp" and args.get("require_encryption"):
+        raise SweepError(
+            f"--cluster {address}: Dask's configuration requires encryption "
+            f"(distributed.comm.require-encryption): use a tls:// address"
+        )
+    _probe(address, timeout, context if protocol == "tls" else None)
     try:
-        client = Client(address, timeout=timeout, set_as_default=False)
+        client = Client(address, timeout=timeout, set_as_default=False, security=security)
     except (OSError, TimeoutError, ValueError) as error:
         text = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise SweepError(f"cannot reach the Dask scheduler at {address}: {text}") from None

@@ -17,8 +17,11 @@ from mintorque.exceptions import WorkspaceError
 from mintorque.robots.base import Array, Robot
 from mintorque.tasks.reference import TaskReference
 
-#: the points of a task's path tested against the robot's workspace
+#: the points of a task's path tested against the robot's workspace, evenly in time (besides the
+#: times the task is given at, `Task.given_times`)
 REACH_SAMPLES = 2001
+#: the most points evaluated at once by the reach check (its memory stays bounded)
+REACH_BLOCK = 100_000
 
 
 class Task(ABC):
@@ -65,18 +68,40 @@ class Task(ABC):
         """(x_d, ẋ_d, ẍ_d) at t_k = k T_s, k = 0 … count − 1: the table the compiled rollouts read."""
         return self.desired_many(np.arange(count) * ts)
 
+    @property
+    def given_times(self) -> Array:
+        """The times at which the task itself is given (a file's rows, the arrivals at waypoints):
+        the reach check tests them besides its even grid. Empty by default."""
+        return np.empty(0)
+
+    def reach_times(self) -> Array:
+        """The times whose points `check_reachable` tests, in order: REACH_SAMPLES evenly over
+        [0, T_f] and the task's `given_times` in that span."""
+        grid = np.linspace(0.0, self.duration, REACH_SAMPLES)
+        given = np.asarray(self.given_times, dtype=float)
+        if given.size == 0:
+            return grid
+        return np.union1d(grid, given[(given >= 0.0) & (given <= self.duration)])
+
+    def when(self, t: float) -> str:
+        """When time t is on the path, for a message."""
+        return f"t = {t:.4f} s of {self.duration:.4f} s"
+
     def check_reachable(self, robot: Robot) -> None:
-        """Raise WorkspaceError, saying when and where, if the path leaves the robot's workspace."""
-        t = np.linspace(0.0, self.duration, REACH_SAMPLES)
-        points = self.desired_many(t)[0]
-        first = robot.unreachable(points)
-        if first is None:
-            return
-        coords = ", ".join(f"{v:.4f}" for v in points[first])
-        raise WorkspaceError(
-            f"task: the {self.name} path leaves the reachable workspace of the {robot.describe()} "
-            f"at t = {t[first]:.4f} s of {self.duration:.4f} s, x = ({coords}) m"
-        )
+        """Raise WorkspaceError, saying when and where, if the path leaves the robot's workspace at
+        one of its `reach_times` (evaluated REACH_BLOCK at a time)."""
+        times = self.reach_times()
+        for start in range(0, len(times), REACH_BLOCK):
+            t = times[start : start + REACH_BLOCK]
+            points = self.desired_many(t)[0]
+            first = robot.unreachable(points)
+            if first is None:
+                continue
+            coords = ", ".join(f"{v:.4f}" for v in points[first])
+            raise WorkspaceError(
+                f"task: the {self.name} path leaves the reachable workspace of the {robot.describe()} "
+                f"at {self.when(float(t[first]))}, x = ({coords}) m"
+            )
 
 
 class TimedTask(Task):

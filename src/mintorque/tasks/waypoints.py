@@ -29,6 +29,11 @@ PEAK_SIGMA_DD = 10.0 / math.sqrt(3.0)
 MAX_WAYPOINTS = 10 * MAX_JOINTS
 
 
+#: a leg shorter than this (relative to the waypoint's distance from the origin, at least 1 m) is no
+#: leg: the waypoint repeats the point before it, the start typed to a few digits among them
+ZERO_LEG = 1e-9
+
+
 @dataclass(frozen=True)
 class WaypointsTask(Task):
     """Minimum-jerk legs through the waypoints, one after the other (the module's equations)."""
@@ -55,9 +60,10 @@ class WaypointsTask(Task):
                 raise ConfigError(f"task.points: waypoint {i + 1} needs {m} coordinates, got {len(point)}")
             if not np.all(np.isfinite(p)) or np.any(np.abs(p) > MAX_MAGNITUDE):
                 raise ConfigError(f"task.points: waypoint {i + 1} must be finite, got {list(point)}")
-            if not np.linalg.norm(p - path[-1]) > 0:
-                where = "the start point" if i == 0 else f"waypoint {i}"
-                raise ConfigError(f"task.points: waypoint {i + 1} repeats {where}")
+            gap = float(np.linalg.norm(p - path[-1]))
+            if not gap > ZERO_LEG * max(1.0, float(np.linalg.norm(p))):
+                where = "the start point f(q0)" if i == 0 else f"waypoint {i}"
+                raise ConfigError(f"task.points: waypoint {i + 1} repeats {where} (a leg of {gap:.3g} m)")
             path.append(p)
         lengths = np.linalg.norm(np.diff(np.array(path), axis=0), axis=1)
         if (accel is None) == (duration is None):
@@ -83,6 +89,15 @@ class WaypointsTask(Task):
     def accel(self) -> float:
         lengths = np.linalg.norm(np.diff(np.array([self.x0, *self.points]), axis=0), axis=1)
         return float(np.max(PEAK_SIGMA_DD * lengths / np.asarray(self.times) ** 2))
+
+    @property
+    def given_times(self) -> Array:
+        """The times the path reaches its waypoints, t_1 … t_n."""
+        return np.cumsum(self.times)
+
+    def when(self, t: float) -> str:
+        at = np.flatnonzero(self.given_times == t)
+        return super().when(t) + (f" (at waypoint {at[0] + 1})" if at.size else "")
 
     def describe(self) -> str:
         return f"{len(self.points)} waypoints in {self.duration:.3f} s ({self.name})"
