@@ -140,7 +140,20 @@ BAD = {
         '<robot name="r"><link name="a"/><joint name="j" type="revolute"><parent link="a"/>'
         '<child link="missing"/><axis xyz="0 0 1"/><limit effort="1" velocity="1" lower="-1" '
         'upper="1"/></joint></robot>',
-        "robot.urdf: Pinocchio cannot build",
+        "joint 'j' names a link 'missing' the file does not have",
+    ),
+    "a loop below the root": (
+        '<robot name="r"><link name="a"/><link name="b"/><link name="c"/>'
+        '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
+        '<joint name="j2" type="fixed"><parent link="b"/><child link="c"/></joint>'
+        '<joint name="j3" type="fixed"><parent link="c"/><child link="b"/></joint></robot>',
+        "link 'b' is the child of two joints ('j1' and 'j3')",
+    ),
+    "a loop through every link": (
+        '<robot name="r"><link name="a"/><link name="b"/>'
+        '<joint name="j1" type="fixed"><parent link="a"/><child link="b"/></joint>'
+        '<joint name="j2" type="fixed"><parent link="b"/><child link="a"/></joint></robot>',
+        "so there is no root: a loop",
     ),
 }
 

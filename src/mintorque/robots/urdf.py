@@ -109,6 +109,33 @@ def _check_element(owner: ET.Element, source: str) -> None:
             raise ConfigError(f"{what}: its position range has lower {lower:g} > upper {upper:g}")
 
 
+def _check_tree(root: ET.Element, source: str) -> None:
+    """Refuse joints that do not make a tree of the links: a link that is the child of two joints
+    (a loop below the root), a joint that names a link the file lacks, or no root (a loop through
+    every link)."""
+    links = {link.get("name") for link in root.iter("link")}
+    parent_of: dict[str | None, str | None] = {}
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        parent, child = joint.find("parent"), joint.find("child")
+        ends = (None if parent is None else parent.get("link"), None if child is None else child.get("link"))
+        for end in ends:
+            if end not in links:
+                raise ConfigError(
+                    f"robot.urdf: {source}: joint {name!r} names a link {end!r} the file does not have"
+                )
+        if ends[1] in parent_of:
+            raise ConfigError(
+                f"robot.urdf: {source}: link {ends[1]!r} is the child of two joints "
+                f"({parent_of[ends[1]]!r} and {name!r}): the links must form a tree, with no loop"
+            )
+        parent_of[ends[1]] = name
+    if links and all(link in parent_of for link in links):
+        raise ConfigError(
+            f"robot.urdf: {source}: every link is some joint's child, so there is no root: a loop"
+        )
+
+
 def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") -> str:
     """The URDF without visual and collision geometry and with the `locked` joints fixed."""
     try:
@@ -123,6 +150,7 @@ def prepare_urdf(text: str, locked: Sequence[str] = (), source: str = "URDF") ->
         for child in [c for c in link if c.tag in ("visual", "collision")]:
             link.remove(child)
     _check_numbers(root, source)
+    _check_tree(root, source)
     for joint in root.iter("joint"):
         # joint friction and damping are not part of the rigid-body model τ = M q̈ + S q̇ + g
         for child in [c for c in joint if c.tag in ("dynamics", "safety_controller")]:
