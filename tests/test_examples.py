@@ -37,3 +37,17 @@ def test_own_loop_example() -> None:
     )
     error_mm = float(result.stdout.split("end: ")[1].split(" mm")[0])
     assert error_mm < 1.0
+
+
+@pytest.mark.slow  # a second or more
+def test_urdf_loop_example() -> None:
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLES / "urdf_loop.py")], capture_output=True, text=True, check=True
+    )
+    lines = result.stdout.splitlines()
+    assert lines[0].startswith("1001 steps of 1 ms on the panda (7 joints")
+    step_us = float(lines[1].split("compiled step: ")[1].split(" µs")[0])
+    assert 0 < step_us < 10_000
+    worst_mm = float(lines[2].split("tracking error: ")[1].split(" mm")[0])
+    final_mm = float(lines[2].split(", ")[1].split(" mm")[0])
+    assert worst_mm < 1.0 and final_mm < 1.0

@@ -18,6 +18,7 @@ __version__ = "0.1.0"
 
 _HOMES = {
     "METHODS": "mintorque.schemes",
+    "Arm": "mintorque.robots",
     "CircleTask": "mintorque.tasks",
     "LineTask": "mintorque.tasks",
     "Task": "mintorque.tasks",
@@ -34,6 +35,7 @@ _HOMES = {
 
 __all__ = [
     "METHODS",
+    "Arm",
     "CircleTask",
     "LineTask",
     "PlanarArm",
@@ -50,7 +52,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from mintorque.robots import PlanarArm, Robot
+    from mintorque.robots import Arm, PlanarArm, Robot
     from mintorque.schemes import METHODS, Scheme, Step
     from mintorque.simulation import Run, simulate
     from mintorque.tasks import CircleTask, LineTask, Task, TaskReference, TrajectoryTask, WaypointsTask

@@ -309,9 +309,16 @@ class CompiledStep:
 
     `CompiledStep(robot, scheme)(q, qd, ref)` returns the same `Step` as `scheme.step(robot, q, qd, ref)`
     (to round-off); the records the kernel reads are built once, here.
+
+    The step is the scheme's own, unbounded: `bounded=True` (or a `BoundedScheme` for `scheme`) is
+    refused with a `ConfigError`. A step that keeps the arm's limits is the reference one,
+    `BoundedScheme.of(scheme, robot).on(robot)`; a whole bounded run is compiled by
+    `simulate_fast(..., bounded=True)` and `run_batch` (`BatchControl(bounded=True)`).
     """
 
-    def __init__(self, robot: Robot, scheme: Scheme) -> None:
+    def __init__(self, robot: Robot, scheme: Scheme, *, bounded: bool = False) -> None:
+        if bounded or not isinstance(scheme, Scheme):
+            self._refuse(scheme)
         self.robot, self.scheme = robot, scheme
         record = arm_record(robot)
         self._token = joint_token(robot)
@@ -328,6 +335,19 @@ class CompiledStep:
             self._kernel, self._args = step.chain_step, (gains, *chain.pack(record), buf)
         else:
             self._kernel, self._args = step.planar_step, (gains, planar.pack(record), buf)
+
+    @staticmethod
+    def _refuse(scheme: object) -> None:
+        """CompiledStep's answer to a bounded step, or to a scheme that is no `Scheme`."""
+        from mintorque.schemes.bounded import BoundedScheme
+
+        if isinstance(scheme, Scheme | BoundedScheme):
+            raise ConfigError(
+                "CompiledStep: the compiled single step has no bounded mode; for a step that keeps the "
+                "arm's limits use BoundedScheme.of(scheme, robot).on(robot), or simulate_fast(..., "
+                "bounded=True) for a compiled bounded run"
+            )
+        raise TypeError(f"CompiledStep: scheme must be a mintorque Scheme, got {type(scheme).__name__}")
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + j p T_s),

@@ -176,6 +176,46 @@ def _blank(row: list[str]) -> bool:
     return not any(cell.strip() for cell in row)
 
 
+def _table(records: Any, lines: int, m: int, where: str) -> tuple[list[str], Array]:
+    """The header (t, the m axes, their optional derivatives) and the rows of numbers of a CSV
+    file of `lines` lines, read into one array sized from that count; blank rows are skipped."""
+    first = next((row for row in records if not _blank(row)), None)
+    if first is None:
+        raise ConfigError(f"{where}: empty")
+    header = [cell.strip() for cell in first]
+    names = AXES[:m]
+    need = ["t", *names]
+    missing = [c for c in need if c not in header]
+    if missing:
+        raise ConfigError(f"{where}: needs the columns {', '.join(need)} (missing: {', '.join(missing)})")
+    known = {*need, *(f"{a}d" for a in names), *(f"{a}dd" for a in names)}
+    unknown = [c for c in header if c not in known]
+    if unknown:
+        raise ConfigError(f"{where}: unknown column {unknown[0]!r} (known: {', '.join(sorted(known))})")
+    if len(set(header)) != len(header):
+        raise ConfigError(f"{where}: a column is named twice")
+    # each record after the header takes a line at least: lines − 1 rows at most
+    width = len(header)
+    data = np.empty((min(lines - 1, MAX_SAMPLES), width))
+    count = 0
+    for row in records:
+        values = None
+        if len(row) == width:
+            with contextlib.suppress(ValueError):
+                values = list(map(float, row))
+        if values is None:  # a blank row (skipped) or a bad one
+            if _blank(row):
+                continue
+            if len(row) != width:
+                raise ConfigError(f"{where}: row {count + 2} has {len(row)} values, the header {width}")
+            raise ConfigError(f"{where}: row {count + 2} has a value that is not a number")
+        if count == len(data):
+            raise ConfigError(f"{where}: more than {len(data):,} samples; the limit is {MAX_SAMPLES:,}")
+        data[count] = values
+        count += 1
+    return header, data[:count]
+
+
 def read_trajectory(path: str | Path, m: int, start: Array | None = None) -> TrajectoryTask:
     """The trajectory of a CSV file for an m-dimensional task; ConfigError naming the file otherwise."""
     path = Path(path)
@@ -188,54 +228,21 @@ def read_trajectory(path: str | Path, m: int, start: Array | None = None) -> Tra
         message = str(error)
         raise ConfigError(message if message.startswith(where) else f"task.file: {message}") from None
     del raw
-    records = csv.reader(_lines(text))
     try:
-        first = next((row for row in records if not _blank(row)), None)
-        if first is None:
-            raise ConfigError(f"{where}: empty")
-        header = [cell.strip() for cell in first]
-        names = AXES[:m]
-        need = ["t", *names]
-        missing = [c for c in need if c not in header]
-        if missing:
-            raise ConfigError(f"{where}: needs the columns {', '.join(need)} (missing: {', '.join(missing)})")
-        known = {*need, *(f"{a}d" for a in names), *(f"{a}dd" for a in names)}
-        unknown = [c for c in header if c not in known]
-        if unknown:
-            raise ConfigError(f"{where}: unknown column {unknown[0]!r} (known: {', '.join(sorted(known))})")
-        if len(set(header)) != len(header):
-            raise ConfigError(f"{where}: a column is named twice")
-        # each record after the header takes a line at least: lines − 1 rows at most
-        width = len(header)
-        data = np.empty((min(lines - 1, MAX_SAMPLES), width))
-        count = 0
-        for row in records:
-            values = None
-            if len(row) == width:
-                with contextlib.suppress(ValueError):
-                    values = list(map(float, row))
-            if values is None:  # a blank row (skipped) or a bad one
-                if _blank(row):
-                    continue
-                if len(row) != width:
-                    raise ConfigError(f"{where}: row {count + 2} has {len(row)} values, the header {width}")
-                raise ConfigError(f"{where}: row {count + 2} has a value that is not a number")
-            if count == len(data):
-                raise ConfigError(f"{where}: more than {len(data):,} samples; the limit is {MAX_SAMPLES:,}")
-            data[count] = values
-            count += 1
+        header, data = _table(csv.reader(_lines(text)), lines, m, where)
     except csv.Error as error:
         raise ConfigError(f"{where}: not a CSV file: {error}") from None
     del text
+    count = len(data)
     if count < 2:
         raise ConfigError(f"{where}: needs at least 2 samples, got {count}")
-    data = data[:count]
     if not np.all(np.isfinite(data)) or np.any(np.abs(data) > MAX_MAGNITUDE):
         j = int(np.argmax(~np.all(np.isfinite(data) & (np.abs(data) <= MAX_MAGNITUDE), axis=1)))
         raise ConfigError(
             f"{where}: row {j + 2} has a value that is not finite (or beyond ±{MAX_MAGNITUDE:g})"
         )
     column = {name: data[:, header.index(name)] for name in header}
+    names = AXES[:m]
     t = column["t"]
     if t[0] != 0.0:
         raise ConfigError(f"{where}: the times must start at 0, got {t[0]:g} s")
