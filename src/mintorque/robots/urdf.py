@@ -113,9 +113,9 @@ def _check_tree(root: ET.Element, source: str) -> None:
     """Refuse joints that do not make a tree of the links: a link that is the child of two joints
     (a loop below the root), a joint that names a link the file lacks, or no root (a loop through
     every link)."""
-    links = {link.get("name") for link in root.iter("link")}
+    links = {link.get("name") for link in root.findall("link")}
     parent_of: dict[str | None, str | None] = {}
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):  # the model's joints (a <transmission> names joints too)
         name = joint.get("name")
         parent, child = joint.find("parent"), joint.find("child")
         ends = (None if parent is None else parent.get("link"), None if child is None else child.get("link"))
