@@ -49,6 +49,8 @@ def test_simulate_shows_the_motion(tmp_path: Path) -> None:
     gif = out / "motion.gif"
     assert frames_of(gif) > 10
     assert gif.stat().st_size < 3 * 2**20
+    with Image.open(gif) as image:
+        assert image.width >= 640  # one panel, large enough to see the arm
     page = (out / "index.html").read_text()
     assert "<img src='motion.gif'" in page and page.count("<img") == 4
     assert "motion.gif" in (out / "mintorque.json").read_text()  # in the manifest's files
@@ -70,6 +72,8 @@ def test_an_arm_in_space_moves_in_a_3d_view(tmp_path: Path) -> None:
     assert cli(["simulate", str(tmp_path / "panda.toml"), "--out", str(out)]) == 0
     gif = out / "motion.gif"
     assert frames_of(gif) > 10 and gif.stat().st_size < 3 * 2**20
+    with Image.open(gif) as image:
+        assert image.width >= 640 and image.height >= 480
     assert "<img src='motion.gif'" in (out / "index.html").read_text()
 
 
@@ -98,6 +102,15 @@ def test_a_run_that_diverged_beside_one_that_did_not(kept: int, short_run: Run, 
     assert frames_of(gif) > 10
     plots.animate([diverged], "Short path", gif, frames=15)
     assert frames_of(gif) >= 1
+
+
+def test_a_gif_is_large_enough_to_see_and_small_to_load(short_run: Run, tmp_path: Path) -> None:
+    """A panel is 640 px wide or more, the file a few hundred kB at most."""
+    gif = tmp_path / "motion.gif"
+    plots.animate([short_run], "Short path", gif, frames=4)
+    with Image.open(gif) as image:
+        assert image.width >= 640 and image.height >= 400
+    assert frames_of(gif) == 4 and gif.stat().st_size < 2**20
 
 
 def test_frames_play_in_real_time(short_run: Run) -> None:
@@ -130,9 +143,10 @@ def test_the_seed_page_shows_mtn_and_mbp_moving(animation: bool, tmp_path: Path)
     gif = out / "short" / "motion.gif"
     if animation:
         assert frames_of(gif) > 10 and gif.stat().st_size < 3 * 2**20
-        assert page.count("short/motion.gif") == 1 and "the motion of MTN and MBP" in page
+        assert page.count("<img src='short/motion.gif'") == 1 and "the motion of MTN and MBP" in page
         with Image.open(gif) as image:
             assert image.width > 1.5 * image.height  # two panels side by side
+            assert image.width >= 2 * 640
     else:
         assert not gif.exists() and "gif" not in page
 

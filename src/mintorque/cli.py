@@ -67,6 +67,8 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
     """The seed's 24 runs (six schemes, undamped and D = 10 I, long and short paths) with the
     torque-range weighted MTNB and MBPB beside them, the whole-trajectory optima, and the schemes
     keeping the paper's torque limits on the long path."""
+    from rich.console import Console
+
     from mintorque.report.pages import panda_intro, write_seed_report
     from mintorque.runner import (
         SIMULATORS,
@@ -76,18 +78,23 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
         seed_optima,
     )
     from mintorque.schemes import ALL_ORDER
+    from mintorque.terminal import held
 
     check_results_folder(out)
     experiments = seed_experiments(robot, plant, ALL_ORDER) + bounded_experiments(robot, plant, ALL_ORDER)
     runs = run_experiments(experiments, SIMULATORS[engine])
+    page: dict[str, str] = {}
     if robot == "panda":
-        title = "mintorque: the seed's comparison on the Franka Panda"
+        page = {"title": "mintorque: the seed's comparison on the Franka Panda"}
         optima = seed_optima(runs, own_starts=True) if optimum else []
-        intro = panda_intro(experiments[0])
-        write_seed_report(out, runs, title=title, intro=intro, optima=optima, animation=animation)
+        page["intro"] = panda_intro(experiments[0])
     else:
         optima = seed_optima(runs) if optimum else []
-        write_seed_report(out, runs, optima=optima, animation=animation)
+    # the table printed once the status line is gone (the console `print_table` makes)
+    table = Console() if sys.stdout.isatty() else Console(width=200)
+    gif = ", motion.gif" if animation else ""
+    with held(table), status(f"writing {out}: metrics.csv, time series, figures{gif}, index.html"):
+        write_seed_report(out, runs, console=table, optima=optima, animation=animation, **page)
     folders = ", ".join(f"{out}/{name}" for name in dict.fromkeys(e.task.name for e in experiments))
     click.echo(f"wrote {out}/index.html, {out}/metrics.csv, figures in {folders}", err=True)
 
@@ -232,21 +239,78 @@ def optimal(
 
 @main.command()
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object instead of the table.")
-@integer("--repeat", 3, 1000, 20, "Repetitions behind each median.")
-@integer("--batch-size", 10, 100_000, 1000, "Rollouts in the batch-throughput measurement.")
-def bench(as_json: bool, repeat: int, batch_size: int) -> None:
+@choice(
+    "--arm",
+    ["planar", "panda"],
+    None,
+    "An arm to measure, repeatable: the seed's 3R on its long path, the Panda on its line [default: both].",
+    "arms",
+    multiple=True,
+)
+@choice(
+    "--scheme",
+    [
+        *("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP", "MTNB", "MBPB"),
+        *("MBP-N2", "MBP-N4", "MBP-N8", "RH", "RH-long"),
+    ],
+    None,
+    "A scheme whose rollouts are measured, repeatable (bounded: the first eight only) "
+    "[default: all but the receding horizons RH, RH-long; with --full: all].",
+    "schemes",
+    multiple=True,
+)
+@choice(
+    "--section",
+    ["rollouts", "bounded", "windows", "step", "batch"],
+    None,
+    "What to measure, repeatable: the rollouts, the same keeping the limits, MBP's window policies, "
+    "the MBP step called from Python (compiled, Pinocchio, NumPy), batch throughput [default: all].",
+    "sections",
+    multiple=True,
+)
+@integer("--repeat", 3, 1000, None, "Repetitions behind each median [default: 5; with --full: 20].")
+@integer(
+    "--batch-size",
+    10,
+    100_000,
+    None,
+    "Rollouts in the batch-throughput measurement [default: 200; with --full: 1000].",
+)
+@click.option(
+    "--full", is_flag=True, help="The thorough run: 20 repetitions, batches of 1000 rollouts, every scheme."
+)
+def bench(
+    as_json: bool,
+    arms: tuple[str, ...],
+    schemes: tuple[str, ...],
+    sections: tuple[str, ...],
+    repeat: int | None,
+    batch_size: int | None,
+    full: bool,
+) -> None:
     """Cost of a control step and of rollouts: compiled, NumPy and Pinocchio, and batch throughput."""
     import json
 
-    from mintorque.bench import run_bench
+    from mintorque import bench as measures
     from mintorque.report.table import print_bench
+    from mintorque.terminal import counted
 
-    with status("benchmarking (compiles on the first run, then loads the cache)"):
-        result = run_bench(repeat=repeat, batch_size=batch_size)
+    with counted() as bar:
+        job = bar.add_task("benchmarking", total=None)
+        result = measures.run_bench(
+            repeat=repeat or (measures.FULL_REPEAT if full else measures.REPEAT),
+            batch_size=batch_size or (measures.FULL_BATCH_SIZE if full else measures.BATCH_SIZE),
+            arms=arms or measures.ARMS,
+            schemes=schemes or (measures.SCHEMES if full else measures.DEFAULT_SCHEMES),
+            sections=sections or measures.SECTIONS,
+            progress=lambda what, done, total: bar.update(job, description=what, completed=done, total=total),
+        )
     if as_json:
         click.echo(json.dumps(result))
-    else:
+    elif measures.complete(result):
         print_bench(result)
+    else:
+        measures.print_partial(result)
 
 
 @main.command("train-preview")
@@ -332,10 +396,10 @@ def train_preview(algorithm: str, steps: int | None, seed: int, tasks: int, out:
 )
 def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
     """PPO against CMA-ES at equal rollouts, with several seeds (needs the rl extra)."""
-    from rich.console import Console
     from rich.table import Table
 
     from mintorque.learning.rl import compare, require, write_compare
+    from mintorque.report.table import print_fitted
 
     require()
     check_results_folder(out, [])
@@ -356,7 +420,7 @@ def train_compare(rollouts: int, seeds: int, tasks: int, out: Path) -> None:
             f"{r['held_out_worst_ratio']:.4f}",
         )
         table.add_row(*(str(c) for c in cells))
-    Console().print(table)
+    print_fitted(table)  # every digit kept, on a terminal or off one
     click.echo(f"wrote {out}/curves.csv, {out}/summary.csv, {out}/learning_curves.png", err=True)
 
 
@@ -405,6 +469,7 @@ def evaluate_preview(
     from rich.table import Table
 
     from mintorque.learning.evaluate import default_policies, evaluate, held_out, set_name, verdicts, write
+    from mintorque.report.table import print_fitted
     from mintorque.schemes.registry import HORIZONS
     from mintorque.schemes.window import load_policy
 
@@ -445,7 +510,7 @@ def evaluate_preview(
                 f"{s['mean_window']:.1f}" if s["mean_window"] == s["mean_window"] else "—",  # nan: no window
             )
             table.add_row(*(str(c) for c in cells))
-        console.print(table)
+        print_fitted(table, console)
     for v in verdicts(rows):
         side = "lower" if v.gain > 0 else "higher"
         click.echo(
@@ -463,10 +528,10 @@ def evaluate_preview(
 @robot_option("planar: the seed's 3R (Ts = 1 ms); panda: the Franka Panda in space (Ts = 5 ms, p = 20).")
 def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
     """Every scheme against the whole-trajectory optimum on random circles and waypoint paths."""
-    from rich.console import Console
     from rich.table import Table
 
     from mintorque.learning.harder import harder_tasks, score, write
+    from mintorque.report.table import print_fitted
     from mintorque.robots.planar import PlanarArm
     from mintorque.robots.urdf import panda
 
@@ -493,7 +558,7 @@ def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
             f"{r['mean_final_joint_speed']:.3f}",
         )
         table.add_row(*(str(c) for c in cells))
-    Console().print(table)
+    print_fitted(table)  # every digit kept, on a terminal or off one
     click.echo(f"wrote {out}/summary.csv, {out}/tasks.csv", err=True)
 
 
@@ -502,11 +567,11 @@ def evaluate_tasks(count: int, seed: int, out: Path, robot: str) -> None:
 @integer("--repeat", 1, 1000, 5, "Timed runs per scheme.")
 def frontier(out: Path, repeat: int) -> None:
     """Cost ratio to the optimum against µs per step, every scheme on the seed's long path."""
-    from rich.console import Console
     from rich.table import Table
 
     from mintorque.frontier import frontier as measure
     from mintorque.frontier import write
+    from mintorque.report.table import print_fitted
 
     check_results_folder(out, [])
     with status("") as line:
@@ -526,7 +591,7 @@ def frontier(out: Path, repeat: int) -> None:
             f"{p.us_per_step:.2f}",
         )
         table.add_row(*cells)
-    Console().print(table)
+    print_fitted(table)  # every digit kept, on a terminal or off one
     click.echo(f"wrote {out}/frontier.csv, {out}/frontier.png", err=True)
 
 

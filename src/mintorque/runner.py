@@ -150,32 +150,34 @@ def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts:
     arms whose solves are long)."""
     from mintorque.optimum import TrajectoryProblem, multistart
 
+    solves = []  # (what, problem, starts), each problem with the starts IPOPT solves it from
+    for path in dict.fromkeys(r.task.name for r in runs):
+        local = [r for r in runs if r.task.name == path and not r.origin.bounded]
+        undamped = [r for r in local if r.origin.damping == 0] or local
+        first = undamped[0]
+        assert first.scheme is not None  # a scheme's run
+        s = first.scheme
+        for weighting in dict.fromkeys(r.origin.weighting for r in undamped):
+            own = [r for r in undamped if r.origin.weighting is weighting]
+            starts = (own or undamped) if own_starts else undamped
+            problem = TrajectoryProblem(
+                first.robot,
+                first.task,
+                tuple(first.q[0]),
+                weighting,
+                kp=s.kp,
+                kd=s.kd,
+                ts=s.ts,
+                gravity_compensation=s.gravity_compensation,
+            )
+            solves.append((f"{path} path, W = {weighting.label}", problem, starts))
     optima = []
-    paths = list(dict.fromkeys(r.task.name for r in runs))
-    with terminal.status("", console) as status:
-        for path in paths:
-            local = [r for r in runs if r.task.name == path and not r.origin.bounded]
-            undamped = [r for r in local if r.origin.damping == 0] or local
-            first = undamped[0]
-            assert first.scheme is not None  # a scheme's run
-            for weighting in dict.fromkeys(r.origin.weighting for r in undamped):
-                own = [r for r in undamped if r.origin.weighting is weighting]
-                starts = (own or undamped) if own_starts else undamped
-                status.update(
-                    f"whole-trajectory optimum: {path} path, W = {weighting.label} ({len(starts)} starts)"
-                )
-                s = first.scheme
-                problem = TrajectoryProblem(
-                    first.robot,
-                    first.task,
-                    tuple(first.q[0]),
-                    weighting,
-                    kp=s.kp,
-                    kd=s.kd,
-                    ts=s.ts,
-                    gravity_compensation=s.gravity_compensation,
-                )
-                optima.append(multistart(problem, starts))
+    with terminal.counted(console) as bar:  # counts the starts solved
+        job = bar.add_task("whole-trajectory optima", total=sum(len(starts) for *_, starts in solves))
+        for what, problem, starts in solves:
+            bar.update(job, description=f"whole-trajectory optimum: {what} ({len(starts)} starts)")
+            optima.append(multistart(problem, starts))
+            bar.advance(job, len(starts))
     return optima
 
 

@@ -3,10 +3,19 @@ a pipe (which get the command's one line at the end)."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from rich.console import Console
-from rich.progress import Progress, ProgressColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+)
 
 
 class _Silent:
@@ -32,3 +41,28 @@ def progress(*columns: str | ProgressColumn, console: Console | None = None) -> 
     """A transient progress bar, drawn on a terminal only."""
     console = console or Console(stderr=True)
     return Progress(*columns, console=console, transient=True, disable=not console.is_terminal)
+
+
+def counted(console: Console | None = None) -> Progress:
+    """A transient bar over a count of jobs (what is being done, the bar, done / total, time so
+    far), drawn on a terminal only."""
+    return progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+    )
+
+
+@contextmanager
+def held(console: Console) -> Iterator[Console]:
+    """`console` with what is printed on it held back until the block ends, then written: a
+    status line on stderr (which takes over stdout while it is drawn) is gone by then."""
+    console.begin_capture()
+    try:
+        yield console
+    finally:
+        text = console.end_capture()
+        console.file.write(text)
+        console.file.flush()

@@ -2,8 +2,9 @@
 desired path and the path its end effector has traced so far.
 
 A GIF plays in any browser from a plain file, with no server and no codec. It is kept small:
-some 60–80 frames of a few hundred pixels, each frame a whole number of centiseconds (what a
-GIF can say), so that a run of a few seconds plays in its real duration.
+some 60–80 frames, each panel 640 pixels wide (large enough to see the arm, a few hundred kB a
+run), each frame a whole number of centiseconds (what a GIF can say), so that a run of a few
+seconds plays in its real duration.
 """
 
 from __future__ import annotations
@@ -17,18 +18,24 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
-from matplotlib.ticker import MaxNLocator
 from PIL import Image
 
-from mintorque.plots.figures import damping_suffix, frame_axes, motion_axes, motion_box, nothing_to_draw
+from mintorque.plots.figures import (
+    damping_suffix,
+    desired_label,
+    frame_axes,
+    motion_axes,
+    motion_box,
+    nothing_to_draw,
+)
 from mintorque.plots.style import color
 from mintorque.simulation.run import Run
 
 #: the most frames of one animation
 FRAMES = 80
-#: the size of one panel [in] and the resolution [dots per inch]
+#: the size of one panel [in] and the resolution [dots per inch]: 640 pixels wide
 PANEL = (5.0, 4.5)
-DPI = 70
+DPI = 128
 #: the shortest and longest time a frame is shown [s]: browsers slow down shorter delays than
 #: 20 ms, and at 5 frames per second a long run plays faster than in real time
 SHORTEST, LONGEST = 0.02, 0.2
@@ -195,14 +202,12 @@ def _panel(
 
     c = color(run.origin.method)
     traced = line(run.x[:1], color="gold", lw=2.4, label="traced path")
-    line(run.x_d, "k--", lw=1.0, label="desired path")
+    line(run.x_d, "k--", lw=1.0, label=desired_label(run.task))
     arm = line(_arm(run, run.q[0]), "o-", color=c, lw=2.2, ms=4, label="arm")
     line(np.zeros((1, dims)), "ks", ms=6)
-    frame_axes(ax, lo, hi)
+    frame_axes(ax, lo, hi, zoom=0.8)  # the legend below: the labels kept off it
     if dims == 3:
         ax.view_init(elev=20, azim=-35)  # a fixed camera
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-            axis.set_major_locator(MaxNLocator(4))
         ax.tick_params(labelsize=7)
         clock = ax.text2D(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9)
     else:

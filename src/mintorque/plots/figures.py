@@ -10,11 +10,14 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, MaxNLocator
 
 from mintorque.plots.style import color, linestyle
 from mintorque.robots.limits import joint_limits
 from mintorque.simulation.run import Run
+from mintorque.tasks.base import Task
+from mintorque.tasks.circle import CircleTask
+from mintorque.tasks.line import LineTask
 
 
 def _method(run: Run) -> str:
@@ -49,43 +52,89 @@ def norms(runs: Sequence[Run], title: str) -> Figure:
     return fig
 
 
-def _limit_lines(ax: Any, low: float, high: float, text: str) -> None:
-    """A joint's limits as dotted lines (the finite ones), with what they are written at the top."""
-    drawn = [v for v in (low, high) if np.isfinite(v)]
-    for value in drawn:
-        ax.axhline(value, color="k", ls=":", lw=1.0)
-    if drawn:
-        ax.annotate(text, (0.02, 0.95), xycoords="axes fraction", va="top", fontsize=7)
+#: a limit is drawn as a line when the axis that shows it spans at most this many times the
+#: data's range; one further away is only written in the panel, and the panel keeps its data's scale
+LIMIT_REACH = 3.0
+
+
+def _within_reach(data: Sequence[np.ndarray], values: Sequence[float]) -> bool:
+    """Whether an axis fitted to `data` and showing every one of `values` too spans at most
+    `LIMIT_REACH` × the data's range (False: no finite data)."""
+    finite = np.concatenate([np.ravel(d) for d in data]) if len(data) else np.zeros(0)
+    finite = finite[np.isfinite(finite)]
+    if not len(finite):
+        return False
+    low, high = float(finite.min()), float(finite.max())
+    return max(high, *values) - min(low, *values) <= LIMIT_REACH * (high - low)
+
+
+def _limit_lines(
+    ax: Any, data: Sequence[np.ndarray], low: float, high: float, text: str, right: bool = False
+) -> None:
+    """A joint's limits (the finite ones) written at the top of its panel (left, or `right`), and
+    drawn as dotted lines if they are within reach of the panel's `data` (`_within_reach`); if not,
+    the panel keeps its data's scale and the text says the limits are off it."""
+    finite = [v for v in (low, high) if np.isfinite(v)]
+    if not finite:
+        return
+    if _within_reach(data, finite):
+        for value in finite:
+            ax.axhline(value, color="k", ls=":", lw=1.0)
+    else:
+        text += " (off the scale)"
+    x, ha = (0.98, "right") if right else (0.02, "left")
+    box = {"boxstyle": "square,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75}
+    ax.annotate(text, (x, 0.95), xycoords="axes fraction", va="top", ha=ha, fontsize=8, bbox=box)
+
+
+#: the most joints side by side in `joints`: an arm with more has its joints on two or more rows
+JOINT_COLUMNS = 4
+
+
+def joint_grid(n: int) -> tuple[int, int]:
+    """(rows, columns) of the joints' panel blocks: at most `JOINT_COLUMNS` joints a row, the rows
+    filled evenly (7 joints: 4 and 3; 5: 3 and 2)."""
+    rows = -(-n // JOINT_COLUMNS)
+    return rows, -(-n // rows)
 
 
 def joints(runs: Sequence[Run], title: str) -> Figure:
-    """q_i, q̇_i and τ_i of every joint over time; the arm's position, velocity and torque limits dotted."""
+    """q_i, q̇_i and τ_i of every joint over time, a column of three panels per joint, at most
+    `JOINT_COLUMNS` joints a row; the arm's position, velocity and torque limits dotted where they
+    are within reach of the data (`LIMIT_REACH`), written in the panel in any case."""
     n = runs[0].robot.n
-    fig, axes = plt.subplots(
-        3, n, figsize=(3.6 * n, 7.5), sharex=True, constrained_layout=True, squeeze=False
+    blocks, cols = joint_grid(n)
+    height = 7.5 if blocks == 1 else 6.6 * blocks
+    fig, grid = plt.subplots(
+        3 * blocks, cols, figsize=(3.6 * cols, height), sharex=True, constrained_layout=True, squeeze=False
     )
     lim = joint_limits(runs[0].robot)
+    panels = [grid[3 * (i // cols) : 3 * (i // cols) + 3, i % cols] for i in range(n)]
+    for i in range(n, blocks * cols):
+        for ax in grid[3 * (i // cols) : 3 * (i // cols) + 3, i % cols]:
+            ax.set_visible(False)
     for run in runs:
         style = {"color": color(_method(run)), "ls": linestyle(_method(run)), "lw": 1.1}
-        for i in range(n):
-            axes[0, i].plot(run.t, run.q[:, i], label=_title(run), **style)
-            axes[1, i].plot(run.t, run.qd[:, i], **style)
-            axes[2, i].plot(run.t, run.tau[:, i], **style)
-    for i in range(n):
-        axes[0, i].set_title(f"joint {i + 1}")
-        axes[0, i].set_ylabel(f"q{i + 1} [rad]")
-        axes[1, i].set_ylabel(f"q̇{i + 1} [rad/s]")
-        axes[2, i].set_ylabel(f"τ{i + 1} [N·m]")
-        axes[2, i].set_xlabel("time t [s]")
-        _limit_lines(
-            axes[0, i], lim.lower[i], lim.upper[i], f"limits [{lim.lower[i]:.4g}, {lim.upper[i]:.4g}] rad"
-        )
+        for i, (ax_q, ax_v, ax_t) in enumerate(panels):
+            ax_q.plot(run.t, run.q[:, i], label=_title(run), **style)
+            ax_v.plot(run.t, run.qd[:, i], **style)
+            ax_t.plot(run.t, run.tau[:, i], **style)
+    for i, (ax_q, ax_v, ax_t) in enumerate(panels):
+        ax_q.set_title(f"joint {i + 1}")
+        ax_q.set_ylabel(f"q{i + 1} [rad]")
+        ax_v.set_ylabel(f"q̇{i + 1} [rad/s]")
+        ax_t.set_ylabel(f"τ{i + 1} [N·m]")
+        ax_t.set_xlabel("time t [s]")
+        ax_t.tick_params(labelbottom=True)  # the times under every block of panels
+        q_text = f"limits [{lim.lower[i]:.4g}, {lim.upper[i]:.4g}] rad"
+        _limit_lines(ax_q, [r.q[:, i] for r in runs], lim.lower[i], lim.upper[i], q_text)
         v, t = lim.velocity[i], lim.torque[i]
-        _limit_lines(axes[1, i], -v, v, f"limit ±{v:g} rad/s")
-        _limit_lines(axes[2, i], -t, t, f"limit ±{t:g} N·m")
-        for row in range(3):
-            axes[row, i].grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=2)
+        _limit_lines(ax_v, [r.qd[:, i] for r in runs], -v, v, f"limit ±{v:g} rad/s")
+        _limit_lines(ax_t, [r.tau[:, i] for r in runs], -t, t, f"limit ±{t:g} N·m")
+        for ax in (ax_q, ax_v, ax_t):
+            ax.grid(alpha=0.3)
+    handles, labels = panels[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 6), fontsize=8)
     fig.suptitle(f"{title}: joint profiles{damping_suffix(runs)}")
     return fig
 
@@ -150,8 +199,9 @@ def motion_axes(fig: Figure, runs: Sequence[Run], rows: int, cols: int) -> list[
     ]
 
 
-def frame_axes(ax: Any, lo: np.ndarray, hi: np.ndarray) -> None:
-    """The box, axis labels and aspect of a motion panel (planar or 3-D, by the box's size)."""
+def frame_axes(ax: Any, lo: np.ndarray, hi: np.ndarray, zoom: float = 0.88) -> None:
+    """The box, axis labels and aspect of a motion panel (planar or 3-D, by the box's size; a 3-D
+    box drawn at `zoom` of its panel, leaving room for the labels around it)."""
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x [m]")
@@ -159,10 +209,23 @@ def frame_axes(ax: Any, lo: np.ndarray, hi: np.ndarray) -> None:
     if len(lo) == 3:
         ax.set_zlim(lo[2], hi[2])
         ax.set_zlabel("z [m]")
-        ax.set_box_aspect(tuple(hi - lo))
+        ax.set_box_aspect(tuple(hi - lo), zoom=zoom)
+        spans = hi - lo
+        for axis, span in zip((ax.xaxis, ax.yaxis, ax.zaxis), spans, strict=True):
+            # a 3-D axis crowds its ticks: four at most, fewer on a short side of the box
+            axis.set_major_locator(MaxNLocator(max(2, min(4, round(5 * span / spans.max())))))
     else:
         ax.set_aspect("equal")
         ax.grid(alpha=0.3)
+
+
+def desired_label(task: Task) -> str:
+    """What the desired path is, for a legend: a line, a circle, an arc, or a path."""
+    if isinstance(task, LineTask):
+        return "desired line"
+    if isinstance(task, CircleTask):
+        return "desired circle" if abs(task.angle) >= 2 * np.pi - 1e-9 else "desired arc"
+    return "desired path"
 
 
 def nothing_to_draw(ax: Any, fontsize: float | None = None) -> None:
@@ -210,15 +273,16 @@ def motion(runs: Sequence[Run], title: str, frames: int = 25) -> Figure:
             draw(
                 run.robot.joint_positions(q), "o-", color=style, lw=2.4, ms=4, label=f"{label} configuration"
             )
-        draw(run.x_d, "k--", lw=1.2, label="desired line")
+        draw(run.x_d, "k--", lw=1.2, label=desired_label(run.task))
         draw(run.x, color="gold", lw=1.2, label="end-effector path")
         draw(np.zeros((1, dims)), "ks", ms=7)
         frame_axes(ax, lo, hi)
         status = " (diverged)" if run.diverged else ""
         ax.set_title(f"({letter}) {_title(run)}{status}")
     labelled = [ax for ax in axes if ax.get_legend_handles_labels()[0]]
-    if labelled:
-        labelled[0].legend(fontsize=7, loc="lower left")
+    if labelled:  # below the panels, where it covers neither the arm nor the ticks
+        handles, labels = labelled[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncol=2 * cols, fontsize=8)
     fig.suptitle(f"{title}: motions{damping_suffix(runs)}")
     return fig
 
@@ -340,8 +404,8 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
         axes[n].plot(b.t, 1e3 * np.linalg.norm(b.x_d - b.x, axis=1), color=c, lw=1.3)
     for i in range(n):
         if limits is not None:
-            for sign in (1, -1):
-                axes[i].axhline(sign * limits[i], color="k", ls=":", lw=1.0)
+            torques = [r.tau[:, i] for r in (*unbounded, *bounded)]
+            _limit_lines(axes[i], torques, -limits[i], limits[i], f"limit ±{limits[i]:g} N·m", right=True)
         axes[i].set_ylabel(f"τ{i + 1} [N·m]")
         axes[i].grid(alpha=0.3)
     axes[0].legend(ncol=6, fontsize=7, loc="upper left")
@@ -389,9 +453,13 @@ def frontier_figure(points: Sequence[Any], at_rest: float = 0.05) -> Figure:
     return fig
 
 
+#: the resolution of the PNG figures [dots per inch]
+DPI = 110
+
+
 def save(fig: Figure, path: Path) -> None:
     """Write the figure as PNG, marked as mintorque's (its Software text chunk)."""
     from mintorque.files import PNG_SOFTWARE
 
-    fig.savefig(path, dpi=110, format="png", metadata={"Software": PNG_SOFTWARE})
+    fig.savefig(path, dpi=DPI, format="png", metadata={"Software": PNG_SOFTWARE})
     plt.close(fig)

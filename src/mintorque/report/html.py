@@ -40,7 +40,9 @@ def write_index(
 ) -> None:
     """Write the page: a title, an introduction, the metrics table and captioned figures.
 
-    `sections` is a list of (heading, [(image path relative to the page, caption), ...]).
+    `sections` is a list of (heading, [(image path relative to the page, caption), ...]). Images
+    are shown at most as wide as the page; each PNG links to itself at full size (an animation
+    plays at its own size, which fits the page).
     """
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'>",
@@ -53,9 +55,11 @@ def write_index(
     for heading, figures in sections:
         parts.append(f"<h2>{html.escape(heading)}</h2>")
         for src, caption in figures:
-            parts.append(
-                f"<figure><img src='{html.escape(src)}' alt='{html.escape(caption)}'>"
-                f"<figcaption>{html.escape(caption)}</figcaption></figure>"
-            )
+            link, text = html.escape(src), html.escape(caption)
+            image = f"<img src='{link}' alt='{text}'>"
+            if src.endswith(".png"):  # a figure the page may show smaller: a click shows it whole
+                image = f"<a href='{link}' title='full size'>{image}</a>"
+                text += f" (<a href='{link}'>full size</a>)"
+            parts.append(f"<figure>{image}<figcaption>{text}</figcaption></figure>")
     parts.append("</body></html>")
     path.write_text("\n".join(parts), encoding="utf-8")

@@ -46,6 +46,10 @@ def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima:
             row["cost_ratio"] = run_cost(run, weighting) / best[key]
 
 
+#: how the joint figure shows the arm's limits, for its caption
+_LIMITS = "the arm's limits written in each panel, dotted where they are within 3× the data's range"
+
+
 def _figure_set(
     runs: Sequence[Run], folder: Path, title: str, suffix: str, optimal: Sequence[Run] = ()
 ) -> list[tuple[str, str]]:
@@ -57,7 +61,7 @@ def _figure_set(
     )
     made.append((file, caption))
     for name, draw, caption in (
-        ("joints", plots.joints, "joint positions, velocities and torques; the arm's limits dotted"),
+        ("joints", plots.joints, f"joint positions, velocities and torques; {_LIMITS}"),
         (
             "motion",
             plots.motion,
@@ -198,7 +202,7 @@ def write_run_report(
         figures = []
         for file, draw, caption in (
             ("norms.png", plots.norms, "joint-velocity norm and torque norm over time"),
-            ("joints.png", plots.joints, "joint positions, velocities and torques"),
+            ("joints.png", plots.joints, f"joint positions, velocities and torques; {_LIMITS}"),
             ("motion.png", plots.motion, "stroboscopic motion"),
         ):
             plots.save(draw([run], name), tmp / file)

@@ -5,7 +5,8 @@ MBP side by side), all on one colour scale. Keys sampled at random are not panel
 keys the points are drawn as they fell (a scatter), and the rows that share a cell of a grid (or an
 x of a line) give their median. Failed rollouts (not run: a singular start, a line out of reach)
 are grey cells, diverged ones black. The colour scale spans the 0.5th to the 99.5th percentile
-of the rollouts that ran (the few beyond take the end colours, arrows on the colour bar).
+of the rollouts that ran (the few beyond take the end colours, arrows on the colour bar). A metric
+is shown in the unit of the tables (the tracking error in mm, `mintorque.report.table.DISPLAY_UNITS`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from matplotlib.patches import Patch
 
 from mintorque.metrics import metric_label
 from mintorque.plots.style import color
+from mintorque.report.table import shown, shown_unit
 from mintorque.sweeps.chunks import metric_columns
 from mintorque.sweeps.store import SweepError, read_document, read_results
 
@@ -126,7 +128,8 @@ def plot_sweep(
     panel_keys = [k for k in grid if k not in (x, y) and k not in fixed]
     rows, panels = _panels(out, [metric, x, *([y] if y else [])], panel_keys, fixed)
 
-    value = np.array([np.nan if v is None else float(v) for v in rows[metric]])
+    value = np.array([np.nan if v is None else shown(metric, float(v)) for v in rows[metric]])
+    label = metric_label(metric, shown_unit(metric))
     status = np.asarray(rows["status"])
     norm, extend = _colour_scale(value[np.isfinite(value) & (status == "ok")], log, metric)
 
@@ -151,7 +154,7 @@ def plot_sweep(
             _line(ax, xs[members], value[members], status[members], x in grid, panel, panel_keys)
             if log:
                 ax.set_yscale("log")
-            ax.set_ylabel(metric_label(metric))
+            ax.set_ylabel(label)
         elif x in grid and y in grid:
             assert ys is not None
             mappable = _heat(ax, xs[members], ys[members], value[members], status[members], norm)
@@ -169,12 +172,12 @@ def plot_sweep(
         ax.set_visible(False)
     if mappable is not None:
         assert y is not None
-        fig.colorbar(mappable, ax=axes[:, -1].tolist(), label=metric_label(metric), shrink=0.9, extend=extend)
+        fig.colorbar(mappable, ax=axes[:, -1].tolist(), label=label, shrink=0.9, extend=extend)
         base = (_base_value(spec["base"], x), _base_value(spec["base"], y))
         numeric = x_labels is None and y_labels is None
         _map_legend(fig, axes.flat[: len(panels)], base if numeric else (None, None))
     over = f"{x} and {y}" if y else x
-    fig.suptitle(f"{doc.get('name', 'sweep')}: {metric_label(metric)} over {over}")
+    fig.suptitle(f"{doc.get('name', 'sweep')}: {label} over {over}")
     return fig
 
 
