@@ -17,7 +17,7 @@ from PIL import Image
 
 from mintorque import plots
 from mintorque.experiment import build, parse_config
-from mintorque.plots.figures import DPI, LIMIT_REACH, desired_label, joint_grid
+from mintorque.plots.figures import DPI, LIMIT_REACH, NOTE_ROOM, desired_label, joint_grid
 from mintorque.report.html import write_index
 from mintorque.robots.limits import joint_limits
 from mintorque.runner import compiled_simulator
@@ -99,7 +99,9 @@ def test_a_light_arm_keeps_its_torques_scaled_to_the_data(panda: Run) -> None:
         data = panda.tau[:, i]
         span = float(data.max() - data.min())
         low, high = ax.get_ylim()
-        assert high - low <= 1.2 * span + 1e-9  # matplotlib's margins, nothing more
+        # matplotlib's margins and the room for the note, nothing more
+        assert high - low <= 1.1 * (1 + NOTE_ROOM) * span + 1e-9
+        assert (high - data.max()) / (high - low) >= 0.15  # the note, at the top, hides no data
         assert _hlines(ax) == []
         assert _notes(ax) == [f"limit ±{limits[i]:g} N·m (off the scale)"]
     plt.close(fig)
@@ -121,7 +123,7 @@ def test_limits_are_drawn_when_within_reach(share: float, planar: Run) -> None:
             assert sorted(_hlines(ax)) == [-limits[i], limits[i]] and low <= -limits[i] < limits[i] <= high
             assert _notes(ax) == [f"limit ±{limits[i]:g} N·m"]
         else:
-            assert _hlines(ax) == [] and high - low <= 1.2 * np.ptp(data)
+            assert _hlines(ax) == [] and high - low <= 1.1 * (1 + NOTE_ROOM) * np.ptp(data) + 1e-12
             assert _notes(ax)[0].endswith("(off the scale)")
         assert reach == (share == 0.8)
     plt.close(fig)

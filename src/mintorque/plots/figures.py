@@ -55,6 +55,8 @@ def norms(runs: Sequence[Run], title: str) -> Figure:
 #: a limit is drawn as a line when the axis that shows it spans at most this many times the
 #: data's range; one further away is only written in the panel, and the panel keeps its data's scale
 LIMIT_REACH = 3.0
+#: the room above a panel's data for its note on the limits, as a share of the data's span
+NOTE_ROOM = 0.22
 
 
 def _within_reach(data: Sequence[np.ndarray], values: Sequence[float]) -> bool:
@@ -85,6 +87,9 @@ def _limit_lines(
     x, ha = (0.98, "right") if right else (0.02, "left")
     box = {"boxstyle": "square,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.75}
     ax.annotate(text, (x, 0.95), xycoords="axes fraction", va="top", ha=ha, fontsize=8, bbox=box)
+    # headroom above the data (and the limits drawn) for the note, so that it hides none of them
+    bottom, top = ax.get_ylim()
+    ax.set_ylim(bottom, top + NOTE_ROOM * (top - bottom))
 
 
 #: the most joints side by side in `joints`: an arm with more has its joints on two or more rows
