@@ -284,3 +284,21 @@ def test_a_prismatic_start_is_in_metres_and_within_the_slides_reach(tmp_path: Pa
         ).replace("length = 0.2", "length = 2.0"),
         "reachable workspace",
     )
+
+
+def test_a_huge_circle_is_said_in_a_line_of_reasonable_length(tmp_path: Path) -> None:
+    """Times and points of 1e75 are written with four digits, not 140."""
+    said = refused(
+        tmp_path,
+        '[task]\npath = "circle"\nradius = 1e150\ntoward = [1, 0]\nangle = 1.0\n',
+        "reachable workspace",
+    )
+    assert len(said) < 300 and "e+75 s" in said, said
+
+
+def test_a_start_of_the_wrong_length_or_not_finite_names_robot_q0(tmp_path: Path) -> None:
+    refused(
+        tmp_path, "[robot]\nq0 = [1.0, 2.0]\n", "robot.q0: needs 3 values (rad, and m for a slide), got 2"
+    )
+    status, said = cli(["inspect", str(write(tmp_path, "[robot]\nq0 = [nan, 0, 0]\n"))])
+    assert status == 2 and said.startswith(f"mintorque: error: {tmp_path / 'exp.toml'}: robot.q0: "), said

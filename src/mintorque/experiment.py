@@ -446,6 +446,8 @@ def start_of(rc: RobotConfig, robot: Robot) -> np.ndarray:
     if rc.q0 is not None:
         if rc.q0_deg is not None:
             raise ConfigError("robot.q0 or robot.q0_deg: give one of them")
+        if len(rc.q0) != robot.n:
+            raise ConfigError(f"robot.q0: needs {robot.n} values (rad, and m for a slide), got {len(rc.q0)}")
         return np.asarray(rc.q0, dtype=float)
     q0_deg = rc.q0_deg if rc.q0_deg is not None else default_q0_deg(rc.model)
     if q0_deg is None:
@@ -636,8 +638,9 @@ def inspect_robot(path: str | Path) -> dict[str, Any]:
     from mintorque.report.arm import summary
 
     path = Path(path)
-    config = parse_config(read_toml(path))
+    data = read_toml(path)
     try:
+        config = parse_config(data)
         robot, q0 = build_robot(config.robot, path.parent)
     except MintorqueError as error:
         raise type(error)(f"{path}: {error}") from None

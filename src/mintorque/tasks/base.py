@@ -24,6 +24,11 @@ REACH_SAMPLES = 2001
 REACH_BLOCK = 100_000
 
 
+def shown(value: float) -> str:
+    """A length or time in a message: four decimals, or four digits where it is huge."""
+    return f"{value:.4f}" if abs(value) < 1e6 else f"{value:.4g}"
+
+
 class Task(ABC):
     """A desired motion of the task x = f(q) ∈ R^m, from x0 (where the arm starts, at rest)."""
 
@@ -85,7 +90,7 @@ class Task(ABC):
 
     def when(self, t: float) -> str:
         """When time t is on the path, for a message."""
-        return f"t = {t:.4f} s of {self.duration:.4f} s"
+        return f"t = {shown(t)} s of {shown(self.duration)} s"
 
     def check_reachable(self, robot: Robot) -> None:
         """Raise WorkspaceError, saying when and where, if the path leaves the robot's workspace at
@@ -97,7 +102,7 @@ class Task(ABC):
             first = robot.unreachable(points)
             if first is None:
                 continue
-            coords = ", ".join(f"{v:.4f}" for v in points[first])
+            coords = ", ".join(shown(v) for v in points[first])
             raise WorkspaceError(
                 f"task: the {self.name} path leaves the reachable workspace of the {robot.describe()} "
                 f"at {self.when(float(t[first]))}, x = ({coords}) m"

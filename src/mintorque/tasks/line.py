@@ -19,7 +19,7 @@ import numpy as np
 from mintorque.compiled import kernel
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.robots.base import Array, Robot
-from mintorque.tasks.base import REACH_SAMPLES, TimedTask
+from mintorque.tasks.base import REACH_SAMPLES, TimedTask, shown
 from mintorque.tasks.reference import TaskReference
 
 #: the seed's paths: direction (1, 1)/√2, 1 m/s² per axis, and their lengths
@@ -175,8 +175,8 @@ class LineTask(BangBangTask):
             else:
                 hi = mid
         where = np.asarray(self.x0) + hi * u
-        coords = ", ".join(f"{v:.4f}" for v in where)
+        coords = ", ".join(shown(v) for v in where)
         raise WorkspaceError(
             f"task: the line leaves the reachable workspace of the {robot.describe()} "
-            f"at s = {hi:.4f} m of {self.length:.4f} m, x = ({coords}) m"
+            f"at s = {shown(hi)} m of {shown(self.length)} m, x = ({coords}) m"
         )
