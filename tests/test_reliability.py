@@ -255,14 +255,12 @@ def test_a_huge_gain_diverges_without_a_warning(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "simulator", [compiled_simulator, reference_simulator], ids=["compiled", "reference"]
 )
-def test_a_run_that_diverges_at_its_first_sample_is_a_row(
-    simulator: Any, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """An arm of 1e-300 kg has no first step (M W M underflows): refused when an experiment is
-    built; a run of it made all the same (the API takes any arm) is a diverged row."""
+def test_a_run_that_diverges_at_its_first_sample_is_a_row(simulator: Any, tmp_path: Path) -> None:
+    """An arm of 1e-300 kg has no first step (M W M underflows): refused when an experiment file
+    is loaded; one built all the same (`build`, as a sweep's rollouts are) is a diverged row."""
+    file = write(tmp_path, SHORT + "[robot]\nmass = 1e-300\n")
     with pytest.raises(ConfigError, match="overflows double precision"):
-        build(parse_config({"robot": {"mass": 1e-300}, "task": {"path": "short"}}))
-    monkeypatch.setattr("mintorque.experiment.check_first_step", lambda *args: None)
+        load(file)
     e = build(parse_config({"robot": {"mass": 1e-300}, "task": {"path": "short"}}))
     r = simulator(e)
     assert r.samples == 0 and r.diverged

@@ -589,7 +589,6 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     samples = check_size(robot, task, scheme.ts, cc.hold)
     if isinstance(scheme.window, Lookahead):  # its rollouts grow with the samples²
         scheme.window.check_run(task.duration, scheme.ts, cc.hold, robot.n)
-    check_first_step(robot, task, scheme, q0)
     if cc.plant != "ideal":
         check_plant_steps(samples, cc.substeps)
     if cc.bounded:
@@ -648,10 +647,14 @@ def inspect_robot(path: str | Path) -> dict[str, Any]:
 
 
 def load(path: str | Path) -> Experiment:
-    """Read, validate and build the experiment in a TOML file."""
+    """Read, validate and build the experiment in a TOML file, and check that its first control
+    step computes (`check_first_step`: a reference step, 0.5–1.3 ms, which `build` leaves
+    out so that a sweep's rollouts do not pay it; one of them that overflows is a diverged row)."""
     path = Path(path)
     data = read_toml(path)
     try:
-        return build(parse_config(data), name=path.stem, root=path.parent)
+        e = build(parse_config(data), name=path.stem, root=path.parent)
+        check_first_step(e.robot, e.task, e.scheme, e.q0)
+        return e
     except MintorqueError as error:
         raise type(error)(f"{path}: {error}") from None
