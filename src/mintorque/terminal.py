@@ -15,6 +15,7 @@ from rich.progress import (
     ProgressColumn,
     TextColumn,
     TimeElapsedColumn,
+    TimeRemainingColumn,
 )
 
 
@@ -43,14 +44,17 @@ def progress(*columns: str | ProgressColumn, console: Console | None = None) -> 
     return Progress(*columns, console=console, transient=True, disable=not console.is_terminal)
 
 
-def counted(console: Console | None = None) -> Progress:
-    """A transient bar over a count of jobs (what is being done, the bar, done / total, time so
-    far), drawn on a terminal only."""
+def counted(console: Console | None = None, *counts: ProgressColumn, remaining: bool = False) -> Progress:
+    """A transient bar over a count of jobs (what is being done, the bar, done / total, the
+    columns `counts`, time so far and, with `remaining`, the time left), drawn on a terminal only."""
+    left = (TextColumn("left"), TimeRemainingColumn()) if remaining else ()
     return progress(
         TextColumn("{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
+        *counts,
         TimeElapsedColumn(),
+        *left,
         console=console,
     )
 

@@ -13,6 +13,7 @@ from rich.console import Console
 from mintorque import plots
 from mintorque.experiment import Experiment
 from mintorque.files import results_folder
+from mintorque.plots.render import Job, figure_job, render
 from mintorque.report.html import write_index
 from mintorque.report.outputs import run_filename, run_row, write_rows
 from mintorque.report.table import print_table
@@ -51,26 +52,27 @@ _LIMITS = "the arm's limits written in each panel, dotted where they are within 
 
 
 def _figure_set(
-    runs: Sequence[Run], folder: Path, title: str, suffix: str, optimal: Sequence[Run] = ()
+    jobs: list[Job], runs: Sequence[Run], folder: Path, title: str, suffix: str, optimal: Sequence[Run] = ()
 ) -> list[tuple[str, str]]:
-    made = []
-    file = folder / f"norms{suffix}.png"
-    plots.save(plots.norms([*runs, *optimal], title), file)
-    caption = "joint-velocity norm and torque norm over time" + (
+    """The seed's four figures of `runs` (norms with the `optimal` runs, joints, motion, work and
+    impulse) queued in `jobs`; their (file, caption) for the page."""
+    norms_caption = "joint-velocity norm and torque norm over time" + (
         "; the whole-trajectory optimum (W = I) dotted" if optimal else ""
     )
-    made.append((file, caption))
-    for name, draw, caption in (
-        ("joints", plots.joints, f"joint positions, velocities and torques; {_LIMITS}"),
+    made = []
+    for name, draw, shown, caption in (
+        ("norms", plots.norms, [*runs, *optimal], norms_caption),
+        ("joints", plots.joints, runs, f"joint positions, velocities and torques; {_LIMITS}"),
         (
             "motion",
             plots.motion,
+            runs,
             "stroboscopic motion; start configuration black, end coloured, desired line dashed",
         ),
-        ("work_impulse", plots.work_impulse, "absolute mechanical work and torque impulse"),
+        ("work_impulse", plots.work_impulse, runs, "absolute mechanical work and torque impulse"),
     ):
         file = folder / f"{name}{suffix}.png"
-        plots.save(draw(runs, title), file)
+        jobs.append(figure_job(file, draw, shown, title))
         made.append((file, caption))
     return [(f"{f.parent.name}/{f.name}", f"{title}{' damped' if suffix else ''}: {c}") for f, c in made]
 
@@ -111,6 +113,7 @@ def write_seed_report(
         for run in runs:
             run.write_csv(str(tmp / "series" / f"{run_filename(run)}.csv"))
         sections = []
+        jobs: list[Job] = []  # the figures, drawn at the end on every core (`plots.render`)
         paths = list(dict.fromkeys(r.task.name for r in runs))
         animated = ("long" if "long" in paths else paths[0]) if animation and paths else None
         for path in paths:
@@ -126,11 +129,12 @@ def write_seed_report(
             # the seed's figures show the seed's six; the torque-range weighted pair has its own
             seed = [r for r in undamped if r.origin.method in SEED_ORDER]
             seed_damped = [r for r in damped if r.origin.method in SEED_ORDER]
-            figures = _figure_set(seed, folder, heading, "", opt)
-            if path == animated:
-                figures += _animation(seed, folder, heading)
-            figures += _figure_set(seed_damped, folder, heading, "_damped", opt)
-            plots.save(plots.damping_comparison(undamped, damped, heading), folder / "damping.png")
+            figures = _animation(jobs, seed, folder, heading) if path == animated else []
+            figures = _figure_set(jobs, seed, folder, heading, "", opt) + figures
+            figures += _figure_set(jobs, seed_damped, folder, heading, "_damped", opt)
+            jobs.append(
+                figure_job(folder / "damping.png", plots.damping_comparison, undamped, damped, heading)
+            )
             figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
             ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
             if ranged:
@@ -138,7 +142,7 @@ def write_seed_report(
                 free_u, free_d = (
                     [r for r in runs if r.origin.method in compared] for runs in (undamped, damped)
                 )
-                plots.save(plots.range_comparison(free_u, free_d, heading), folder / "range.png")
+                jobs.append(figure_job(folder / "range.png", plots.range_comparison, free_u, free_d, heading))
                 caption = (
                     f"{heading}: the torque-range weighted schemes, their speed and torque against the limits"
                 )
@@ -154,27 +158,33 @@ def write_seed_report(
                 if not kept or len(kept) != len(free):
                     continue
                 named = f"{heading}{_suffix_text(kept)}"
-                plots.save(plots.bounded_comparison(free, kept, named), folder / f"bounded{suffix}.png")
+                jobs.append(
+                    figure_job(folder / f"bounded{suffix}.png", plots.bounded_comparison, free, kept, named)
+                )
                 figures.append(
                     (f"{path}/bounded{suffix}.png", f"{named}: limits kept against ignored, torques")
                 )
                 if kept[0].robot.velocity_limits is not None:
-                    plots.save(plots.speed_limits(free, kept, named), folder / f"speeds{suffix}.png")
+                    jobs.append(
+                        figure_job(folder / f"speeds{suffix}.png", plots.speed_limits, free, kept, named)
+                    )
                     figures.append(
                         (f"{path}/speeds{suffix}.png", f"{named}: joint speeds against their limits")
                     )
             sections.append((heading, figures))
+        render(jobs)
         write_index(tmp / "index.html", title, intro, rows, sections)
     print_table(rows, title, console)
     return rows
 
 
-def _animation(runs: Sequence[Run], folder: Path, heading: str) -> list[tuple[str, str]]:
-    """motion.gif of MTN and MBP side by side (those of `runs` there are), as a figure of the page."""
+def _animation(jobs: list[Job], runs: Sequence[Run], folder: Path, heading: str) -> list[tuple[str, str]]:
+    """motion.gif of MTN and MBP side by side (those of `runs` there are), queued first in `jobs`
+    (the costliest figure), as a figure of the page."""
     pair = [r for method in ("MTN", "MBP") for r in runs if r.origin.method == method]
     if not pair:
         return []
-    plots.animate(pair, heading, folder / "motion.gif")
+    jobs.insert(0, lambda: plots.animate(pair, heading, folder / "motion.gif"))
     names = " and ".join(r.origin.method for r in pair)
     return [(f"{folder.name}/motion.gif", f"{heading}: the motion of {names}, {_MOVING}")]
 
@@ -199,17 +209,17 @@ def write_run_report(
     with results_folder(out, {"command": command, "name": name}, inputs) as tmp:
         write_rows(tmp / "metrics.csv", [row])
         run.write_csv(str(tmp / "series.csv"))
-        figures = []
-        for file, draw, caption in (
+        drawn = (
             ("norms.png", plots.norms, "joint-velocity norm and torque norm over time"),
             ("joints.png", plots.joints, f"joint positions, velocities and torques; {_LIMITS}"),
             ("motion.png", plots.motion, "stroboscopic motion"),
-        ):
-            plots.save(draw([run], name), tmp / file)
-            figures.append((file, caption))
-        if animation:
-            plots.animate([run], name, tmp / "motion.gif")
+        )
+        figures = [(file, caption) for file, _, caption in drawn]
+        jobs = [figure_job(tmp / file, draw, [run], name) for file, draw, _ in drawn]
+        if animation:  # the costliest first (`plots.render` shares them out in order)
+            jobs.insert(0, lambda: plots.animate([run], name, tmp / "motion.gif"))
             figures.append(("motion.gif", f"the motion, {_MOVING}"))
+        render(jobs)
         write_index(
             tmp / "index.html",
             f"mintorque: {name}",

@@ -47,24 +47,29 @@ def _header(name: str) -> str:
     return textwrap.fill(label, 14) + ("\n[" + rest if bracket else "")
 
 
+#: the metrics' columns in the table, each (metric, format), headed by the metric's label (`_header`)
+METRIC_FORMATS = (
+    ("peak_torque_norm", "{:.2f}"),
+    ("torque_norm_sq_integral", "{:.1f}"),
+    ("impulse", "{:.2f}"),
+    ("work", "{:.2f}"),
+    ("peak_joint_speed", "{:.3f}"),
+    ("final_joint_speed", "{:.4f}"),
+    ("peak_tracking_error", "{:.3f}"),
+    ("peak_orientation_error", "{:.3f}"),
+    ("peak_speed_ratio", "{:.3f}"),
+    ("peak_torque_ratio", "{:.3f}"),
+    ("min_position_margin", "{:.3f}"),
+    ("cost_ratio", "{:.3f}"),
+)
+
 COLUMNS = (
     ("path", "path", "{}"),
     ("method", "method", "{}"),
     ("damping", "d", "{:g}"),
     ("preview", "p", "{}"),
     ("bounded", "limits", "{}"),
-    ("peak_torque_norm", _header("peak_torque_norm"), "{:.2f}"),
-    ("torque_norm_sq_integral", _header("torque_norm_sq_integral"), "{:.1f}"),
-    ("impulse", _header("impulse"), "{:.2f}"),
-    ("work", _header("work"), "{:.2f}"),
-    ("peak_joint_speed", _header("peak_joint_speed"), "{:.3f}"),
-    ("final_joint_speed", _header("final_joint_speed"), "{:.4f}"),
-    ("peak_tracking_error", _header("peak_tracking_error"), "{:.3f}"),
-    ("peak_orientation_error", _header("peak_orientation_error"), "{:.3f}"),
-    ("peak_speed_ratio", _header("peak_speed_ratio"), "{:.3f}"),
-    ("peak_torque_ratio", _header("peak_torque_ratio"), "{:.3f}"),
-    ("min_position_margin", _header("min_position_margin"), "{:.3f}"),
-    ("cost_ratio", _header("cost_ratio"), "{:.3f}"),
+    *((name, _header(name), fmt) for name, fmt in METRIC_FORMATS),
     ("diverged", "diverged", "{}"),
 )
 

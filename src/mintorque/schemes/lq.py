@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from mintorque.robots.base import Array
 
@@ -31,6 +30,8 @@ def solve(problem: LQProblem) -> Array:
 
     Q⁻¹ is applied through a Cholesky factor; the (A Q⁻¹ Aᵀ) system is m × m (2m with a preview).
     """
+    import scipy.linalg  # imported on first use: a command that runs compiled never needs it
+
     Q, r, A, b = problem.Q, problem.r, problem.A, problem.b
     factor = scipy.linalg.cho_factor(Q)
     Qinv_r = scipy.linalg.cho_solve(factor, r)

@@ -40,15 +40,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    ProgressColumn,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
+from rich.progress import Progress, ProgressColumn, TextColumn
 from rich.text import Text
 
 from mintorque import terminal
@@ -115,17 +107,10 @@ class RateColumn(ProgressColumn):
 
 
 def _progress(console: Console) -> Progress:
-    return terminal.progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[diverged]:,} diverged · {task.fields[failed]:,} failed"),
-        RateColumn(),
-        TimeElapsedColumn(),
-        TextColumn("left"),
-        TimeRemainingColumn(),
-        console=console,
-    )
+    """The sweep's bar: rollouts done / total, how many diverged and failed, the rate, the time so
+    far and the time left (`mintorque.terminal.counted`)."""
+    failures = TextColumn("{task.fields[diverged]:,} diverged · {task.fields[failed]:,} failed")
+    return terminal.counted(console, failures, RateColumn(), remaining=True)
 
 
 def _summary(

@@ -24,15 +24,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from mintorque.exceptions import ConfigError
 from mintorque.input_limits import MAX_MAGNITUDE
 from mintorque.robots.base import Array, Robot
 from mintorque.tasks.base import Task, TimedTask
 from mintorque.tasks.waypoints import WaypointsTask
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,8 @@ class PoseTask(TimedTask):
         if self.turns:
             self._check_turns()
         object.__setattr__(self, "turns", tuple(tuple(float(v) for v in turn) for turn in self.turns))
+        from scipy.spatial.transform import Rotation  # SciPy's spatial module: only for pose tasks
+
         start = Rotation.from_rotvec(self.rotation)
         R = Rotation.concatenate([start, *(Rotation.from_rotvec(turn) * start for turn in self.turns)])
         object.__setattr__(self, "_orientations", R)
@@ -116,6 +121,8 @@ class PoseTask(TimedTask):
         assert isinstance(self.position, WaypointsTask)
         leg, sigma, sigma_d, sigma_dd, _ = self.position.profile(t)
         phi = self.legs()[leg]
+        from scipy.spatial.transform import Rotation
+
         R = Rotation.from_rotvec(sigma[:, None] * phi) * self.orientations()[leg]
         omega, omega_d = sigma_d[:, None] * phi, sigma_dd[:, None] * phi
         return np.hstack((x, R.as_rotvec())), np.hstack((xd, omega)), np.hstack((xdd, omega_d))
