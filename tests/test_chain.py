@@ -18,7 +18,7 @@ from mintorque.fast.chain import SCRATCH_COLUMNS, chain_record, chain_terms_entr
 from mintorque.fast.step import TERMS
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.urdf import load_urdf, panda, panda_urdf_path
-from mintorque.schemes import METHODS
+from mintorque.schemes import CLOSED_FORM
 from mintorque.simulation import simulate
 
 ROBOTS = Path(str(panda_urdf_path())).parents[2]
@@ -149,7 +149,7 @@ def _same_metrics(a: dict, b: dict, tolerance: float = 1e-9) -> None:
 
 
 @pytest.mark.parametrize("damping", [0.0, 10.0], ids=["undamped", "damped"])
-@pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.parametrize("method", list(CLOSED_FORM))
 def test_panda_rollout_compiled_equals_reference(method: str, damping: float) -> None:
     e = _experiment(method, damping)
     fast, ref = simulate_fast(e.robot, e.task, e.scheme, e.q0), simulate(e.robot, e.task, e.scheme, e.q0)
@@ -200,7 +200,7 @@ def test_panda_batch_equals_single_runs() -> None:
     q0 = e.q0 + np.radians(3.0) * rng.standard_normal((B, arm.n))
     direction = rng.normal(size=(B, 3))
     length, accel = rng.uniform(0.05, 0.2, B), rng.uniform(0.5, 2.0, B)
-    methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
+    methods = [list(CLOSED_FORM)[i % len(CLOSED_FORM)] for i in range(B)]
     control = BatchControl(methods, damping=10.0, preview=60, gravity_compensation=True)
     cols = run_batch(arm, q0, direction, length, accel, control)
     for i in range(B):
@@ -224,7 +224,7 @@ def test_panda_batch_refuses_unreachable_lines() -> None:
         run_batch(arm, q0, [1.0, 0.0], 0.1, 1.0)
 
 
-@pytest.mark.parametrize("name", list(METHODS))
+@pytest.mark.parametrize("name", list(CLOSED_FORM))
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), d=st.sampled_from([0.0, 10.0]), p=st.integers(1, 150))
 def test_panda_compiled_step_equals_reference_step(name: str, seed: int, d: float, p: int) -> None:

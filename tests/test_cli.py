@@ -44,9 +44,11 @@ def test_methods(capsys: pytest.CaptureFixture[str]) -> None:
         "MBSIWP",
         "MTNB",
         "MBPB",
+        "PTR",
         "RH",
     ]
-    assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-2] and "receding horizon" in lines[-1]
+    assert "W = W_B = diag(1 / (τmax − τmin)²)" in lines[-3] and "receding horizon" in lines[-1]
+    assert "over τ_k within the torque limits" in lines[-2]
 
 
 @pytest.mark.slow  # a second or more

@@ -118,3 +118,34 @@ def test_a_change_to_a_helper_in_another_module_recompiles_its_callers(tmp_path:
     planar.write_text(text.replace("x[0], x[1] = px, py", "x[0], x[1] = 2.0 * px, py"))
     changed, hits = run()
     assert hits == 0 and changed == pytest.approx(2.0 * x, rel=1e-15)
+
+
+def test_the_cache_stamp_covers_the_modules_whose_constants_kernels_read(tmp_path: Path) -> None:
+    """A kernel freezes the constants it reads from other modules (PTR's iteration limit, the
+    slack weight): those modules are in the cache's stamp, and an edit of one changes it."""
+    from mintorque.compiled import PACKAGE, stamped_modules
+
+    stamped = {str(p.relative_to(PACKAGE)) for p in stamped_modules()}
+    assert {"schemes/ptr.py", "schemes/lq.py", "fast/kept.py", "simulation/loop.py"} <= stamped
+    assert "cli.py" not in stamped and "report/pages.py" not in stamped
+    copy = tmp_path / "mintorque"
+    shutil.copytree(SOURCE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    script = "from mintorque.compiled import _package_stamp; print(_package_stamp().hex())"
+
+    def stamp() -> str:
+        done = subprocess.run(
+            [sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True
+        )
+        return done.stdout.strip()
+
+    before = stamp()
+    ptr = copy / "schemes" / "ptr.py"
+    text = ptr.read_text()
+    assert "PTR_ITERATIONS = 50" in text
+    ptr.write_text(text.replace("PTR_ITERATIONS = 50", "PTR_ITERATIONS = 49"))
+    assert stamp() != before
+    ptr.write_text(text)
+    assert stamp() == before
+    (copy / "cli.py").write_text((copy / "cli.py").read_text() + "\n# an edit kernels do not read\n")
+    assert stamp() == before

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from mintorque import LineTask, PlanarArm, Scheme, TaskReference
 from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast
 from mintorque.report.outputs import run_row
-from mintorque.schemes import METHODS
+from mintorque.schemes import CLOSED_FORM
 from mintorque.simulation import simulate
 from strategies import arm_states
 
@@ -43,7 +43,7 @@ def test_seed_time_series_equal_the_reference(seed_pairs: list[tuple]) -> None:
             np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-9 * np.abs(b).max(), err_msg=name)
 
 
-@pytest.mark.parametrize("name", list(METHODS))
+@pytest.mark.parametrize("name", list(CLOSED_FORM))
 @given(
     state=arm_states(sizes=(3, 5)),  # the sizes the other tests compile (each size compiles once)
     d=st.sampled_from([0.0, 10.0]),
@@ -81,7 +81,7 @@ def test_five_link_arm_with_gravity_matches_reference(compensate: bool) -> None:
     q0 = np.radians([10.0, 30.0, 30.0, 30.0, 30.0])
     task = LineTask.from_start(arm.f(q0), [-1.0, 0.2], 0.4, 1.0)
     results = {}
-    for name in METHODS:
+    for name in CLOSED_FORM:
         scheme = Scheme(name, damping=5.0, preview=50, gravity_compensation=compensate)
         a, b = simulate_fast(arm, task, scheme, q0, hold=0.2), simulate(arm, task, scheme, q0, hold=0.2)
         # W = I under gravity (MTN, MBP) drives this arm fast enough to amplify round-off to 1e-8
@@ -89,7 +89,7 @@ def test_five_link_arm_with_gravity_matches_reference(compensate: bool) -> None:
         for key, value in b.metrics().items():
             assert a.metrics()[key] == pytest.approx(value, rel=tolerance, abs=0, nan_ok=True), (name, key)
         results[name] = b.metrics()["torque_norm_sq_integral"]
-    assert len(set(results.values())) == len(METHODS)
+    assert len(set(results.values())) == len(CLOSED_FORM)
 
 
 def test_divergence_is_flagged_and_keeps_what_it_computed() -> None:
@@ -111,7 +111,7 @@ def test_batch_equals_single_runs() -> None:
     q0 = np.radians([-45.0, 135.0, -135.0]) + np.radians(5.0) * rng.standard_normal((B, 3))
     direction = rng.normal(size=(B, 2))
     length, accel = rng.uniform(0.1, 0.6, B), rng.uniform(0.5, 2.0, B)
-    methods = [list(METHODS)[i % len(METHODS)] for i in range(B)]
+    methods = [list(CLOSED_FORM)[i % len(CLOSED_FORM)] for i in range(B)]
     damping = np.where(np.arange(B) % 2, 10.0, 0.0)
     preview = rng.integers(1, 150, B)
     given = direction.copy()

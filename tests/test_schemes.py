@@ -14,7 +14,7 @@ from mintorque import LineTask, PlanarArm, Scheme, TaskReference, simulate
 from mintorque.exceptions import ConfigError
 from mintorque.experiment import build, parse_config
 from mintorque.robots.base import Array
-from mintorque.schemes import METHODS, solve
+from mintorque.schemes import CLOSED_FORM, solve
 from strategies import arm_states, regular_angles, speeds
 
 INSTANT = ("MTN", "MTIWN", "MTSIWN")
@@ -127,7 +127,7 @@ class ShiftedCoriolis(PlanarArm):
         return super().S(q, qd) + self.shift * self.M(q)
 
 
-@pytest.mark.parametrize("name", list(METHODS))
+@pytest.mark.parametrize("name", list(CLOSED_FORM))
 @given(q=regular_angles(), qd=speeds(3), d=st.floats(0.5, 20.0))
 def test_damping_is_the_substitution_S_to_S_plus_DM(name: str, q: Array, qd: Array, d: float) -> None:
     arm = PlanarArm.seed()
@@ -165,7 +165,7 @@ def test_instantaneous_objectives_are_the_seeds(name: str, q: Array, qd: Array, 
     np.testing.assert_allclose(problem.r, r, rtol=1e-10, atol=1e-10 * (1 + np.abs(r).max()))
 
 
-@pytest.mark.parametrize("name", list(METHODS))
+@pytest.mark.parametrize("name", list(CLOSED_FORM))
 @given(q=regular_angles(), qd=speeds(3))
 def test_damping_is_continuous_at_zero(name: str, q: Array, qd: Array) -> None:
     arm = PlanarArm.seed()
@@ -176,7 +176,7 @@ def test_damping_is_continuous_at_zero(name: str, q: Array, qd: Array) -> None:
     np.testing.assert_allclose(tiny.qdd, with_zero.qdd, atol=1e-6 * (1 + np.abs(with_zero.qdd).max()))
 
 
-@pytest.mark.parametrize("name", list(METHODS))
+@pytest.mark.parametrize("name", list(CLOSED_FORM))
 @given(q=regular_angles(), qd=speeds(3))
 def test_step_meets_the_task_and_returns_the_real_torque(name: str, q: Array, qd: Array) -> None:
     arm = PlanarArm.seed()

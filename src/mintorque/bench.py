@@ -24,7 +24,7 @@ import numpy as np
 
 from mintorque.robots.base import Array
 from mintorque.robots.planar import SEED_Q0_DEG, PlanarArm
-from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP
+from mintorque.schemes.registry import ALL_ORDER, HORIZONS, MULTI_STEP, PTR
 from mintorque.schemes.scheme import Scheme
 from mintorque.schemes.window import NAMED, Lookahead, named_policy
 from mintorque.tasks.line import LineTask
@@ -135,6 +135,8 @@ class _ArmBench:
         self.empty = kernels.empty_logs(n, m)
         self.metrics = np.zeros(kernels.N_SCALAR_METRICS + n)
         self.free, self.kept = limits_record(robot), limits_record(limited, bounded=True)
+        #: PTR's limits: the bounded runs' torque limits, kept by its own step
+        self.ptr_limits = limits_record(limited, scheme=Scheme(PTR))
         K = self.K
         q, qd, qdd, tau = (np.empty((K, n)) for _ in range(4))
         self.logs = kernels.Logs(
@@ -156,7 +158,12 @@ class _ArmBench:
         from mintorque.fast import rollout as kernels
         from mintorque.fast.simulate import gains_record, task_record, window_record
 
-        scheme = Scheme(name, preview=p, preview_steps=N, gravity_compensation=self.compensate, window=policy)
+        closed_form = name != PTR  # PTR takes no window
+        scheme = (
+            Scheme(name, preview=p, preview_steps=N, gravity_compensation=self.compensate, window=policy)
+            if closed_form
+            else Scheme(name, gravity_compensation=self.compensate)
+        )
         gains, window = gains_record(scheme, self.robot), window_record(scheme.window, scheme.preview)
         line = task_record(self.task, scheme, self.K)
         args = (self.q0, line, gains, window, self.arm, limits or self.free, logs or self.empty, self.metrics)
@@ -190,6 +197,19 @@ class _ArmBench:
             "us_per_step": 1e6 * per_step,
             "qp_fraction": float(np.mean(self.logs.stage[:steps] >= QP)) if steps else float("nan"),
             "ratio": 1e6 * per_step / unbounded_us,
+        }
+
+    def ptr(self, repeat: int, mbp_us: float) -> dict[str, float]:
+        """PTR's rollout (keeping the bounded runs' torque limits) with its share of relaxed steps
+        and its ratio to the unbounded MBP rollout's step (`mbp_us`)."""
+        from mintorque.fast.bounds import RELAXED
+
+        steps = self.rollout(PTR, self.ptr_limits, self.logs)()
+        per_step = _median_time(self.rollout(PTR, self.ptr_limits), repeat) / max(steps, 1)
+        return {
+            "us_per_step": 1e6 * per_step,
+            "relaxed_fraction": float(np.mean(self.logs.stage[:steps] >= RELAXED)) if steps else float("nan"),
+            "ratio_to_mbp": 1e6 * per_step / mbp_us,
         }
 
     def window(self, label: str, repeat: int, mbp_us: float) -> dict[str, float]:
@@ -322,11 +342,12 @@ def _batch_bench(
 #: Pinocchio + NumPy, NumPy; on the 3R the bounded NumPy + ProxSuite step too) and a batch
 ARMS = ("planar", "panda")
 SECTIONS = ("rollouts", "bounded", "windows", "step", "batch")
-#: the schemes: the eight local ones, the multi-step previews and the receding horizons
-SCHEMES = (*ALL_ORDER, *(label for label, *_ in MULTI_STEP), *(label for label, _ in HORIZONS))
+#: the schemes: the eight local ones, PTR (in the bounded section: it keeps the torque limits), the
+#: multi-step previews and the receding horizons
+SCHEMES = (*ALL_ORDER, PTR, *(label for label, *_ in MULTI_STEP), *(label for label, _ in HORIZONS))
 #: the default run's: every compiled one (a receding horizon's rollouts, NumPy and CasADi, take
 #: minutes on the Panda: `--scheme RH`, `--full`)
-DEFAULT_SCHEMES = (*ALL_ORDER, *(label for label, *_ in MULTI_STEP))
+DEFAULT_SCHEMES = (*ALL_ORDER, PTR, *(label for label, *_ in MULTI_STEP))
 #: the default run's repetitions and batch: half a minute where `FULL` takes ten (on a shared
 #: machine the medians of repeated runs spread with its load, as much at 10 repetitions as at 5)
 REPEAT, BATCH_SIZE = 5, 200
@@ -384,7 +405,10 @@ class _Arm:
         self.row.setdefault("schemes", {})[name] = self.measured(name)
 
     def bounded(self, name: str) -> None:
-        row = self.arm.bounded(name, self.repeat, self.measured(name)["us_per_step"])
+        if name == PTR:  # no unbounded form: measured against MBP's
+            row = self.arm.ptr(self.repeat, self.measured("MBP")["us_per_step"])
+        else:
+            row = self.arm.bounded(name, self.repeat, self.measured(name)["us_per_step"])
         self.row.setdefault("bounded", {})[name] = row
 
     def window(self, label: str) -> None:
@@ -411,9 +435,10 @@ class _Arm:
             (f"{self.label}: {what}", functools.partial(self.setup, compiled))
         ]
         if "rollouts" in sections:
-            jobs += [(f"{self.label}: rollouts, {n}", functools.partial(self.unbounded, n)) for n in schemes]
+            free = [n for n in schemes if n != PTR]
+            jobs += [(f"{self.label}: rollouts, {n}", functools.partial(self.unbounded, n)) for n in free]
         if "bounded" in sections:
-            kept = [n for n in schemes if n in ALL_ORDER]
+            kept = [n for n in schemes if n in (*ALL_ORDER, PTR)]
             jobs += [
                 (f"{self.label}: bounded rollouts, {n}", functools.partial(self.bounded, n)) for n in kept
             ]

@@ -73,6 +73,7 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
     from mintorque.runner import (
         SIMULATORS,
         bounded_experiments,
+        ptr_experiments,
         run_experiments,
         seed_experiments,
         seed_optima,
@@ -82,6 +83,8 @@ def reproduce(out: Path, robot: str, plant: str, optimum: bool, engine: str, ani
 
     check_results_folder(out)
     experiments = seed_experiments(robot, plant, ALL_ORDER) + bounded_experiments(robot, plant, ALL_ORDER)
+    if robot == "planar":
+        experiments += ptr_experiments(plant)
     runs = run_experiments(experiments, SIMULATORS[engine])
     page: dict[str, str] = {}
     if robot == "panda":
@@ -250,11 +253,12 @@ def optimal(
 @choice(
     "--scheme",
     [
-        *("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP", "MTNB", "MBPB"),
+        *("MTN", "MBP", "MTIWN", "MBIWP", "MTSIWN", "MBSIWP", "MTNB", "MBPB", "PTR"),
         *("MBP-N2", "MBP-N4", "MBP-N8", "RH", "RH-long"),
     ],
     None,
-    "A scheme whose rollouts are measured, repeatable (bounded: the first eight only) "
+    "A scheme whose rollouts are measured, repeatable (bounded: the first eight; PTR, which keeps "
+    "the torque limits itself, in the bounded section only) "
     "[default: all but the receding horizons RH, RH-long; with --full: all].",
     "schemes",
     multiple=True,

@@ -6,14 +6,17 @@ unchanged. A kernel links in the compiled helpers it calls, which may live in ot
 (`tasks.line.bang_bang`, `schemes.limits.acceleration_bounds`, the arms' model terms, the QP
 solver); a change to one of those would leave the callers' cached code stale, silently. So every
 module that compiles code here does it through `kernel`, and each cached function's stamp is the
-content hash of all of them: a change to any compiled module recompiles every kernel, and a
-cache is never used with a helper it was not built from.
+content hash of all of them and of the package's modules they import (a kernel freezes the
+constants it reads from those, such as PTR's iteration limit or the slack weight): a change to
+any of them recompiles every kernel, and a cache is never used with a helper or a constant it was
+not built from.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -43,10 +46,55 @@ def compiled_modules() -> list[Path]:
     return [Path(__file__).resolve(), *found]
 
 
+#: `from mintorque.x import a, b` (one line or in parentheses) and `import mintorque.x`
+_IMPORT = re.compile(
+    rb"^[ \t]*(?:from[ \t]+(mintorque[\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)"
+    rb"|import[ \t]+(mintorque[\w.]*))",
+    re.M,
+)
+
+
+def _package_imports(path: Path) -> set[Path]:
+    """The package's modules that the module at `path` imports, as files: `from mintorque.x import
+    a, b` gives x (its file, or its package's `__init__.py`) and x.a, x.b where those are modules."""
+    found = set()
+    for match in _IMPORT.finditer(path.read_bytes()):
+        module, names, plain = match.groups()
+        dotted = (module or plain).decode()
+        candidates = [dotted]
+        if names:
+            candidates += [
+                f"{dotted}.{name.strip()}" for name in re.split(r"[,\s()]+", names.decode()) if name
+            ]
+        for name in candidates:
+            parts = name.split(".")
+            if parts[0] != PACKAGE.name:
+                continue
+            base = PACKAGE.joinpath(*parts[1:])
+            for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+                if candidate.is_file():
+                    found.add(candidate.resolve())
+    return found
+
+
+def stamped_modules() -> list[Path]:
+    """What a kernel's cache depends on: the compiled modules and every package module they import,
+    directly or through one another."""
+    seen: set[Path] = set()
+    todo = list(compiled_modules())
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        todo.extend(_package_imports(path) - seen)
+    return sorted(seen)
+
+
 @functools.lru_cache(maxsize=1)
 def _package_stamp() -> bytes:
     digest = hashlib.sha256()
-    for path in compiled_modules():
+    for path in stamped_modules():
         digest.update(str(path.relative_to(PACKAGE)).encode())
         digest.update(hashlib.sha256(path.read_bytes()).digest())
     return digest.digest()

@@ -48,7 +48,10 @@ from mintorque.robots import PAPER_TORQUE_LIMITS, SEED_Q0_DEG, PlanarArm, Robot
 from mintorque.robots.limits import auto_braking, check_pairs, check_values, defined, start_within
 from mintorque.schemes import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.objectives import Weighting, torque_span
+from mintorque.schemes.ptr import torque_max
 from mintorque.schemes.receding import MAX_ITERATIONS, MAX_KNOTS, RECEDING, RecedingHorizon
+from mintorque.schemes.registry import PTR
+from mintorque.schemes.scheme import SEED_KV
 from mintorque.schemes.window import Lookahead, named_policy, require_ideal_plant
 from mintorque.simulation.loop import check_first_step, check_size, check_start
 from mintorque.tasks import (
@@ -162,6 +165,8 @@ class ControlConfig(BaseModel):
     weights: Annotated[list[Positive], Field(max_length=2)] = Field(default_factory=lambda: [1.0, 1.0])
     kp: NonNegative = SEED_KP
     kd: NonNegative = SEED_KD
+    #: method = "PTR" only: K_V = kv I of its velocity-level task (s⁻¹)
+    kv: NonNegative = SEED_KV
     ts: Positive = SEED_TS
     hold: NonNegative = 0.0
     plant: Literal["ideal", "mujoco"] = "ideal"
@@ -183,6 +188,9 @@ class ControlConfig(BaseModel):
 #: the [control] keys only a receding horizon reads, and those only the closed-form schemes read
 RECEDING_KEYS = ("weighting", "knots", "spacing", "resolve_every", "iterations", "terminal")
 SCHEME_KEYS = ("preview", "preview_steps", "weights")
+#: the [control] keys only PTR reads, and those it has no use for (its unknown is the torque now,
+#: its cost the next sample's: no window, weights or damping; it keeps the torque limits itself)
+NOT_PTR_KEYS = (*SCHEME_KEYS, "damping")
 
 
 class ExperimentConfig(BaseModel):
@@ -564,6 +572,7 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
         cc.gravity_compensation if cc.gravity_compensation is not None else config.robot.model != "planar"
     )
     receding = _receding(cc, compensate)
+    _check_ptr_keys(cc, robot)
     window = None if isinstance(cc.preview, int) else named_policy(cc.preview)
     p = cc.preview if isinstance(cc.preview, int) else named_policy(cc.preview).p_max
     scheme = (
@@ -580,6 +589,7 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
             compensate,
             window,
             cc.preview_steps,
+            kv=cc.kv,
         )
     )
     scheme.torque_span(robot)  # W_B needs the robot's torque limits
@@ -604,6 +614,26 @@ def build(config: ExperimentConfig, name: str = "experiment", root: Path | None 
     if receding is not None and receding.torque_bounds and torque_span(robot.torque_limits) is None:
         raise ConfigError("control.bounded: RH keeps the torque limits and needs one for every joint")
     return Experiment(robot, q0, task, scheme, cc.hold, name, cc.plant, cc.substeps, cc.bounded, receding)
+
+
+def _check_ptr_keys(cc: ControlConfig, robot: Robot) -> None:
+    """PTR's keys for PTR only, the keys it has no use for refused for it, and its torque limits."""
+    given = cc.model_fields_set
+    if cc.method.upper() != PTR:
+        if "kv" in given:
+            raise ConfigError("control.kv: only for method = 'PTR' (its velocity-level task gain)")
+        return
+    others = [k for k in NOT_PTR_KEYS if k in given]
+    if others:
+        raise ConfigError(
+            f"control.{others[0]}: not for method = 'PTR' (its cost is the next sample's torque)"
+        )
+    if cc.bounded:
+        raise ConfigError(
+            "control.bounded: not for method = 'PTR': it keeps the torque limits itself "
+            "(its unknown is the torque), and no joint-speed or range limit"
+        )
+    torque_max(robot)  # a finite torque limit on every joint
 
 
 def _receding(cc: ControlConfig, compensate: bool) -> RecedingHorizon | None:

@@ -18,6 +18,7 @@ from mintorque import terminal
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.robots.planar import SEED_POSITION_LIMITS_DEG, SEED_VELOCITY_LIMITS
 from mintorque.schemes import ALL_ORDER, SEED_ORDER, torque_span
+from mintorque.schemes.registry import PTR
 from mintorque.simulation import Run, sample_count, simulate
 
 if TYPE_CHECKING:
@@ -59,7 +60,8 @@ def _run(e: Experiment, progress: Callable[[int], None] | None, compiled: bool) 
         bounded = BoundedScheme.of(e.scheme, e.robot)
         run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, bounded.on(e.robot))
         return replace(run, origin=replace(run.origin, bounded=True))
-    controller = CompiledStep(e.robot, e.scheme) if fast else None
+    # PTR's step on a physics engine is the reference one (`simulate` chooses it)
+    controller = CompiledStep(e.robot, e.scheme) if fast and not e.scheme.info.next_torque else None
     return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, controller)
 
 
@@ -141,6 +143,19 @@ def bounded_experiments(
             config = parse_config({"robot": arm, "task": task, "control": control})
             experiments.append(build(config, name=f"{path}_{method}_d{damping:g}_bounded"))
     return experiments
+
+
+def ptr_experiments(plant: str = "ideal") -> list[Experiment]:
+    """PTR on the seed's two paths, keeping the paper's torque limits (±54, ±24, ±6 N·m): the
+    method whose unknown is the torque, beside the schemes that ignore or keep the limits."""
+    arm = {"torque_limits": "paper"}
+    return [
+        build(
+            parse_config({"robot": arm, "task": {"path": path}, "control": {"method": PTR, "plant": plant}}),
+            name=f"{path}_PTR",
+        )
+        for path in SEED_PATHS
+    ]
 
 
 def seed_optima(runs: Sequence[Run], console: Console | None = None, own_starts: bool = False) -> list[Any]:

@@ -7,6 +7,7 @@ rollouts or one per rollout, checked here as the experiment file's are (`mintorq
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,7 +34,7 @@ from mintorque.fast.step import GAINS, Gains
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, MAX_SAMPLES, check_weights
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.registry import method as lookup_method
-from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme
+from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_KV, SEED_PREVIEW, SEED_TS, Scheme
 from mintorque.schemes.window import Lookahead, WindowPolicy, require_ideal_plant
 from mintorque.simulation.loop import RANK_TOLERANCE, check_start
 
@@ -43,7 +44,8 @@ class BatchControl:
     """The control of B rollouts, each field one value for all or one per rollout: the method, its
     damping d, window p (steps: N of a multi-step preview), weights (w_k, w_k+1), gains, T_s, the
     hold at the end and gravity compensation. `window`, one policy for all, makes the preview
-    window change from step to step; `bounded` keeps the robot's limits in every rollout."""
+    window change from step to step; `bounded` keeps the robot's limits in every rollout. A batch
+    of PTR (`method = "PTR"`) runs it in every rollout, with K_V = kv I."""
 
     method: Sequence[str] | str = "MBP"
     damping: Array | float = 0.0
@@ -57,6 +59,8 @@ class BatchControl:
     gravity_compensation: Array | bool = False
     window: WindowPolicy | Lookahead | None = None
     bounded: bool = False
+    #: PTR's K_V = kv I, one value for all rollouts (a batch runs PTR in all of them or in none)
+    kv: float = SEED_KV
 
     def methods(self, B: int) -> list[str]:
         """The method of each rollout, each one known."""
@@ -69,6 +73,24 @@ class BatchControl:
             except KeyError as error:
                 raise ConfigError(f"method: {error.args[0]}") from None
         return methods
+
+    def ptr(self, B: int) -> bool:
+        """Whether the rollouts run PTR: all of them or none, and then without `bounded` (it keeps
+        the torque limits itself)."""
+        ptr = [lookup_method(name).next_torque for name in self.methods(B)]
+        if any(ptr) and not all(ptr):
+            raise ConfigError("method: a batch runs PTR in all its rollouts or in none")
+        if any(ptr) and self.bounded:
+            raise ConfigError("bounded: not for PTR, which keeps the torque limits itself")
+        if any(ptr) and not (math.isfinite(self.kv) and self.kv >= 0):
+            raise ConfigError(f"kv: must be finite and non-negative, got {self.kv}")
+        return any(ptr)
+
+    def limits(self, robot: Robot, B: int) -> Any:
+        """The rollouts' limits record (`limits_record`): measured, kept, or PTR's."""
+        if self.ptr(B):
+            return limits_record(robot, scheme=Scheme("PTR", kv=self.kv))
+        return limits_record(robot, self.bounded)
 
     def windows(self, B: int) -> np.ndarray:
         """p of each rollout (a changing window's p_max: its value at rest and the longest preview)."""
@@ -209,7 +231,7 @@ def run_batch(
     orientation is held at the start's); length and accel are one value for all rollouts or one
     per rollout, and so is each field of `control` (default `BatchControl()`: MBP, the seed's
     settings). Returns the SPEC metrics plus `samples`, preview_mean, _min and _max, and
-    (bounded) `relaxed_steps`.
+    (bounded or PTR) `relaxed_steps`.
     """
     if control is not None and not isinstance(control, BatchControl):
         raise TypeError(
@@ -238,7 +260,7 @@ def run_batch(
     lines = {"line": np.ones(B, dtype=bool), "x0": x0, "u": u, "L": L, "A": A, "Tf": 2.0 * np.sqrt(L / A)}
     tasks = TASK.columns(**lines, x=table, xd=table, xdd=table, ts=ts, samples=samples)
     window = window_record(control.window, p)
-    records = (tasks, gains, window, arm, limits_record(robot, control.bounded))
+    records = (tasks, gains, window, arm, control.limits(robot, B))
     out = np.zeros((B, N_SCALAR_METRICS + n))
     previous = numba.get_num_threads()
     if threads is not None:
@@ -248,4 +270,4 @@ def run_batch(
         rollout.batch(q0, *records, rollout.empty_logs(n, robot.m), out, joint_token(robot))
     finally:
         numba.set_num_threads(previous)
-    return metric_columns(out, n, control.bounded)
+    return metric_columns(out, n, control.bounded or control.ptr(B))

@@ -3,12 +3,9 @@
 """The bounded step, compiled: the four stages of `mintorque.schemes.bounded` on the kernels'
 workspace, each QP solved by the dense dual active-set solver of `mintorque.fast.qp`.
 
-A rollout is given its arm's limits as a record: `Limits` (measured only, the step is the
-scheme's own) or `Bounds` (the same arrays, kept each step). The two are distinct types, the one
-kind of a rollout that is a type and not a runtime choice: the QP solver is the largest compiled
-code of the package (half the compile time of a bounded rollout), and a rollout without bounds
-never compiles it. The QPs are a call of their own, made only at a step whose closed-form answer
-breaks a bound.
+A rollout keeps its arm's limits with this step when its limits record is `Bounds`
+(`mintorque.fast.kept`). The QPs are a call of their own, made only at a step whose closed-form
+answer breaks a bound.
 """
 
 from __future__ import annotations
@@ -17,11 +14,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba.extending import overload
 
 from mintorque.compiled import kernel
 from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
-from mintorque.robots.limits import Limits
 from mintorque.schemes.limits import acceleration_bounds
 from mintorque.schemes.lq import SLACK_WEIGHT
 
@@ -31,45 +26,6 @@ Bounds = namedtuple("Bounds", ["lower", "upper", "velocity", "torque", "braking"
 #: constraint rows C with their sides (cl, cu), the joints of the box rows, n_k, the relaxed
 #: problem (H, g) and the QP's solution z and workspace
 BoundWork = namedtuple("BoundWork", ["lo", "hi", "nk", "C", "cl", "cu", "box", "H", "g", "z", "qp"])
-
-
-def bounds_record(limits: Limits, keep: bool) -> Limits | Bounds:
-    """The kernels' record of a robot's limits: kept each step (`Bounds`) or only measured."""
-    arrays = (np.array(a, dtype=float, order="C") for a in limits)
-    return Bounds(*arrays) if keep else Limits(*arrays)
-
-
-def limits_workspace(limits, n, m, N):
-    """The bounded step's workspace (`bound_workspace`) for `Bounds`; nothing (0) for `Limits`."""
-    raise NotImplementedError("compiled only")
-
-
-def limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
-    """The stage of the step: `CLOSED_FORM` for `Limits` (nothing kept), `bounded_step`'s for
-    `Bounds` (q̈ and τ replaced by its answer)."""
-    raise NotImplementedError("compiled only")
-
-
-@overload(limits_workspace, inline="always")
-def _limits_workspace(limits, n, m, N):
-    kind = getattr(limits, "instance_class", None)
-    if kind is Limits:
-        return lambda limits, n, m, N: 0
-    if kind is Bounds:
-        return lambda limits, n, m, N: bound_workspace(n, m, N)
-    return None
-
-
-@overload(limits_step, inline="always")
-def _limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok):
-    kind = getattr(limits, "instance_class", None)
-    if kind is Limits:
-        return lambda limits, q, qd, ts, ws, bw, nz, mz, ntok: CLOSED_FORM
-    if kind is Bounds:
-        return lambda limits, q, qd, ts, ws, bw, nz, mz, ntok: bounded_step(
-            limits, q, qd, ts, ws, bw, nz, mz, ntok
-        )
-    return None
 
 
 #: the stages of a bounded step (`mintorque.schemes.bounded.STAGES`); FAILED: no stage solved

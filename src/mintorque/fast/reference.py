@@ -59,29 +59,38 @@ def table_task(
 
 
 @kernel(inline="always")
-def task_reference(task, k, T, pk, ws):
-    """Fill the workspace's x_d, ẋ_d, ẍ_d at t_k = k T_s and row j − 1 of xdd_prev with ẍ_d at
-    t_k + j T (= t_{k + j pk}), j = 1 … its rows."""
-    xr, xdr, xddr, xdd_prev = ws.xr, ws.xdr, ws.xddr, ws.xdd_prev
+def reference_at(task, k, x, xd, xdd):
+    """x = x_d, xd = ẋ_d and xdd = ẍ_d at t_k = k T_s (past a table's end: its last point, at rest)."""
     if task.line:
-        t = k * task.ts
-        s, sd, sdd = bang_bang(t, task.L, task.A)
-        for i in range(xr.shape[0]):
-            xr[i] = task.x0[i] + s * task.u[i]
-            xdr[i] = sd * task.u[i]
-            xddr[i] = sdd * task.u[i]
-        for j in range(xdd_prev.shape[0]):
-            sdd_prev = bang_bang(t + (j + 1) * T, task.L, task.A)[2]
-            for i in range(xr.shape[0]):
-                xdd_prev[j, i] = sdd_prev * task.u[i]
+        s, sd, sdd = bang_bang(k * task.ts, task.L, task.A)
+        for i in range(x.shape[0]):
+            x[i] = task.x0[i] + s * task.u[i]
+            xd[i] = sd * task.u[i]
+            xdd[i] = sdd * task.u[i]
         return
     last = task.x.shape[0] - 1
     row = min(k, last)
-    for i in range(xr.shape[0]):
-        xr[i] = task.x[row, i]
-        xdr[i] = task.xd[row, i] if k <= last else 0.0
-        xddr[i] = task.xdd[row, i] if k <= last else 0.0
+    for i in range(x.shape[0]):
+        x[i] = task.x[row, i]
+        xd[i] = task.xd[row, i] if k <= last else 0.0
+        xdd[i] = task.xdd[row, i] if k <= last else 0.0
+
+
+@kernel(inline="always")
+def task_reference(task, k, T, pk, ws):
+    """Fill the workspace's x_d, ẋ_d, ẍ_d at t_k = k T_s (`reference_at`) and row j − 1 of
+    xdd_prev with ẍ_d at t_k + j T (= t_{k + j pk}), j = 1 … its rows."""
+    xdd_prev = ws.xdd_prev
+    reference_at(task, k, ws.xr, ws.xdr, ws.xddr)
+    if task.line:
+        t = k * task.ts
+        for j in range(xdd_prev.shape[0]):
+            sdd_prev = bang_bang(t + (j + 1) * T, task.L, task.A)[2]
+            for i in range(xdd_prev.shape[1]):
+                xdd_prev[j, i] = sdd_prev * task.u[i]
+        return
+    last = task.x.shape[0] - 1
     for j in range(xdd_prev.shape[0]):
         ahead = k + (j + 1) * pk
-        for i in range(xr.shape[0]):
+        for i in range(xdd_prev.shape[1]):
             xdd_prev[j, i] = task.xdd[ahead, i] if ahead <= last else 0.0

@@ -16,7 +16,8 @@ import numpy as np
 from numba import prange
 
 from mintorque.compiled import kernel
-from mintorque.fast.bounds import FAILED, RELAXED, limits_step, limits_workspace
+from mintorque.fast.bounds import FAILED, RELAXED
+from mintorque.fast.kept import limits_step, limits_workspace
 from mintorque.fast.reference import TASK, task_reference
 from mintorque.fast.step import GAINS, control_step, evaluate_terms, make_workspace, position_size, task_size
 from mintorque.fast.windows import choose_window, window_row
@@ -179,7 +180,7 @@ def _finish(metrics, kept, diverged, limited, npos, m):
 def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
     """The closed loop of a scheme (`Gains`, `Window`) on an arm record from rest at q0 along a
     `Task` (for a pose task x_d = (p_d, r_d)), for its samples of T_s, with the arm's limits
-    kept (`Bounds`) or measured (`Limits`).
+    kept (`Bounds`, or PTR's `PTRLimits`) or measured (`Limits`): `mintorque.fast.kept`.
 
     Fills `metrics` (see the column constants) and, when `logs` has rows, the `Logs` (`stage`: the
     stage of each step, `mintorque.fast.bounds`). Returns the number of samples kept (fewer than
@@ -194,7 +195,7 @@ def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
     m = task_size(arm)
     nz, mz = (N + 1) * n, (N + 1) * m
     npos = position_size(arm)
-    bw = limits_workspace(limits, n, m, N)
+    lw = limits_workspace(limits, arm, n, N)
     limited = _start(metrics, limits, ntok)
     q = q0.copy()
     qd = np.zeros(n)
@@ -214,7 +215,7 @@ def rollout(q0, task, gains, window, arm, limits, logs, metrics, ntok):
         task_reference(task, k, T, pk if preview else 0, ws)
         stage = FAILED
         if control_step(q, qd, T, gains, arm, ws, ntok):
-            stage = limits_step(limits, q, qd, ts, ws, bw, nz, mz, ntok)
+            stage = limits_step(limits, q, qd, ws, lw, (nz, mz), task, k, arm, ntok)
         if stage == FAILED or not _finite(ws.qdd, ws.tau, ntok):
             diverged = True
             break

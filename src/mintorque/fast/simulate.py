@@ -11,9 +11,11 @@ import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
 from mintorque.fast import chain, planar, rollout, step
-from mintorque.fast.bounds import RELAXED, Bounds, bounds_record
+from mintorque.fast.bounds import RELAXED, Bounds
 from mintorque.fast.chain import Chain, chain_record
+from mintorque.fast.kept import bounds_record, ptr_record
 from mintorque.fast.planar import Planar
+from mintorque.fast.ptr import PTRLimits
 from mintorque.fast.reference import Task as TaskRecord
 from mintorque.fast.reference import line_task, table_task
 from mintorque.fast.rollout import (
@@ -33,6 +35,7 @@ from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
+from mintorque.schemes.ptr import torque_max
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.schemes.window import Lookahead, WindowPolicy, require_ideal_plant
 from mintorque.simulation.loop import check_run, check_size
@@ -121,9 +124,15 @@ def task_record(task: Task, scheme: Scheme, samples: int) -> TaskRecord:
     return table_task(x, xd, xdd, float(task.duration), float(task.accel), ts, samples)
 
 
-def limits_record(robot: Robot, bounded: bool = False) -> Limits | Bounds:
-    """The kernels' limits of a robot: measured, or kept each step when `bounded`."""
+def limits_record(
+    robot: Robot, bounded: bool = False, scheme: Scheme | None = None
+) -> Limits | Bounds | PTRLimits:
+    """The kernels' limits of a robot: measured, or kept each step when `bounded`, or kept by PTR's
+    step for a PTR `scheme` (its torque limits, required, with its W_B and K_V)."""
     limits = joint_limits(robot)
+    if scheme is not None and scheme.info.next_torque:
+        torque_max(robot)  # a finite torque limit on every joint
+        return ptr_record(limits, range_weights(scheme, robot), scheme.kv)
     if (
         bounded
         and not np.isfinite(
@@ -209,12 +218,12 @@ def simulate_fast(
         gains_record(scheme, robot),
         window,
         arm,
-        limits_record(robot, bounded),
+        limits_record(robot, bounded, scheme),
     )
     kept = rollout.rollout(q0, *records, logs, metrics, joint_token(robot))
     if progress is not None:
         progress(kept)
-    columns = metric_columns(metrics[None, :], n, bounded)
+    columns = metric_columns(metrics[None, :], n, bounded or scheme.info.next_torque)
     stats: dict[str, object] = {k: float(columns[k][0]) for k in WINDOW_STATS}
     # the metrics the kernel accumulated, as `Run.metrics` names them (a run of no sample: from the series)
     names = (*METRIC_NAMES, *(f"peak_torque_j{i + 1}" for i in range(n)))
@@ -319,6 +328,11 @@ class CompiledStep:
     def __init__(self, robot: Robot, scheme: Scheme, *, bounded: bool = False) -> None:
         if bounded or not isinstance(scheme, Scheme):
             self._refuse(scheme)
+        if scheme.info.next_torque:
+            raise ConfigError(
+                "CompiledStep: PTR reads the task at the next sample; its compiled form is the whole "
+                "rollout (simulate_fast, run_batch), its single step PeakTorqueReduction.on(robot, task)"
+            )
         self.robot, self.scheme = robot, scheme
         record = arm_record(robot)
         self._token = joint_token(robot)

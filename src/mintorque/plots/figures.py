@@ -3,6 +3,7 @@ and the comparison of damped and undamped schemes."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -421,7 +422,51 @@ def bounded_comparison(unbounded: Sequence[Run], bounded: Sequence[Run], title: 
     return fig
 
 
-def frontier_figure(points: Sequence[Any], at_rest: float = 0.05) -> Figure:
+#: a run has stopped when its final joint speed ‖q̇_N‖ is at most this [rad/s]
+AT_REST = 0.05
+
+
+def limits_and_rest(runs: Sequence[Run], limits: np.ndarray, title: str) -> Figure:
+    """Which schemes stay within the torque limits *and* stop: for each run (a row) its peak torque
+    against the limits, max_k,i |τ_k,i| / τmax_i (left, the limit 1 dotted), and its final joint
+    speed ‖q̇_N‖ (right, `AT_REST` dotted); green where a run is within both, red where not."""
+    tmax = np.asarray(limits, dtype=float)
+    rows = []
+    for run in runs:
+        ratio = float(np.max(np.abs(run.tau) / tmax)) if run.samples else math.nan
+        speed = float(np.linalg.norm(run.qd[-1])) if run.samples else math.nan
+        kept = "limits kept" if run.origin.bounded else ""
+        name = ", ".join(part for part in (run.origin.label, kept) if part)
+        rows.append((name, ratio, speed, run.diverged))
+    height = 1.2 + 0.24 * len(rows)
+    fig, axes = plt.subplots(1, 2, figsize=(11, height), sharey=True, constrained_layout=True)
+    y = np.arange(len(rows))[::-1]
+    for (_, ratio, speed, diverged), yi in zip(rows, y, strict=True):
+        good = ratio <= 1.0 + 1e-9 and speed <= AT_REST and not diverged
+        c = "#2ca02c" if good else "#d62728"
+        axes[0].plot([max(ratio, 1e-3)], [yi], "o", color=c, ms=6)
+        axes[1].plot([max(speed, 1e-6)], [yi], "o", color=c, ms=6)
+        if diverged:
+            axes[1].annotate("diverged", (1e-6, yi), xytext=(4, -3), textcoords="offset points", fontsize=7)
+    axes[0].axvline(1.0, color="k", ls=":", lw=1.0)
+    axes[1].axvline(AT_REST, color="k", ls=":", lw=1.0)
+    axes[0].set_yticks(y, [r[0] for r in rows], fontsize=7)
+    for ax, label in zip(
+        axes,
+        ("peak torque / limit, max_k,i |τ_k,i| / τmax_i", "final joint speed ‖q̇_N‖ [rad/s]"),
+        strict=True,
+    ):
+        ax.set_xscale("log")
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3, which="both", axis="x")
+    limit_text = ", ".join(f"±{v:g}" for v in tmax)
+    fig.suptitle(
+        f"{title}: within the torque limits ({limit_text} N·m) and stopped (‖q̇_N‖ ≤ {AT_REST:g} rad/s): green"
+    )
+    return fig
+
+
+def frontier_figure(points: Sequence[Any], at_rest: float = AT_REST) -> Figure:
     """Cost ratio to the optimum against µs per control step (`mintorque.frontier.Point`s), free
     end (undamped runs) and rest to rest (damped runs, and a receding horizon's condition "rest");
     circles: one step, squares: N previewed steps, triangles: receding horizons; a hollow marker:

@@ -16,6 +16,7 @@ COLORS = {
     "MTNB": "#e377c2",
     "MBPB": "#17becf",
     "RH": "#bcbd22",
+    "PTR": "#7f3fbf",
     "OPT": "#000000",
 }
 #: the changing windows of `mintorque evaluate-preview` (the best fixed window is black, dashed)
@@ -30,6 +31,7 @@ WINDOW_COLORS = {
 LINESTYLES = {
     **{m: "--" for m in ("MTN", "MTIWN", "MTSIWN", "MTNB")},
     **{m: "-" for m in ("MBP", "MBIWP", "MBSIWP", "MBPB")},
+    "PTR": "-.",
     "OPT": ":",
 }
 

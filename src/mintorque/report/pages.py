@@ -18,6 +18,7 @@ from mintorque.report.html import write_index
 from mintorque.report.outputs import run_filename, run_row, write_rows
 from mintorque.report.table import print_table
 from mintorque.schemes import RANGE_ORDER, SEED_ORDER, Weighting
+from mintorque.schemes.registry import PTR
 from mintorque.simulation import Run
 
 
@@ -138,7 +139,7 @@ def write_seed_report(
             figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
             ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
             if ranged:
-                compared = ("MTN", "MBP", *RANGE_ORDER)
+                compared = ("MTN", "MBP", *RANGE_ORDER, PTR)
                 free_u, free_d = (
                     [r for r in runs if r.origin.method in compared] for runs in (undamped, damped)
                 )
@@ -171,6 +172,17 @@ def write_seed_report(
                     figures.append(
                         (f"{path}/speeds{suffix}.png", f"{named}: joint speeds against their limits")
                     )
+            ptr = [r for r in local if r.origin.method == PTR]
+            if ptr:
+                limits = np.asarray(ptr[0].robot.torque_limits, dtype=float)
+                jobs.append(
+                    figure_job(
+                        folder / "limits.png", plots.limits_and_rest, [*local, *bounded], limits, heading
+                    )
+                )
+                figures.append(
+                    (f"{path}/limits.png", f"{heading}: which schemes stay within the torque limits and stop")
+                )
             sections.append((heading, figures))
         render(jobs)
         write_index(tmp / "index.html", title, intro, rows, sections)

@@ -198,6 +198,18 @@ def _scheme_table(title: str, arm: dict[str, Any], extra: list[tuple[str, str]])
     return text_table(title, headers, rows)
 
 
+def _ptr_rows(arm: dict[str, Any]) -> list[tuple[str, str]]:
+    """PTR's row, (label, µs per step), when it was measured: its step against MBP's."""
+    row = arm.get("bounded", {}).get("PTR")
+    if row is None:
+        return []
+    share = 100 * row["relaxed_fraction"]
+    label = (
+        f"PTR, keeping the torque limits ({row['ratio_to_mbp']:.1f}× MBP; relaxed on {share:.0f} % of steps)"
+    )
+    return [(label, f"{row['us_per_step']:.3f}")]
+
+
 def _window_table(title: str, windows: dict[str, dict[str, float]]) -> Table:
     """µs per step of MBP with each window policy, and what choosing the window costs: one
     evaluation of a policy (features and network, timed alone) over its interval, or a
@@ -221,7 +233,7 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
         f"{result['bounded_mbp_us_per_step']:.1f}",
     )
     title = f"control step, seed's 3R, long path ({result['steps_per_rollout']} steps)"
-    print_fitted(_scheme_table(title, result, [bounded]), console)
+    print_fitted(_scheme_table(title, result, [*_ptr_rows(result), bounded]), console)
     print_fitted(_window_table("MBP's window policies, seed's 3R", result["windows"]), console)
     b = result["batch"]
     per = result["steps_per_rollout"]
@@ -234,7 +246,7 @@ def print_bench(result: dict[str, Any], console: Console | None = None) -> None:
     arm = result["arms"]["panda"]
     title = f"control step, Franka Panda (7 joints), its default line ({arm['steps_per_rollout']} steps)"
     step = ("MBP, CompiledStep from Python", f"{arm['compiled_step_from_python_us']:.2f}")
-    print_fitted(_scheme_table(title, arm, [step]), console)
+    print_fitted(_scheme_table(title, arm, [*_ptr_rows(arm), step]), console)
     print_fitted(_window_table("MBP's window policies, Franka Panda", arm["windows"]), console)
     pb = arm["batch"]
     c, m = result["compile"], result["machine"]

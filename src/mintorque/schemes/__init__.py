@@ -3,11 +3,20 @@ equality-constrained LQ solution."""
 
 from mintorque.schemes.lq import LQProblem, solve
 from mintorque.schemes.objectives import TorqueStage, Weighting, torque_objective, torque_span
-from mintorque.schemes.registry import ALL_ORDER, METHODS, RANGE_ORDER, SEED_ORDER, Method, method
+from mintorque.schemes.registry import (
+    ALL_ORDER,
+    CLOSED_FORM,
+    METHODS,
+    RANGE_ORDER,
+    SEED_ORDER,
+    Method,
+    method,
+)
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_PREVIEW, SEED_TS, Scheme, Step
 
 __all__ = [
     "ALL_ORDER",
+    "CLOSED_FORM",
     "METHODS",
     "RANGE_ORDER",
     "SEED_KD",

@@ -30,7 +30,7 @@ def solve(problem: LQProblem) -> Array:
 
     Q⁻¹ is applied through a Cholesky factor; the (A Q⁻¹ Aᵀ) system is m × m (2m with a preview).
     """
-    import scipy.linalg  # imported on first use: a command that runs compiled never needs it
+    import scipy.linalg  # imported on first use, not with the package
 
     Q, r, A, b = problem.Q, problem.r, problem.A, problem.b
     factor = scipy.linalg.cho_factor(Q)
@@ -82,13 +82,15 @@ class QPSettings:
     default); its first guess, "none" (ProxSuite's NO_INITIAL_GUESS) or "equality" (its default,
     the equality-constrained solution); and `warm`: from the previous solution of the same kind
     when that one was solved (a control loop's hot start). `kind` keeps problems of one size but
-    another role apart."""
+    another role apart. `eps_infeasible`: ProxSuite's tolerance of its infeasibility test (None:
+    its default, 1e-4), for problems whose scales make that test answer too soon."""
 
     kind: str
     eps_rel: float = 0.0
     max_iter: int | None = None
     guess: str = "none"
     warm: bool = False
+    eps_infeasible: float | None = None
 
 
 @dataclass
@@ -109,6 +111,9 @@ class QPSolvers:
             qp.settings.eps_rel = settings.eps_rel
             if settings.max_iter is not None:
                 qp.settings.max_iter = settings.max_iter
+            if settings.eps_infeasible is not None:
+                qp.settings.eps_primal_inf = settings.eps_infeasible
+                qp.settings.eps_dual_inf = settings.eps_infeasible
             qp.settings.verbose = False
             self._qps[key] = [qp, False]
         entry = self._qps[key]

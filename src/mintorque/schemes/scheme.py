@@ -56,6 +56,8 @@ SEED_KP = 10.0
 SEED_KD = 1.0
 SEED_TS = 1e-3
 SEED_PREVIEW = 100
+#: PTR's velocity-level task gain K_V = kv I (s⁻¹): the seed's K_P / K_D
+SEED_KV = SEED_KP / SEED_KD
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,8 @@ class Scheme:
     window: WindowPolicy | Lookahead | None = None
     #: N, the previewed steps of a preview scheme (1: the seed's one step of length T)
     preview_steps: int = 1
+    #: PTR only: K_V = kv I of its velocity-level task J q̇_k+1 = ẋ_d + K_V (x_d − f(q_k+1))
+    kv: float = SEED_KV
     info: Method = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -93,7 +97,7 @@ class Scheme:
             raise ConfigError(f"control.method: {error.args[0]}") from None
         object.__setattr__(self, "method", info.name)
         object.__setattr__(self, "info", info)
-        for name in ("damping", "kp", "kd", "ts"):
+        for name in ("damping", "kp", "kd", "ts", "kv"):
             value = getattr(self, name)
             if not math.isfinite(value):
                 raise ConfigError(f"control.{name}: must be finite, got {value}")
@@ -166,6 +170,8 @@ class Scheme:
             parts.append(f"N={self.preview_steps}")
         if self.damping:
             parts.append(f"D={self.damping:g}I")
+        if self.info.next_torque and self.kv != SEED_KV:
+            parts.append(f"K_V={self.kv:g}")
         if self.gravity_compensation:
             parts.append("τ−g")
         return " ".join(parts)
@@ -242,8 +248,22 @@ class Scheme:
         Q, r = torque_objective(stages)
         return LQProblem(Q, r, A, np.concatenate(b))
 
+    def local(self) -> Scheme:
+        """The closed-form scheme whose step this one's answer is: itself, or for PTR the MTNB whose
+        torque is its first guess (`mintorque.schemes.ptr`), with the same gains and T_s."""
+        if not self.info.next_torque:
+            return self
+        return Scheme(
+            "MTNB", kp=self.kp, kd=self.kd, ts=self.ts, gravity_compensation=self.gravity_compensation
+        )
+
     def step(self, robot: Robot, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
         """q̈_k from the general solution, and the real torque τ_k = M q̈_k + S q̇_k + g."""
+        if self.info.next_torque:
+            raise ConfigError(
+                "Scheme.step: PTR's step needs the task at the next sample; run it through "
+                "mintorque.simulation.simulate, or PeakTorqueReduction.on(robot, task) in a loop of one's own"
+            )
         z = solve(self.problem(robot, q, qd, ref, p))
         qdd = z[: robot.n]
         return Step(qdd, robot.tau(q, qd, qdd))

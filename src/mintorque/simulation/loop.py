@@ -19,6 +19,7 @@ import numpy as np
 from mintorque.exceptions import ConfigError, SingularityError
 from mintorque.input_limits import check_hold, check_series, samples_of
 from mintorque.robots.base import Array, Robot
+from mintorque.schemes.ptr import PeakTorqueReduction
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.schemes.window import Lookahead, require_ideal_plant
 from mintorque.simulation.plants import IdealPlant, Plant, integrate
@@ -119,7 +120,7 @@ def check_first_step(robot: Robot, task: Task, scheme: Scheme, q0: Array) -> Non
     ref = task.reference(0.0, scheme.horizon, max(scheme.previewed, 1))
     with np.errstate(all="ignore"):
         try:
-            step = scheme.step(robot, q0, np.zeros(robot.n), ref)
+            step = scheme.local().step(robot, q0, np.zeros(robot.n), ref)
             tau, qdd = np.asarray(step.tau), np.asarray(step.qdd)
             finite = bool(np.all(np.isfinite(qdd)) and math.isfinite(float(tau @ tau)))
         except (np.linalg.LinAlgError, ValueError, ZeroDivisionError, OverflowError):
@@ -158,10 +159,12 @@ def simulate(
 
     `plant` defaults to the ideal one; `controller(q, q̇, ref)` to `scheme.step` on `robot` (the
     compiled step, `CompiledStep`, gives the same result; a bounded scheme's is `BoundedScheme.on`,
-    a receding horizon's `RecedingController`).
+    a receding horizon's `RecedingController`), or for PTR to `PeakTorqueReduction.on`.
     """
     q0 = check_run(robot, task, q0, hold)
     plant = plant or IdealPlant()
+    if controller is None and scheme.info.next_torque:  # PTR reads the task at the next sample
+        controller = PeakTorqueReduction.of_scheme(scheme, robot).on(robot, task)
     step_fn = controller or (lambda q, qd, ref: scheme.step(robot, q, qd, ref))
     variable = scheme.window is not None and scheme.info.preview
     if variable:  # a controller of its own: the bounded or the compiled step
