@@ -21,7 +21,9 @@ def test_bench_json(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.Monk
     result = json.loads(captured.out)
     eight = {"MTN", "MTIWN", "MTSIWN", "MBP", "MBIWP", "MBSIWP", "MTNB", "MBPB"}
     assert set(result["schemes"]) == eight | {"MBP-N2", "MBP-N4", "MBP-N8", "RH", "RH-long"}
-    assert set(result["bounded"]) == eight
+    assert set(result["bounded"]) == eight | {"PTR"}
+    ptr = result["bounded"]["PTR"]
+    assert ptr["us_per_step"] > 0 and ptr["ratio_to_mbp"] > 1 and ptr["relaxed_fraction"] == 0
     for row in result["schemes"].values():
         assert row["us_per_step"] > 0 and row["rollouts_per_s"] > 0
     assert result["pinocchio_mbp_us_per_step"] > 0

@@ -191,7 +191,15 @@ def test_reproduce(tmp_path: Path) -> None:
     out = tmp_path / "results"
     assert run(["reproduce", "--out", str(out)]) == 0
     rows = list(csv.DictReader((out / "metrics.csv").open()))
-    assert len(rows) == 56  # 8 schemes × 2 paths × 2 dampings, 16 bounded, 8 optima
+    assert len(rows) == 58  # 8 schemes × 2 paths × 2 dampings, 16 bounded, PTR on both paths, 8 optima
+    # PTR: within the paper's limits and on the line at every sample of both paths, no cost ratio
+    ptr = [r for r in rows if r["method"] == "PTR"]
+    assert {r["path"] for r in ptr} == {"long", "short"}
+    for r in ptr:
+        assert float(r["peak_torque_ratio"]) <= 1 + 1e-9 and r["diverged"] == "False"
+        assert int(r["relaxed_steps"]) == 0 and float(r["peak_tracking_error"]) < 1e-5
+        assert r["cost_ratio"] == ""
+    rows = [r for r in rows if r["method"] != "PTR"]
     optima = [r for r in rows if r["method"] == "OPT"]
     assert {(r["path"], r["weighting"]) for r in optima} == {
         (p, w) for p in ("long", "short") for w in ("I", "Minv", "Minv2", "B")
@@ -238,10 +246,17 @@ def test_reproduce(tmp_path: Path) -> None:
         assert (out / path / "damping.png").exists() and (out / path / "range.png").exists()
     for name in ("bounded", "bounded_damped", "speeds", "speeds_damped"):
         assert (out / "long" / f"{name}.png").exists()
-    assert len(list((out / "series").glob("*.csv"))) == 56
+    assert len(list((out / "series").glob("*.csv"))) == 58
+    assert all((out / path / "limits.png").stat().st_size > 10_000 for path in ("long", "short"))
     page = (out / "index.html").read_text()
     assert (out / "long" / "motion.gif").exists() and not (out / "short" / "motion.gif").exists()
-    assert page.count("<img") == 25 and "MBSIWP" in page and "MTNB" in page and "OPT M⁻¹" in page
+    assert (
+        page.count("<img") == 27
+        and "MBSIWP" in page
+        and "PTR" in page
+        and "MTNB" in page
+        and "OPT M⁻¹" in page
+    )
     assert "<h1>mintorque: the seed reproduced</h1>" in page
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary folder left
 

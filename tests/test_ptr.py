@@ -348,7 +348,7 @@ def check_unfinished(problem: PTRProblem, step: PTRStep, guess: np.ndarray) -> N
     assert problem.objective(step.tau) <= before + 1e-13 * abs(before)
 
 
-#: unfinished steps measured with Amendment 1 (σ AᵀA in Q, PTR_ITERATIONS = 50):
+#: unfinished steps measured (σ AᵀA in Q, PTR_ITERATIONS = 50):
 #: - 3R, 10x limits: none of the 20 states of seed 5; 1 of the 12 of seed 7, whose second QP
 #:   (feasible: τ₁ is on it) ProxSuite calls primal infeasible and `exact` from τ₁ reaches a
 #:   singular KKT system; the step ends at τ₁, 0.74 (of 1 + ‖τ‖∞) from SLSQP's answer.
@@ -476,8 +476,9 @@ def check_shift(Q: np.ndarray, H: np.ndarray, w: np.ndarray) -> float:
 
 
 def check_newton_qp(problem: PTRProblem, tau: np.ndarray) -> None:
-    """The unrelaxed QP at τ (Amendment 1): Q = H + σ AᵀA (+ μ W) with σ = 10 n max(max|H|, ε max w)
-    / max|A|², r = g − (H + μ W) τ − σ Aᵀ b, and the task's rows as its equalities."""
+    """The unrelaxed QP at τ (`mintorque.schemes.ptr`): Q = H + σ AᵀA (+ μ W) with
+    σ = 10 n max(max|H|, ε max w) / max|A|², r = g − (H + μ W) τ − σ Aᵀ b, and the task's rows as its
+    equalities."""
     qp, H, g = problem.qp(tau), problem.hessian(tau), problem.gradient(tau)
     A, b, n = problem.A, problem.b, len(tau)
     sigma = 10 * n * max(np.abs(H).max(), PTR_REGULARISATION * problem.w.max()) / np.abs(A).max() ** 2
@@ -598,12 +599,10 @@ def test_long_path_in_closed_loop_keeps_the_limits(long_run: tuple[Run, PTRContr
     assert np.median(controller.history) == 2  # a vertex: the second Newton step is zero
 
 
-#: with Amendment 1's σ AᵀA in Q, ProxSuite calls the first QP of 27 of the 1823 steps (1562–1588)
-#: primal infeasible, though the task holds there with every torque 0.35 of its range inside its
-#: limits, and `exact` from the guess does not solve it either: those steps are relaxed (slack
-#: ~2e-10). ProxSuite solves them with eps_primal_inf = 1e-12 (its default is 1e-4).
+#: with ProxSuite's default infeasibility tolerance (1e-4) it called the first QP of 27 of the 1823
+#: steps (1562–1588) infeasible, though the task holds there with every torque 0.35 of its range
+#: inside its limits; PTR's QPs are solved with PTR_INFEASIBLE = 1e-12
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="ProxSuite calls 27 feasible first QPs of the long path infeasible")
 def test_long_path_keeps_the_task_at_every_step(long_run: tuple[Run, PTRController]) -> None:
     run, controller = long_run
     assert controller.relaxed == 0 and "relaxed_steps" not in run.extra

@@ -15,7 +15,7 @@ from mintorque.experiment import build, parse_config
 from mintorque.fast import BatchControl, CompiledStep, run_batch, simulate_fast
 from mintorque.robots.planar import PAPER_TORQUE_LIMITS
 from mintorque.schemes import Scheme
-from mintorque.schemes.ptr import PTR_NOISE
+from mintorque.schemes.ptr import PTR_NOISE, PeakTorqueReduction
 from mintorque.simulation import simulate
 from mintorque.tasks.reference import TaskReference
 
@@ -139,9 +139,39 @@ def test_a_ptr_step_is_not_a_closed_form_one() -> None:
     ref = TaskReference(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2))
     with pytest.raises(ConfigError, match=re.escape("PTR's step needs the task at the next sample")):
         e.scheme.step(e.robot, e.q0, np.zeros(3), ref)
-    with pytest.raises(ConfigError, match="CompiledStep: PTR reads the task at the next sample"):
-        CompiledStep(e.robot, e.scheme)
+    with pytest.raises(TypeError, match="PTR's step needs ahead="):
+        CompiledStep(e.robot, e.scheme)(e.q0, np.zeros(3), ref)
     assert Scheme("PTR", kv=5.0).label() == "PTR K_V=5"
+
+
+def test_the_compiled_step_is_the_reference_step_on_the_states_of_a_run(short_pair: tuple) -> None:
+    e = _experiment("short")
+    fast, _ = short_pair
+    compiled = CompiledStep(e.robot, e.scheme)
+    reference = PeakTorqueReduction.of_scheme(e.scheme, e.robot)
+    for k in range(0, fast.samples - 1, 37):
+        q, qd, t = fast.q[k], fast.qd[k], fast.t[k]
+        ref = e.task.reference(t)
+        x1, xd1, xdd1 = e.task.desired(t + e.scheme.ts)
+        mine = compiled(q, qd, ref, ahead=TaskReference(x1, xd1, xdd1, xdd1))
+        theirs = reference.step(e.robot, q, qd, ref, (x1, xd1, xdd1))
+        scale = 1 + np.abs(theirs.tau).max()
+        np.testing.assert_allclose(mine.tau, theirs.tau, rtol=0, atol=AGREE * scale)
+        np.testing.assert_allclose(mine.tau, fast.tau[k], rtol=0, atol=AGREE * scale)
+        assert mine.stage == theirs.stage
+
+
+def test_ptr_on_the_physics_engine_follows_its_ideal_run() -> None:
+    from mintorque.runner import compiled_simulator, reference_simulator
+
+    e = _experiment("short", plant="mujoco")
+    compiled, reference = compiled_simulator(e), reference_simulator(e)
+    assert compiled.samples == reference.samples and not compiled.diverged
+    np.testing.assert_allclose(
+        compiled.tau, reference.tau, rtol=0, atol=1e-6 * (1 + np.abs(reference.tau).max())
+    )
+    assert compiled.extra["peak_deviation_from_ideal"] < 1e-3
+    assert np.all(np.abs(compiled.tau) <= np.asarray(PAPER_TORQUE_LIMITS) * (1 + 1e-12))
 
 
 def test_kv_changes_the_run() -> None:

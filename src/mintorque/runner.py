@@ -60,8 +60,7 @@ def _run(e: Experiment, progress: Callable[[int], None] | None, compiled: bool) 
         bounded = BoundedScheme.of(e.scheme, e.robot)
         run = simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, bounded.on(e.robot))
         return replace(run, origin=replace(run.origin, bounded=True))
-    # PTR's step on a physics engine is the reference one (`simulate` chooses it)
-    controller = CompiledStep(e.robot, e.scheme) if fast and not e.scheme.info.next_torque else None
+    controller = CompiledStep(e.robot, e.scheme).on(e.task) if fast else None
     return simulate(e.robot, e.task, e.scheme, e.q0, e.hold, progress, plant, controller)
 
 

@@ -27,12 +27,15 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
+from numba.extending import overload
 
 from mintorque.compiled import kernel
+from mintorque.fast.chain import unpack as unpack_chain
 from mintorque.fast.linalg import back_substitute, cholesky, forward_substitute
+from mintorque.fast.planar import unpack as unpack_planar
 from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
 from mintorque.fast.reference import reference_at
-from mintorque.fast.step import task_error, task_size, terms
+from mintorque.fast.step import control_step, gains_views, task_error, task_size, terms, workspace_in
 from mintorque.schemes.lq import SLACK_WEIGHT
 from mintorque.schemes.ptr import (
     PTR_HALVINGS,
@@ -96,6 +99,10 @@ PTRWork = namedtuple(
         "qp",
     ],
 )
+# The step's kernels allocate nothing, and are compiled without the runtime's reference counting
+# (`_nrt=False`, as the control step and the QP solver are): with it, a call counted references to
+# the hundred arrays of the two workspaces it is given (the step took 32 µs instead of 18).
+
 #: the stages (`mintorque.fast.bounds`): the constraint held, relaxed, no answer
 QP, RELAXED, FAILED = 1, 2, -1
 #: the QP's relative violation tolerance (`mintorque.fast.bounds.QP_TOL`)
@@ -154,7 +161,7 @@ def ptr_workspace(n, m):
     )
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _velocity_terms(pw, arm, ws, ntok, nout, hout):
     """n(q₁, v) and h(q₁, v) at v = pw.vp."""
     n = len(ntok)
@@ -169,7 +176,7 @@ def _velocity_terms(pw, arm, ws, ntok, nout, hout):
         hout[a] = at.h[a]
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _through_P(pw, bn, bh, out, n, m):
     """out = P (−bh + K bn): what a quadratic form of n and h is in y."""
     for i in range(n):
@@ -182,7 +189,7 @@ def _through_P(pw, bn, bh, out, n, m):
         out[i] = s
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _model(pw, arm, ws, ntok):
     """y(v) = y₀ + Σ_ij v_i v_j T_ij at q₁ by polarisation: B_ii = F(e_i) − F(0) and
     B_ij = (F(e_i + e_j) − F(e_i) − F(e_j) + F(0)) / 2 of F = n(q₁, ·), h(q₁, ·);
@@ -219,7 +226,7 @@ def _model(pw, arm, ws, ntok):
                 pw.T[j, i, c] = pw.T[i, j, c]
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _evaluate(pw, qd, n):
     """At the iterate pw.tau: v = q̇ + R (τ − n_k), y = y₀ + Σ_ij v_i v_j T_ij, ∂y/∂v (column j:
     2 Σ_i v_i T_ij) and D = ∂y/∂τ = (∂y/∂v) R."""
@@ -247,7 +254,7 @@ def _evaluate(pw, qd, n):
             pw.D[c, j] = s
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _newton_qp(pw, wb, rho, n, m):
     """The Newton QP at the iterate: H = Dᵀ W D + Rᵀ S R + ε W (+ ρ AᵀA), S = 2 Σ_l (W y)_l T^(l),
     the exact Hessian of the merit, and g = Dᵀ W y + ε W τ (+ ρ Aᵀ (A τ − b)); unrelaxed, Q = H + σ AᵀA
@@ -333,7 +340,7 @@ def _newton_qp(pw, wb, rho, n, m):
     return True
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _change(pw, alpha, wb, rho, n, m):
     """φ(τ + α s) − φ(τ) (the merit's, relaxed or not) along s = pw.s at the iterate, exactly:
     Δy = D s' + Σ_ij (R s')_i (R s')_j T_ij, s' = α s, Δφ = Δyᵀ W (y + Δy / 2) + ε s'ᵀ W (τ + s' / 2)
@@ -369,10 +376,11 @@ def _change(pw, alpha, wb, rho, n, m):
     return change
 
 
-@kernel(internal=True, fastmath=False)
-def _setup(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
-    """The sample's fixed quantities: M⁻¹, n_k, q₁, the reference at t_k+1, M₁, J₁, e₁, K, P, and
-    the constraint A τ = b with its bounds. False if a factor fails (M, M₁ or K W⁻¹ Kᵀ singular)."""
+@kernel(internal=True, fastmath=False, _nrt=False)
+def _setup(limits, q, qd, ts, ws, pw, arm, ntok):
+    """The sample's fixed quantities: M⁻¹, n_k, q₁, M₁, J₁, e₁, K, P, and the constraint A τ = b
+    with its bounds, for the reference at t_k+1 in pw (x1, xd1, xdd1). False if a factor fails
+    (M, M₁ or K W⁻¹ Kᵀ singular)."""
     n, m = len(ntok), task_size(arm)
     M, S, g = ws.now.M, ws.now.S, ws.now.g
     for i in range(n):
@@ -393,7 +401,6 @@ def _setup(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
             pw.R[i, c] = ts * pw.Minv[i, c]
     for i in range(n):
         pw.q1[i] = q[i] + ts * qd[i]
-    reference_at(task, k + 1, pw.x1, pw.xd1, pw.xdd1)
     at = ws.ahead
     terms(pw.q1, qd, arm, at, ws.scratch, ntok)  # M₁, J₁ and f(q₁) do not depend on the velocity
     task_error(arm, pw.x1, at.x, pw.e1, ws.scratch)
@@ -463,13 +470,21 @@ def _setup(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
     return True
 
 
-@kernel(internal=True, fastmath=False)
+@kernel(inline="always")
 def ptr_step(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
-    """The PTR step at sample k: ws holds the terms at q_k and MTNB's answer (the guess). Returns the
-    stage (`QP`, `RELAXED`, `FAILED`), q̈ and τ of the workspace replaced by PTR's answer."""
+    """The PTR step at sample k of `task` (`ptr_answer` for its reference at t_k+1)."""
+    reference_at(task, k + 1, pw.x1, pw.xd1, pw.xdd1)
+    return ptr_answer(limits, q, qd, ts, ws, pw, arm, ntok)
+
+
+@kernel(internal=True, fastmath=False, _nrt=False)
+def ptr_answer(limits, q, qd, ts, ws, pw, arm, ntok):
+    """The PTR step: ws holds the terms at q_k and MTNB's answer (the guess), pw the reference at
+    t_k+1 (x1, xd1, xdd1). Returns the stage (`QP`, `RELAXED`, `FAILED`), q̈ and τ of the workspace
+    replaced by PTR's answer."""
     n, m = len(ntok), task_size(arm)
     wb = limits.wb
-    if not _setup(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
+    if not _setup(limits, q, qd, ts, ws, pw, arm, ntok):
         return FAILED
     _model(pw, arm, ws, ntok)
     for i in range(n):
@@ -530,3 +545,49 @@ def ptr_step(limits, q, qd, ts, ws, pw, task, k, arm, ntok):
             s += pw.Minv[i, c] * (ws.tau[c] - pw.nk[c])
         ws.qdd[i] = s
     return stage
+
+
+def unpack_arm(arrays, n):
+    """The arm record packed in `arrays`: (floats,) of a planar arm (`planar.pack`), (floats, ints)
+    of a chain (`chain.pack`)."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(unpack_arm, inline="always")
+def _unpack_arm(arrays, n):
+    count = getattr(arrays, "count", None)
+    if count == 1:
+        return lambda arrays, n: unpack_planar(arrays[0], n)
+    if count == 2:
+        return lambda arrays, n: unpack_chain(arrays[0], arrays[1], n)
+    return None
+
+
+@kernel
+def new_ptr_workspace(n, m):
+    """A `PTRWork` for a call from Python (`CompiledStep`)."""
+    return ptr_workspace(n, m)
+
+
+@kernel
+def packed_ptr_step(q, qd, refs, ahead, gains, arm_arrays, buf, limits, pw, ntok):
+    """PTR's step called from Python (`CompiledStep`): MTNB's closed-form step, its guess, at
+    refs = (x_d, ẋ_d, ẍ_d, the previewed ẍ_d) of t_k, then `ptr_answer` for ahead = (x_d, ẋ_d, ẍ_d
+    at t_k+1, T_s); the arm packed in `arm_arrays` (`unpack_arm`), the gains (`GAINS.pack`) and the
+    workspace in `buf` (`workspace_in`). Returns the stage."""
+    n = len(ntok)
+    arm = unpack_arm(arm_arrays, n)
+    g = gains_views(gains, n)
+    ws = workspace_in(buf, arm, n, 0)
+    xr, xdr, xddr, xdd_prev = refs
+    ws.xr[:] = xr
+    ws.xdr[:] = xdr
+    ws.xddr[:] = xddr
+    ws.xdd_prev[:, :] = xdd_prev
+    if not control_step(q, qd, 0.0, g, arm, ws, ntok):
+        return FAILED
+    x1, xd1, xdd1, ts = ahead
+    pw.x1[:] = x1
+    pw.xd1[:] = xd1
+    pw.xdd1[:] = xdd1
+    return ptr_answer(limits, q, qd, ts, ws, pw, arm, ntok)

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from mintorque.exceptions import ConfigError, WorkspaceError
-from mintorque.fast import chain, planar, rollout, step
+from mintorque.fast import chain, planar, ptr, rollout, step
 from mintorque.fast.bounds import RELAXED, Bounds
 from mintorque.fast.chain import Chain, chain_record
 from mintorque.fast.kept import bounds_record, ptr_record
@@ -35,6 +35,7 @@ from mintorque.robots.limits import Limits, joint_limits
 from mintorque.robots.pinocchio import PinocchioArm
 from mintorque.robots.planar import REACH_TOLERANCE, PlanarArm
 from mintorque.schemes import objectives
+from mintorque.schemes.bounded import BoundedStep
 from mintorque.schemes.ptr import torque_max
 from mintorque.schemes.scheme import Scheme, Step
 from mintorque.schemes.window import Lookahead, WindowPolicy, require_ideal_plant
@@ -320,7 +321,9 @@ class CompiledStep:
     (to round-off); the records the kernel reads are built once, here.
 
     The step is the scheme's own, unbounded: `bounded=True` (or a `BoundedScheme` for `scheme`) is
-    refused with a `ConfigError`. A step that keeps the arm's limits is the reference one,
+    refused with a `ConfigError`. PTR's step keeps the torque limits (it is its own, too) and reads
+    the task at the next sample: `step(q, qd, ref, ahead=ref_k+1)`, or `step.on(task)` in a loop.
+    A step that keeps the arm's limits is the reference one,
     `BoundedScheme.of(scheme, robot).on(robot)`; a whole bounded run is compiled by
     `simulate_fast(..., bounded=True)` and `run_batch` (`BatchControl(bounded=True)`).
     """
@@ -328,11 +331,6 @@ class CompiledStep:
     def __init__(self, robot: Robot, scheme: Scheme, *, bounded: bool = False) -> None:
         if bounded or not isinstance(scheme, Scheme):
             self._refuse(scheme)
-        if scheme.info.next_torque:
-            raise ConfigError(
-                "CompiledStep: PTR reads the task at the next sample; its compiled form is the whole "
-                "rollout (simulate_fast, run_batch), its single step PeakTorqueReduction.on(robot, task)"
-            )
         self.robot, self.scheme = robot, scheme
         record = arm_record(robot)
         self._token = joint_token(robot)
@@ -343,12 +341,33 @@ class CompiledStep:
         self._qdd, self._tau = (buf[WORKSPACE.offset(f, **sizes) :][:n] for f in ("qdd", "tau"))
         # the records packed into a few arrays: a call from Python costs time per argument
         self._kernel: Any
-        self._args: tuple[np.ndarray, ...]
+        self._args: tuple[Any, ...]
         gains = GAINS.pack(gains_record(scheme, robot))
-        if isinstance(record, Chain):
-            self._kernel, self._args = step.chain_step, (gains, *chain.pack(record), buf)
+        arrays = chain.pack(record) if isinstance(record, Chain) else (planar.pack(record),)
+        if scheme.info.next_torque:  # PTR: MTNB's step, then its own, with its limits and workspace
+            limits = limits_record(robot, scheme=scheme)
+            self._kernel = ptr.packed_ptr_step
+            self._args = (gains, arrays, buf, limits, ptr.new_ptr_workspace(n, robot.m))
+        elif isinstance(record, Chain):
+            self._kernel, self._args = step.chain_step, (gains, *arrays, buf)
         else:
-            self._kernel, self._args = step.planar_step, (gains, planar.pack(record), buf)
+            self._kernel, self._args = step.planar_step, (gains, *arrays, buf)
+
+    def on(self, task: Task) -> Callable[[Array, Array, TaskReference], Step]:
+        """The step as a closed loop calls it, (q, q̇, ref) → `Step`, along `task`: the step itself,
+        or for PTR an adaptor that counts its calls (sample k = 0, 1, …) and gives the step the
+        task's reference at t_k+1 = (k + 1) T_s."""
+        if not self.scheme.info.next_torque:
+            return self
+        k = 0
+
+        def ptr_step(q: Array, qd: Array, ref: TaskReference) -> Step:
+            nonlocal k
+            k += 1
+            x, xd, xdd = task.desired(k * self.scheme.ts)
+            return self(q, qd, ref, ahead=TaskReference(x, xd, xdd, xdd))
+
+        return ptr_step
 
     @staticmethod
     def _refuse(scheme: object) -> None:
@@ -363,9 +382,17 @@ class CompiledStep:
             )
         raise TypeError(f"CompiledStep: scheme must be a mintorque Scheme, got {type(scheme).__name__}")
 
-    def __call__(self, q: Array, qd: Array, ref: TaskReference, p: int | None = None) -> Step:
+    def __call__(
+        self,
+        q: Array,
+        qd: Array,
+        ref: TaskReference,
+        p: int | None = None,
+        ahead: TaskReference | None = None,
+    ) -> Step:
         """The step with the window p (default: the scheme's); ref.xdd_preview is ẍ_d(t_k + j p T_s),
-        j = 1 … N (`Task.reference(t_k, p T_s, N)`)."""
+        j = 1 … N (`Task.reference(t_k, p T_s, N)`). PTR's step needs `ahead`, the reference at
+        t_k+1 (its x, xd and xdd), and returns a `BoundedStep` (its stage: "qp" or "relaxed")."""
         T = self.scheme.horizon if p is None else p * self.scheme.ts
         c = np.ascontiguousarray
         refs = (
@@ -375,6 +402,15 @@ class CompiledStep:
             c(np.reshape(ref.xdd_preview, (max(self.scheme.previewed, 1), -1)), dtype=float),
         )
         q, qd = c(q, dtype=float), c(qd, dtype=float)
+        if self.scheme.info.next_torque:
+            if ahead is None:
+                raise TypeError("CompiledStep: PTR's step needs ahead=, the task's reference at t_k+1")
+            after = (c(ahead.x, dtype=float), c(ahead.xd, dtype=float), c(ahead.xdd, dtype=float))
+            stage = self._kernel(q, qd, refs, (*after, float(self.scheme.ts)), *self._args, self._token)
+            if stage == ptr.FAILED:
+                raise np.linalg.LinAlgError("the PTR step's factors or QP failed")
+            name = "relaxed" if stage == ptr.RELAXED else "qp"
+            return BoundedStep(self._qdd.copy(), self._tau.copy(), name)
         if not self._kernel(q, qd, refs, T, *self._args, self._token):
             raise np.linalg.LinAlgError("the step's Q or A Q⁻¹ Aᵀ is not positive definite")
         return Step(self._qdd.copy(), self._tau.copy())

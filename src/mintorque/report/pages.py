@@ -35,7 +35,9 @@ def panda_intro(e: Experiment) -> str:
 
 
 def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima: Sequence[Any]) -> None:
-    """cost_ratio of each local run: its Σ‖τ‖²_W Ts over the optimum's, W the scheme's own."""
+    """cost_ratio of each local run: its Σ‖τ‖²_W Ts over the optimum's, W the scheme's own; none for
+    PTR, whose task is held at the velocity level (J q̇_k+1 = ẋ_d + K_V e), so that its run is not
+    one of the optimum's candidates and the ratio bounds nothing."""
     from mintorque.optimum import run_cost
 
     best = {(o.problem.task.name, o.problem.weighting): o.cost for o in optima}
@@ -44,7 +46,7 @@ def add_cost_ratios(rows: Sequence[dict[str, Any]], runs: Sequence[Run], optima:
         key = (run.task.name, weighting)
         if run.origin.optimal:
             row["cost_ratio"] = 1.0
-        elif key in best:
+        elif key in best and run.origin.method != PTR:
             row["cost_ratio"] = run_cost(run, weighting) / best[key]
 
 
@@ -85,7 +87,8 @@ SEED_INTRO = (
     "MBPB (W_B = diag(1/(τmax − τmin)²) of the paper's limits), undamped and with D = 10 I; Ts = 1 ms, "
     "p = 100, K_P = 10 I, K_D = I. Then the same sixteen runs of the long path keeping the paper's torque "
     "limits (±54, ±24, ±6 N·m), 2.5 rad/s per joint and the ranges ±170°, ±145°, ±145° at every step "
-    "(limits: yes), and the whole-trajectory optimum of each path for "
+    "(limits: yes), PTR on both paths (its unknown the torque, within the paper's limits), and the "
+    "whole-trajectory optimum of each path for "
     "W = I, M⁻¹, M⁻² and W_B (OPT); cost / optimum is a run's Σ‖τ‖²_W Ts over the optimum's with the "
     "scheme's own W. Time series in series/."
 )
@@ -121,7 +124,9 @@ def write_seed_report(
             folder = tmp / path
             folder.mkdir()
             here = [r for r in runs if r.task.name == path]
-            local = [r for r in here if not r.origin.bounded and not r.origin.optimal]
+            # PTR keeps the torque limits itself and has no damped form: beside the others, not among them
+            ptr = [r for r in here if r.origin.method == PTR]
+            local = [r for r in here if not r.origin.bounded and not r.origin.optimal and r not in ptr]
             undamped = [r for r in local if r.origin.damping == 0]
             damped = [r for r in local if r.origin.damping != 0]
             bounded = [r for r in here if r.origin.bounded and not r.origin.optimal]
@@ -139,10 +144,11 @@ def write_seed_report(
             figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
             ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
             if ranged:
-                compared = ("MTN", "MBP", *RANGE_ORDER, PTR)
+                compared = ("MTN", "MBP", *RANGE_ORDER)
                 free_u, free_d = (
                     [r for r in runs if r.origin.method in compared] for runs in (undamped, damped)
                 )
+                free_u += ptr
                 jobs.append(figure_job(folder / "range.png", plots.range_comparison, free_u, free_d, heading))
                 caption = (
                     f"{heading}: the torque-range weighted schemes, their speed and torque against the limits"
@@ -172,12 +178,15 @@ def write_seed_report(
                     figures.append(
                         (f"{path}/speeds{suffix}.png", f"{named}: joint speeds against their limits")
                     )
-            ptr = [r for r in local if r.origin.method == PTR]
             if ptr:
                 limits = np.asarray(ptr[0].robot.torque_limits, dtype=float)
                 jobs.append(
                     figure_job(
-                        folder / "limits.png", plots.limits_and_rest, [*local, *bounded], limits, heading
+                        folder / "limits.png",
+                        plots.limits_and_rest,
+                        [*local, *ptr, *bounded],
+                        limits,
+                        heading,
                     )
                 )
                 figures.append(

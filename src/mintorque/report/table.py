@@ -21,6 +21,7 @@ from rich.text import Text
 
 from mintorque.metrics import LIMIT_METRICS, metric_label
 from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.registry import PTR
 from mintorque.simulation.run import OPTIMUM
 
 #: metrics shown in a smaller unit than their SI one (tables, sweep figures): (unit, factor)
@@ -83,6 +84,9 @@ def cells(row: dict[str, Any]) -> list[str]:
             value = ""  # the arm has no such limit
         if key in DISPLAY_UNITS and value != "":
             value = shown(key, value)
+        elif key == "bounded" and row.get("method") == PTR:  # it keeps the torque limits itself
+            relaxed = row.get("relaxed_steps")
+            value = "torque" + (f", task relaxed at {relaxed} steps" if relaxed else "")
         elif key == "bounded" and value and row.get("relaxed_steps"):
             value = f"yes, task relaxed at {row['relaxed_steps']} steps"  # what the tracking error says
         elif key in ("diverged", "bounded"):

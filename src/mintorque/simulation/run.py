@@ -10,6 +10,7 @@ from mintorque.metrics import compute_metrics
 from mintorque.robots.base import Array, Robot
 from mintorque.robots.limits import joint_limits
 from mintorque.schemes.objectives import Weighting
+from mintorque.schemes.registry import PTR
 from mintorque.schemes.scheme import Scheme
 from mintorque.tasks.base import Task
 
@@ -111,9 +112,10 @@ class Run:
 
     def results(self) -> dict[str, object]:
         """The metrics, then what else the run recorded (`extra`: window statistics, deviation
-        from the ideal run, …), with `relaxed_steps` counted for a bounded run."""
+        from the ideal run, …), with `relaxed_steps` counted for a run that keeps limits (a bounded
+        one, PTR)."""
         out: dict[str, object] = dict(self.metrics())
-        if self.origin.bounded:
+        if self.origin.bounded or self.origin.method == PTR:
             out["relaxed_steps"] = len(self.extra.get("relaxed_steps", []))  # type: ignore[arg-type]
         if self.origin.optimal:
             out.update(weighting=self.origin.weighting.name, rest=self.origin.rest)
