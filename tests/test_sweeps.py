@@ -469,6 +469,39 @@ def test_previewed_steps_in_a_sweep_are_batched_as_single_runs(monkeypatch: pyte
     assert rows[0]["torque_norm_sq_integral"] != rows[1]["torque_norm_sq_integral"]
 
 
+def test_ptr_in_a_sweep_is_batched_apart_per_kv_as_single_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """PTR and the closed-form schemes run in separate batches, PTR's one per K_V, each row the
+    single run's."""
+    from mintorque.runner import compiled_simulator
+
+    batched: list[list[str]] = []
+    run_batch = sweep_chunks._run_batch
+    monkeypatch.setattr(
+        sweep_chunks,
+        "_run_batch",
+        lambda group, j: (batched.append([e.scheme.method for e in group]), run_batch(group, j))[1],
+    )
+    base = {"task": {"path": "short"}, "robot": {"torque_limits": [50.0, 50.0, 50.0]}}
+    grid = {"control.method": ["MBP", "PTR"], "control.kv": [0.0, 10.0]}
+    sweep = parse_sweep({**base, "grid": grid})
+    rows = evaluate_chunk(sweep, 0).table.to_pylist()
+    # kv is PTR's key only: the MBP rows that set it are refused, one line each
+    assert [r["status"] for r in rows] == ["failed", "failed", "ok", "ok"]
+    assert "only for method = 'PTR'" in rows[0]["error"]
+    assert sorted(map(sorted, batched)) == [["PTR"], ["PTR"]]
+    for row in rows[2:]:
+        control = {"method": "PTR", "kv": row["control.kv"]}
+        single = compiled_simulator(build(parse_config({**base, "control": control}))).results()
+        for name in ("torque_norm_sq_integral", "peak_torque_ratio", "peak_tracking_error", "relaxed_steps"):
+            assert row[name] == pytest.approx(single[name], rel=1e-12, abs=1e-15), name
+    assert rows[2]["peak_tracking_error"] != rows[3]["peak_tracking_error"]
+    # PTR and MBP in one chunk: two batches, not one refused and rerun one by one
+    batched.clear()
+    mixed = evaluate_chunk(parse_sweep({**base, "grid": {"control.method": ["MBP", "PTR", "MBP"]}}), 0)
+    assert sorted(map(sorted, batched)) == [["MBP", "MBP"], ["PTR"]]
+    assert [r["status"] for r in mixed.table.to_pylist()] == ["ok"] * 3
+
+
 # ---------------------------------------------------------------------------- local, Dask, dead workers
 
 

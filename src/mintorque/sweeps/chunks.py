@@ -95,12 +95,14 @@ def _in_batch_reach(e: Experiment) -> bool:
     return True
 
 
-def _robot_key(e: Experiment) -> tuple[tuple[str, tuple[int, ...], bytes], ...]:
-    """What identifies an arm to the compiled batch: every field of its record and of its limits,
-    exactly, and whether they are kept."""
+def _batch_key(e: Experiment) -> tuple[tuple[str, tuple[int, ...], bytes], ...]:
+    """What rollouts run together in one compiled batch share: every field of the arm's record and
+    of its limits, exactly, whether they are kept, and whether PTR runs (a batch runs it in all
+    its rollouts or in none) with which K_V."""
     from mintorque.fast.simulate import arm_record, limits_record
 
-    records = (*arm_record(e.robot), *limits_record(e.robot), e.bounded)
+    ptr = e.scheme.info.next_torque
+    records = (*arm_record(e.robot), *limits_record(e.robot), e.bounded, ptr, e.scheme.kv if ptr else 0.0)
     return tuple((a.dtype.str, a.shape, a.tobytes()) for a in map(np.asarray, records))
 
 
@@ -134,6 +136,7 @@ def _run_batch(group: list[Experiment], joints: int) -> list[dict[str, Any]]:
             hold=np.asarray([e.hold for e in group]),
             gravity_compensation=np.asarray([x.gravity_compensation for x in s]),
             bounded=group[0].bounded,
+            kv=group[0].scheme.kv,  # one K_V per batch (`_batch_key`)
         ),
         threads=1,
     )
@@ -201,7 +204,7 @@ def evaluate_chunk(sweep: Sweep, index: int) -> ChunkResult:
     singles = []
     for i, e in built.items():
         if _batchable(e) and _in_batch_reach(e):
-            groups.setdefault(_robot_key(e), []).append(i)
+            groups.setdefault(_batch_key(e), []).append(i)
         else:
             singles.append(i)
     for members in groups.values():
