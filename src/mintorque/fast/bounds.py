@@ -13,10 +13,9 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numpy as np
-
 from mintorque.compiled import kernel
-from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
+from mintorque.fast.layout import Layout
+from mintorque.fast.qp import QP_WORK, SOLVED, QPProblem, solve_qp
 from mintorque.schemes.limits import acceleration_bounds
 from mintorque.schemes.lq import SLACK_WEIGHT
 
@@ -25,33 +24,30 @@ Bounds = namedtuple("Bounds", ["lower", "upper", "velocity", "torque", "braking"
 #: the arrays of a bounded step, allocated once: the acceleration bounds lo ≤ q̈ ≤ hi, the
 #: constraint rows C with their sides (cl, cu), the joints of the box rows, n_k, the relaxed
 #: problem (H, g) and the QP's solution z and workspace
-BoundWork = namedtuple("BoundWork", ["lo", "hi", "nk", "C", "cl", "cu", "box", "H", "g", "z", "qp"])
+BOUND_WORK = Layout(
+    "BoundWork",
+    ("n", "m", "N"),
+    lo=("n",),
+    hi=("n",),
+    nk=("n",),
+    C=("3 * n", "(N + 2) * n"),  # nx = (N + 2) n: the decision of stage 4, z and one slack per joint
+    cl=("3 * n",),
+    cu=("3 * n",),
+    box=(("n",), "int64"),
+    H=("(N + 2) * n", "(N + 2) * n"),
+    g=("(N + 2) * n",),
+    z=("(N + 2) * n",),
+    qp=QP_WORK.at("(N + 2) * n", "(N + 1) * m", "3 * n"),
+)
+BoundWork = BOUND_WORK.record
+#: a `BoundWork` for an n-joint arm, an m-dimensional task and N previewed steps, a kernel
+bound_workspace = BOUND_WORK.allocate
 
 
 #: the stages of a bounded step (`mintorque.schemes.bounded.STAGES`); FAILED: no stage solved
 CLOSED_FORM, QP, RELAXED, RELAXED_BOUNDS, FAILED = 0, 1, 2, 3, -1
 #: what the QP calls violated, relative to a row's scale
 QP_TOL = 1e-12
-
-
-@kernel(internal=True, fastmath=False)
-def bound_workspace(n, m, N):
-    """A `BoundWork` for an n-joint arm, an m-dimensional task and N previewed steps."""
-    nz, mz = (N + 1) * n, (N + 1) * m
-    nx = nz + n  # the decision of stage 4: z and one slack per joint
-    return BoundWork(
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.zeros((3 * n, nx)),
-        np.empty(3 * n),
-        np.empty(3 * n),
-        np.zeros(n, dtype=np.int64),
-        np.zeros((nx, nx)),
-        np.zeros(nx),
-        np.zeros(nx),
-        qp_workspace(nx, mz, 3 * n),
-    )
 
 
 @kernel(fastmath=False, inline="always")

@@ -10,6 +10,9 @@ array and its views of one.
     WORK.views(buf, 3, 2)            # a kernel: Work(M=buf[0:9].reshape(3, 3), x=buf[9:11], k=int(buf[11]))
     WORK.row(columns, i)             # a kernel: row i of a record of columns (a batch's)
 
+A shape's entries are expressions in the size symbols (`"2 * n"`, `"(N + 1) * m"`); a record of
+another layout is at that layout's own sizes of the same names, or at `layout.at(expressions)`
+(`qp=QP.at("n", "m", "2 * n")`).
 `allocate` gives each field an array of its own (which the compiler knows do not overlap); `views`
 reads them in order from one array, so that a call from Python passes one argument. The kernels
 are written out from the declaration and compiled into the caches of the kernels that call them.
@@ -17,8 +20,10 @@ are written out from the declaration and compiled into the caches of the kernels
 
 from __future__ import annotations
 
+import re
 import sys
 from collections import namedtuple
+from dataclasses import dataclass
 from typing import Any, Union
 
 import numpy as np
@@ -27,7 +32,7 @@ from numba import njit
 from mintorque.compiled import INTERNAL, OPTIONS
 
 Shape = tuple[str | int, ...]
-Spec = Union[Shape, tuple[Shape, str], "Layout"]
+Spec = Union[Shape, tuple[Shape, str], "Layout", "At"]
 #: what a scalar field of each dtype is read as from a float array, and made of in Python
 SCALARS: dict[str, tuple[str, type]] = {
     "float64": ("{}", float),
@@ -36,15 +41,33 @@ SCALARS: dict[str, tuple[str, type]] = {
 }
 
 
+@dataclass(frozen=True)
+class At:
+    """A record of `layout` inside another, at sizes written in the other's size symbols."""
+
+    layout: Layout
+    sizes: tuple[str, ...]
+
+    def count(self) -> str:
+        """The record's floats, in the outer size symbols."""
+        mapped = dict(zip(self.layout.sizes, self.sizes, strict=True))
+        inner = self.layout.count()
+        return re.sub(r"\b\w+\b", lambda w: f"({mapped[w[0]]})" if w[0] in mapped else w[0], inner)
+
+
 class Layout:
     """A named tuple of arrays, scalars and records whose shapes are products of size symbols."""
 
     def __init__(self, name: str, sizes: tuple[str, ...], **fields: Spec):
         self.name, self.sizes = name, sizes
-        self.fields: dict[str, Shape | Layout] = {}
+        self.fields: dict[str, Shape | At] = {}
         self.dtypes: dict[str, str] = {}
         for field, spec in fields.items():
-            if (
+            if isinstance(spec, Layout):
+                spec = spec.at(*spec.sizes)
+            if isinstance(spec, At):
+                self.fields[field], self.dtypes[field] = spec, "record"
+            elif (
                 isinstance(spec, tuple)
                 and len(spec) == 2
                 and isinstance(spec[0], tuple)
@@ -59,9 +82,9 @@ class Layout:
         self.record: Any = namedtuple(name, list(self.fields), module=module)  # type: ignore[misc]
         scope: dict[str, Any] = {"_np": np, "record": self.record}
         for field, shape in self.fields.items():
-            if isinstance(shape, Layout):
-                scope[f"_allocate_{field}"] = shape.allocate
-                scope[f"_views_{field}"] = shape.views
+            if isinstance(shape, At):
+                scope[f"_allocate_{field}"] = shape.layout.allocate
+                scope[f"_views_{field}"] = shape.layout.views
         self.source = self._source()
         exec(compile(self.source, f"<layout {name}>", "exec"), scope)
         # compiled into their callers' caches, and called only from kernels
@@ -70,10 +93,16 @@ class Layout:
         self.views: Any = njit(**options)(scope["views"])
         self.row: Any = njit(**options)(scope["row"])
 
+    def at(self, *sizes: str | int) -> At:
+        """This layout's record inside another, at these sizes (expressions in the other's)."""
+        if len(sizes) != len(self.sizes):
+            raise TypeError(f"{self.name} takes {len(self.sizes)} sizes, not {len(sizes)}")
+        return At(self, tuple(map(str, sizes)))
+
     @staticmethod
-    def _count(shape: Shape | Layout) -> str:
+    def _count(shape: Shape | At) -> str:
         """The floats of one field, as an expression in the size symbols."""
-        if isinstance(shape, Layout):
+        if isinstance(shape, At):
             return f"({shape.count()})"
         return " * ".join(f"({s})" for s in shape) if shape else "1"
 
@@ -88,7 +117,7 @@ class Layout:
         made, read, offset = [], [], "0"
         for field, shape in self.fields.items():
             dtype, end = self.dtypes[field], f"({offset} + {self._count(shape)})"
-            if isinstance(shape, Layout):
+            if isinstance(shape, At):
                 sub = ", ".join(shape.sizes)
                 made.append(f"_allocate_{field}({sub})")
                 read.append(f"_views_{field}(buf[{offset}:], {sub})")
@@ -123,7 +152,7 @@ class Layout:
         coerced = {}
         for field, shape in self.fields.items():
             dtype, value = self.dtypes[field], values[field]
-            if isinstance(shape, Layout):
+            if isinstance(shape, At):
                 coerced[field] = value
             elif not shape:
                 coerced[field] = SCALARS[dtype][1](value)
@@ -139,5 +168,5 @@ class Layout:
         """A record's fields flattened into one float array, in order (what `views` reads)."""
         parts = []
         for value, shape in zip(record, self.fields.values(), strict=True):
-            parts.append(shape.pack(value) if isinstance(shape, Layout) else value)
+            parts.append(shape.layout.pack(value) if isinstance(shape, At) else value)
         return np.concatenate([np.ravel(np.asarray(v, dtype=float)) for v in parts])

@@ -26,14 +26,14 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-import numpy as np
 from numba.extending import overload
 
 from mintorque.compiled import kernel
 from mintorque.fast.chain import unpack as unpack_chain
+from mintorque.fast.layout import Layout
 from mintorque.fast.linalg import back_substitute, cholesky, forward_substitute
 from mintorque.fast.planar import unpack as unpack_planar
-from mintorque.fast.qp import SOLVED, QPProblem, qp_workspace, solve_qp
+from mintorque.fast.qp import QP_WORK, SOLVED, QPProblem, solve_qp
 from mintorque.fast.reference import reference_at
 from mintorque.fast.step import control_step, gains_views, task_error, task_size, terms, workspace_in
 from mintorque.schemes.lq import SLACK_WEIGHT
@@ -49,56 +49,58 @@ from mintorque.schemes.ptr import (
 #: limits kept), the torque-range weights wb = s_min / s (W = diag(wb)²) and the gain K_V
 PTRLimits = namedtuple("PTRLimits", ["lower", "upper", "velocity", "torque", "braking", "wb", "kv"])
 #: the arrays of a PTR step, allocated once (n joints, m task rows)
-PTRWork = namedtuple(
+PTR_WORK = Layout(
     "PTRWork",
-    [
-        "Minv",  # M(q)⁻¹, R = T_s M⁻¹
-        "R",
-        "nk",  # n(q, q̇)
-        "q1",  # q + T_s q̇
-        "x1",  # x_d, ẋ_d, ẍ_d at t_k+1
-        "xd1",
-        "xdd1",
-        "e1",  # e(q₁, x₁)
-        "M1",  # M(q₁), J(q₁), K = J₁ M₁⁻¹, P (n × m), the Gram factor of K W⁻¹ Kᵀ, a factor
-        "J1",
-        "K",
-        "P",
-        "G",
-        "LG",
-        "L1",
-        "vp",  # a velocity the terms are evaluated at
-        "n0",  # n(q₁, 0), h(q₁, 0), n(q₁, e_i), h(q₁, e_i) (rows i)
-        "h0",
-        "ni",
-        "hi",
-        "bn",  # one pair's quadratic form of n and of h
-        "bh",
-        "y0",  # y(v) = y₀ + Σ_ij v_i v_j T_ij: T[i, j] the n-vector
-        "T",
-        "v",  # at the iterate: v, y, ∂y/∂v, D = ∂y/∂τ, the gradient, S = 2 Σ_l (W y)_l T^(l)
-        "y",
-        "Dv",
-        "D",
-        "grad",
-        "S",
-        "SR",
-        "s",  # a step, R s, Δy
-        "Rs",
-        "dy",
-        "tau",  # the iterate
-        "Q",  # the QP: Q (the Hessian, made positive definite), r, A τ = b, C = I, the limits
-        "LQ",
-        "r",
-        "A",
-        "b",
-        "C",
-        "lo",
-        "hi_",
-        "z",
-        "qp",
-    ],
+    ("n", "m"),
+    Minv=("n", "n"),  # M(q)⁻¹, R = T_s M⁻¹
+    R=("n", "n"),
+    nk=("n",),  # n(q, q̇)
+    q1=("n",),  # q + T_s q̇
+    x1=("m",),  # x_d, ẋ_d, ẍ_d at t_k+1
+    xd1=("m",),
+    xdd1=("m",),
+    e1=("m",),  # e(q₁, x₁)
+    M1=("n", "n"),  # M(q₁), J(q₁), K = J₁ M₁⁻¹, P (n × m), the Gram factor of K W⁻¹ Kᵀ, a factor
+    J1=("m", "n"),
+    K=("m", "n"),
+    P=("n", "m"),
+    G=("m", "m"),
+    LG=("m", "m"),
+    L1=("n", "n"),
+    vp=("n",),  # a velocity the terms are evaluated at
+    n0=("n",),  # n(q₁, 0), h(q₁, 0), n(q₁, e_i), h(q₁, e_i) (rows i)
+    h0=("m",),
+    ni=("n", "n"),
+    hi=("n", "m"),
+    bn=("n",),  # one pair's quadratic form of n and of h
+    bh=("m",),
+    y0=("n",),  # y(v) = y₀ + Σ_ij v_i v_j T_ij: T[i, j] the n-vector
+    T=("n", "n", "n"),
+    v=("n",),  # at the iterate: v, y, ∂y/∂v, D = ∂y/∂τ, the gradient, S = 2 Σ_l (W y)_l T^(l)
+    y=("n",),
+    Dv=("n", "n"),
+    D=("n", "n"),
+    grad=("n",),
+    S=("n", "n"),
+    SR=("n", "n"),
+    s=("n",),  # a step, R s, Δy
+    Rs=("n",),
+    dy=("n",),
+    tau=("n",),  # the iterate
+    Q=("n", "n"),  # the QP: Q (the Hessian, made positive definite), r, A τ = b, C = I, the limits
+    LQ=("n", "n"),
+    r=("n",),
+    A=("m", "n"),
+    b=("m",),
+    res=("m",),  # A τ − b at the iterate
+    C=("n", "n"),
+    lo=("n",),
+    hi_=("n",),
+    z=("n",),
+    qp=QP_WORK.at("n", "m", "n"),
 )
+PTRWork = PTR_WORK.record
+_allocate_ptr_work = PTR_WORK.allocate
 # The step's kernels allocate nothing, and are compiled without the runtime's reference counting
 # (`_nrt=False`, as the control step and the QP solver are): with it, a call counted references to
 # the hundred arrays of the two workspaces it is given (the step took 32 µs instead of 18).
@@ -111,54 +113,11 @@ QP_TOL = 1e-12
 
 @kernel(internal=True, fastmath=False)
 def ptr_workspace(n, m):
-    """A `PTRWork` for an n-joint arm and an m-row task."""
-    return PTRWork(
-        np.zeros((n, n)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(m),
-        np.zeros(m),
-        np.zeros(m),
-        np.zeros(m),
-        np.zeros((n, n)),
-        np.zeros((m, n)),
-        np.zeros((m, n)),
-        np.zeros((n, m)),
-        np.zeros((m, m)),
-        np.zeros((m, m)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(m),
-        np.zeros((n, n)),
-        np.zeros((n, m)),
-        np.zeros(n),
-        np.zeros(m),
-        np.zeros(n),
-        np.zeros((n, n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros((n, n)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros((n, n)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros((n, n)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros((m, n)),
-        np.zeros(m),
-        np.eye(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        qp_workspace(n, m, n),
-    )
+    """A `PTRWork` for an n-joint arm and an m-row task (C = I: the bounds are on τ itself)."""
+    pw = _allocate_ptr_work(n, m)
+    for i in range(n):
+        pw.C[i, i] = 1.0
+    return pw
 
 
 @kernel(internal=True, fastmath=False, _nrt=False)
@@ -262,6 +221,11 @@ def _newton_qp(pw, wb, rho, n, m):
     A τ = b), r = g − H τ − σ Aᵀ b; Q then shifted by 10^j ε W until positive definite. False when no
     shift makes it so."""
     eps = PTR_REGULARISATION
+    for e in range(m):
+        s = -pw.b[e]
+        for c in range(n):
+            s += pw.A[e, c] * pw.tau[c]
+        pw.res[e] = s
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -282,10 +246,7 @@ def _newton_qp(pw, wb, rho, n, m):
         s += eps * w2 * pw.tau[a]
         if rho > 0.0:
             for e in range(m):
-                res = -pw.b[e]
-                for c in range(n):
-                    res += pw.A[e, c] * pw.tau[c]
-                s += rho * pw.A[e, a] * res
+                s += rho * pw.A[e, a] * pw.res[e]
         pw.grad[a] = s
         for c in range(n):
             h = 0.0
@@ -332,10 +293,7 @@ def _newton_qp(pw, wb, rho, n, m):
             s -= pw.Q[a, c] * pw.tau[c]
         if sigma > 0.0:
             for e in range(m):
-                res = -pw.b[e]
-                for c in range(n):
-                    res += pw.A[e, c] * pw.tau[c]
-                s += sigma * pw.A[e, a] * res
+                s += sigma * pw.A[e, a] * pw.res[e]
         pw.r[a] = s
     return True
 

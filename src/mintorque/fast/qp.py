@@ -76,9 +76,8 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
-import numpy as np
-
 from mintorque.compiled import kernel
+from mintorque.fast.layout import Layout
 
 SOLVED, INFEASIBLE, FAILED = 0, 1, 2
 #: the callers' violation tolerance (relative, see the module docstring)
@@ -101,27 +100,30 @@ N_ACTIVE, N_EQUALITIES, ITERATIONS = 0, 1, 2
 #:   cnorm          ‖c_i‖
 #:   lam, mu        the multipliers of the equality rows and of the two-sided rows
 #:   info           N_ACTIVE, N_EQUALITIES, ITERATIONS of the last solve
-QPWork = namedtuple(
+QP_WORK = Layout(
     "QPWork",
-    [
-        "L",
-        "w",
-        "Jt",
-        "R",
-        "d",
-        "step",
-        "dual",
-        "u",
-        "normal",
-        "wnorm",
-        "active",
-        "isactive",
-        "cnorm",
-        "lam",
-        "mu",
-        "info",
-    ],
+    ("nz", "me", "mi"),
+    L=("nz", "nz"),
+    w=("nz",),
+    Jt=("nz", "nz"),
+    R=("nz", "nz"),
+    d=("nz",),
+    step=("nz",),
+    dual=("nz",),
+    u=("nz",),
+    normal=("nz",),
+    wnorm=("nz",),
+    active=(("nz",), "int64"),
+    isactive=(("2 * mi",), "bool_"),
+    cnorm=("mi",),
+    lam=("me",),
+    mu=("mi",),
+    info=((3,), "int64"),
 )
+QPWork = QP_WORK.record
+#: the scratch of problems with nz ≤ nz_max variables, me ≤ me_max equality rows and mi ≤ mi_max
+#: two-sided rows, a kernel (the only allocation: `solve_qp` allocates nothing)
+qp_workspace = QP_WORK.allocate
 
 #: a QP: ½ zᵀ Q z + rᵀ z subject to A z = b and lo ≤ C z ≤ hi (the leading blocks of these arrays)
 QPProblem = namedtuple("QPProblem", ["Q", "r", "A", "b", "C", "lo", "hi"])
@@ -136,31 +138,6 @@ QPProblem = namedtuple("QPProblem", ["Q", "r", "A", "b", "C", "lo", "hi"])
 #: typing it
 INLINE: dict = {"inline": "always"}
 NO_NRT: dict = {"_nrt": False}
-
-
-@kernel(internal=True)
-def qp_workspace(nz_max, me_max, mi_max):
-    """The scratch of problems with nz ≤ nz_max variables, me ≤ me_max equality rows and
-    mi ≤ mi_max two-sided rows (the only allocation: `solve_qp` allocates nothing)."""
-    n = nz_max
-    return QPWork(
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros((n, n)),
-        np.zeros((n, n)),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n, dtype=np.int64),
-        np.zeros(2 * mi_max, dtype=np.bool_),
-        np.zeros(mi_max),
-        np.zeros(me_max),
-        np.zeros(mi_max),
-        np.zeros(3, dtype=np.int64),
-    )
 
 
 @kernel(internal=True)

@@ -28,6 +28,7 @@ from enum import Enum
 
 import numpy as np
 
+from mintorque.exceptions import ConfigError
 from mintorque.robots.base import Array
 
 
@@ -88,6 +89,23 @@ def torque_span(limits: Sequence[float] | Array | None) -> Array | None:
         return None
     span = 2.0 * np.asarray(limits, dtype=float)
     return span if np.all(np.isfinite(span)) else None
+
+
+def range_span(limits: Sequence[float] | Array | None, n: int, method: str, missing: str) -> Array:
+    """s_i = τmax_i − τmin_i of each of n joints, for W_B = diag((s_min / s_i)²) (`range_weights`):
+    ConfigError(missing) without a finite, positive limit on each, and ConfigError when the ranges
+    are more than MAX_RANGE_RATIO apart (W_B's conditioning)."""
+    span = torque_span(limits)
+    if span is None or len(span) != n or not np.all(span > 0):
+        raise ConfigError(missing)
+    ratio = float(span.max() / span.min())
+    if not ratio <= MAX_RANGE_RATIO:
+        raise ConfigError(
+            f"robot.torque_limits: {method} weights each torque by its range, and these are "
+            f"{ratio:.3g} times apart; W_B = diag((s_min / s_i)²) is solvable to double precision for "
+            f"ranges within {MAX_RANGE_RATIO:g} of each other"
+        )
+    return span
 
 
 @dataclass(frozen=True)

@@ -126,7 +126,7 @@ from mintorque.exceptions import ConfigError
 from mintorque.robots.base import Array, Robot
 from mintorque.schemes.bounded import BoundedStep
 from mintorque.schemes.lq import QP_EPS, SLACK_WEIGHT, BoundedLQ, QPSettings, QPSolvers
-from mintorque.schemes.objectives import MAX_RANGE_RATIO, range_weights, torque_span
+from mintorque.schemes.objectives import range_span, range_weights
 from mintorque.schemes.scheme import SEED_KD, SEED_KP, SEED_KV, SEED_TS, Scheme
 from mintorque.tasks.base import Task
 from mintorque.tasks.reference import TaskReference
@@ -167,16 +167,7 @@ NEEDS_LIMITS = (
 def torque_max(robot: Robot) -> Array:
     """τmax of every joint (the robot's symmetric `torque_limits`); ConfigError without a finite,
     positive limit on each, or with ranges more than MAX_RANGE_RATIO apart (W_B's conditioning)."""
-    span = torque_span(robot.torque_limits)
-    if span is None or len(span) != robot.n or not np.all(span > 0):
-        raise ConfigError(NEEDS_LIMITS)
-    ratio = float(span.max() / span.min())
-    if not ratio <= MAX_RANGE_RATIO:
-        raise ConfigError(
-            f"robot.torque_limits: PTR weights each torque by its range, and these are {ratio:.3g} times "
-            f"apart; W_B = diag((s_min / s_i)²) is solvable to double precision for ranges within "
-            f"{MAX_RANGE_RATIO:g} of each other"
-        )
+    span = range_span(robot.torque_limits, robot.n, "PTR", NEEDS_LIMITS)
     return span / 2.0
 
 

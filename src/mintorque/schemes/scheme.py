@@ -45,7 +45,7 @@ from mintorque.exceptions import ConfigError
 from mintorque.input_limits import MAX_PREVIEW, MAX_PREVIEW_STEPS, check_weights
 from mintorque.robots.base import Array, Robot, matvec
 from mintorque.schemes.lq import LQProblem, solve
-from mintorque.schemes.objectives import MAX_RANGE_RATIO, TorqueStage, torque_objective, torque_span
+from mintorque.schemes.objectives import TorqueStage, range_span, torque_objective
 from mintorque.schemes.registry import Method, method
 from mintorque.schemes.window import Lookahead, WindowPolicy
 from mintorque.tasks.reference import TaskReference
@@ -181,20 +181,11 @@ class Scheme:
         ConfigError when the robot has no torque limits to make it from."""
         if not self.info.weighting.needs_torque_limits:
             return None
-        span = torque_span(robot.torque_limits)
-        if span is None:
-            raise ConfigError(
-                f"control.method: {self.method} weights each torque by its range and needs "
-                "robot.torque_limits (a finite limit for every joint)"
-            )
-        ratio = float(span.max() / span.min())
-        if not ratio <= MAX_RANGE_RATIO:
-            raise ConfigError(
-                f"robot.torque_limits: {self.method} weights each torque by its range, and these are "
-                f"{ratio:.3g} times apart; W_B = diag((s_min / s_i)²) is solvable to double precision for "
-                f"ranges within {MAX_RANGE_RATIO:g} of each other"
-            )
-        return span
+        missing = (
+            f"control.method: {self.method} weights each torque by its range and needs "
+            "robot.torque_limits (a finite limit for every joint)"
+        )
+        return range_span(robot.torque_limits, robot.n, self.method, missing)
 
     def task_rhs(self, robot: Robot, q: Array, qd: Array, ref: TaskReference) -> Array:
         """b_k = ẍ_d + K_D (ẋ_d − J q̇) + K_P e − h, e = x_d − f(q) (`Robot.task_error`); for a
