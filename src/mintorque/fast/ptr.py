@@ -214,18 +214,10 @@ def _evaluate(pw, qd, n):
 
 
 @kernel(internal=True, fastmath=False, _nrt=False)
-def _newton_qp(pw, wb, rho, n, m):
-    """The Newton QP at the iterate: H = Dᵀ W D + Rᵀ S R + ε W (+ ρ AᵀA), S = 2 Σ_l (W y)_l T^(l),
-    the exact Hessian of the merit, and g = Dᵀ W y + ε W τ (+ ρ Aᵀ (A τ − b)); unrelaxed, Q = H + σ AᵀA
-    (σ = 10 n max(max|H|, ε max w) / max|A|²: curvature along the task's rows, the same minimiser on
-    A τ = b), r = g − H τ − σ Aᵀ b; Q then shifted by 10^j ε W until positive definite. False when no
-    shift makes it so."""
+def _merit_derivatives(pw, wb, rho, n, m):
+    """The merit's gradient g = Dᵀ W y + ε W τ (+ ρ Aᵀ (A τ − b)) into pw.grad and its exact Hessian
+    H = Dᵀ W D + Rᵀ S R + ε W (+ ρ AᵀA), S = 2 Σ_l (W y)_l T^(l), into pw.Q (pw.res = A τ − b)."""
     eps = PTR_REGULARISATION
-    for e in range(m):
-        s = -pw.b[e]
-        for c in range(n):
-            s += pw.A[e, c] * pw.tau[c]
-        pw.res[e] = s
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -260,6 +252,22 @@ def _newton_qp(pw, wb, rho, n, m):
         for c in range(a):
             h = 0.5 * (pw.Q[a, c] + pw.Q[c, a])
             pw.Q[a, c], pw.Q[c, a] = h, h
+
+
+@kernel(internal=True, fastmath=False, _nrt=False)
+def _newton_qp(pw, wb, rho, n, m):
+    """The Newton QP at the iterate: H = Dᵀ W D + Rᵀ S R + ε W (+ ρ AᵀA), S = 2 Σ_l (W y)_l T^(l),
+    the exact Hessian of the merit, and g = Dᵀ W y + ε W τ (+ ρ Aᵀ (A τ − b)); unrelaxed, Q = H + σ AᵀA
+    (σ = 10 n max(max|H|, ε max w) / max|A|²: curvature along the task's rows, the same minimiser on
+    A τ = b), r = g − H τ − σ Aᵀ b; Q then shifted by 10^j ε W until positive definite. False when no
+    shift makes it so."""
+    eps = PTR_REGULARISATION
+    for e in range(m):
+        s = -pw.b[e]
+        for c in range(n):
+            s += pw.A[e, c] * pw.tau[c]
+        pw.res[e] = s
+    _merit_derivatives(pw, wb, rho, n, m)
     sigma = 0.0
     if rho == 0.0:  # curvature along the task's rows, which changes nothing on A τ = b
         big, wmax, amax = 0.0, 0.0, 0.0
@@ -335,6 +343,50 @@ def _change(pw, alpha, wb, rho, n, m):
 
 
 @kernel(internal=True, fastmath=False, _nrt=False)
+def _projector(pw, wb, n, m):
+    """K = J₁ M₁⁻¹ and P = W⁻¹ Kᵀ (K W⁻¹ Kᵀ)⁻¹ from pw.M1, pw.J1 (W = diag(wb)²; pw.L1, pw.G, pw.LG
+    and pw.A as scratch). False if M₁ or K W⁻¹ Kᵀ is singular."""
+    # K = J₁ M₁⁻¹: Kᵀ = M₁⁻¹ J₁ᵀ, column by column (K's rows)
+    if not cholesky(pw.M1, pw.L1, n):
+        return False
+    for i in range(n):
+        for a in range(m):
+            pw.P[i, a] = pw.J1[a, i]
+    forward_substitute(pw.L1, n, pw.P, 0, m)
+    back_substitute(pw.L1, n, pw.P, 0, m)
+    for a in range(m):
+        for c in range(n):
+            pw.K[a, c] = pw.P[c, a]
+    # P = W⁻¹ Kᵀ G⁻¹, G = K W⁻¹ Kᵀ (m × m): Pᵀ = G⁻¹ K W⁻¹
+    for a in range(m):
+        for e in range(m):
+            s = 0.0
+            for c in range(n):
+                s += pw.K[a, c] * pw.K[e, c] / (wb[c] * wb[c])
+            pw.G[a, e] = s
+    if not cholesky(pw.G, pw.LG, m):
+        return False
+    for a in range(m):
+        for c in range(n):
+            pw.A[a, c] = pw.K[a, c] / (wb[c] * wb[c])  # scratch: K W⁻¹, then G⁻¹ K W⁻¹ = Pᵀ
+    for c in range(n):  # each column of K W⁻¹ through G⁻¹ (A holds Pᵀ row by row)
+        for a in range(m):
+            s = pw.A[a, c]
+            for e in range(a):
+                s -= pw.LG[a, e] * pw.A[e, c]
+            pw.A[a, c] = s * pw.LG[a, a]
+        for a in range(m - 1, -1, -1):
+            s = pw.A[a, c]
+            for e in range(a + 1, m):
+                s -= pw.LG[e, a] * pw.A[e, c]
+            pw.A[a, c] = s * pw.LG[a, a]
+    for i in range(n):
+        for a in range(m):
+            pw.P[i, a] = pw.A[a, i]
+    return True
+
+
+@kernel(internal=True, fastmath=False, _nrt=False)
 def _setup(limits, q, qd, ts, ws, pw, arm, ntok):
     """The sample's fixed quantities: M⁻¹, n_k, q₁, M₁, J₁, e₁, K, P, and the constraint A τ = b
     with its bounds, for the reference at t_k+1 in pw (x1, xd1, xdd1). False if a factor fails
@@ -368,44 +420,8 @@ def _setup(limits, q, qd, ts, ws, pw, arm, ntok):
     for a in range(m):
         for c in range(n):
             pw.J1[a, c] = at.J[a, c]
-    # K = J₁ M₁⁻¹: Kᵀ = M₁⁻¹ J₁ᵀ, column by column (K's rows)
-    if not cholesky(pw.M1, pw.L1, n):
+    if not _projector(pw, limits.wb, n, m):
         return False
-    for i in range(n):
-        for a in range(m):
-            pw.P[i, a] = pw.J1[a, i]
-    forward_substitute(pw.L1, n, pw.P, 0, m)
-    back_substitute(pw.L1, n, pw.P, 0, m)
-    for a in range(m):
-        for c in range(n):
-            pw.K[a, c] = pw.P[c, a]
-    # P = W⁻¹ Kᵀ G⁻¹, G = K W⁻¹ Kᵀ (m × m): Pᵀ = G⁻¹ K W⁻¹
-    wb = limits.wb
-    for a in range(m):
-        for e in range(m):
-            s = 0.0
-            for c in range(n):
-                s += pw.K[a, c] * pw.K[e, c] / (wb[c] * wb[c])
-            pw.G[a, e] = s
-    if not cholesky(pw.G, pw.LG, m):
-        return False
-    for a in range(m):
-        for c in range(n):
-            pw.A[a, c] = pw.K[a, c] / (wb[c] * wb[c])  # scratch: K W⁻¹, then G⁻¹ K W⁻¹ = Pᵀ
-    for c in range(n):  # each column of K W⁻¹ through G⁻¹ (A holds Pᵀ row by row)
-        for a in range(m):
-            s = pw.A[a, c]
-            for e in range(a):
-                s -= pw.LG[a, e] * pw.A[e, c]
-            pw.A[a, c] = s * pw.LG[a, a]
-        for a in range(m - 1, -1, -1):
-            s = pw.A[a, c]
-            for e in range(a + 1, m):
-                s -= pw.LG[e, a] * pw.A[e, c]
-            pw.A[a, c] = s * pw.LG[a, a]
-    for i in range(n):
-        for a in range(m):
-            pw.P[i, a] = pw.A[a, i]
     # A = T_s J₁ M⁻¹, b = ẋ₁ + K_V e₁ − J₁ (q̇ − T_s M⁻¹ n_k)
     for a in range(m):
         for c in range(n):

@@ -124,79 +124,70 @@ def write_seed_report(
             folder = tmp / path
             folder.mkdir()
             here = [r for r in runs if r.task.name == path]
-            # PTR keeps the torque limits itself and has no damped form: beside the others, not among them
-            ptr = [r for r in here if r.origin.method == PTR]
-            local = [r for r in here if not r.origin.bounded and not r.origin.optimal and r not in ptr]
-            undamped = [r for r in local if r.origin.damping == 0]
-            damped = [r for r in local if r.origin.damping != 0]
-            bounded = [r for r in here if r.origin.bounded and not r.origin.optimal]
             heading = f"{path.capitalize()} path"
             opt = [r for r in optimal if r.task.name == path and r.origin.weighting is Weighting.I]
-            # the seed's figures show the seed's six; the torque-range weighted pair has its own
-            seed = [r for r in undamped if r.origin.method in SEED_ORDER]
-            seed_damped = [r for r in damped if r.origin.method in SEED_ORDER]
-            figures = _animation(jobs, seed, folder, heading) if path == animated else []
-            figures = _figure_set(jobs, seed, folder, heading, "", opt) + figures
-            figures += _figure_set(jobs, seed_damped, folder, heading, "_damped", opt)
-            jobs.append(
-                figure_job(folder / "damping.png", plots.damping_comparison, undamped, damped, heading)
-            )
-            figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
-            ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
-            if ranged:
-                compared = ("MTN", "MBP", *RANGE_ORDER)
-                free_u, free_d = (
-                    [r for r in runs if r.origin.method in compared] for runs in (undamped, damped)
-                )
-                free_u += ptr
-                jobs.append(figure_job(folder / "range.png", plots.range_comparison, free_u, free_d, heading))
-                caption = (
-                    f"{heading}: the torque-range weighted schemes, their speed and torque against the limits"
-                )
-                figures.append((f"{path}/range.png", caption))
-            for free, kept, suffix in (
-                (seed, [r for r in bounded if r.origin.damping == 0 and r.origin.method in SEED_ORDER], ""),
-                (
-                    seed_damped,
-                    [r for r in bounded if r.origin.damping != 0 and r.origin.method in SEED_ORDER],
-                    "_damped",
-                ),
-            ):
-                if not kept or len(kept) != len(free):
-                    continue
-                named = f"{heading}{_suffix_text(kept)}"
-                jobs.append(
-                    figure_job(folder / f"bounded{suffix}.png", plots.bounded_comparison, free, kept, named)
-                )
-                figures.append(
-                    (f"{path}/bounded{suffix}.png", f"{named}: limits kept against ignored, torques")
-                )
-                if kept[0].robot.velocity_limits is not None:
-                    jobs.append(
-                        figure_job(folder / f"speeds{suffix}.png", plots.speed_limits, free, kept, named)
-                    )
-                    figures.append(
-                        (f"{path}/speeds{suffix}.png", f"{named}: joint speeds against their limits")
-                    )
-            if ptr:
-                limits = np.asarray(ptr[0].robot.torque_limits, dtype=float)
-                jobs.append(
-                    figure_job(
-                        folder / "limits.png",
-                        plots.limits_and_rest,
-                        [*local, *ptr, *bounded],
-                        limits,
-                        heading,
-                    )
-                )
-                figures.append(
-                    (f"{path}/limits.png", f"{heading}: which schemes stay within the torque limits and stop")
-                )
-            sections.append((heading, figures))
+            sections.append((heading, _path_figures(jobs, folder, here, heading, opt, path == animated)))
         render(jobs)
         write_index(tmp / "index.html", title, intro, rows, sections)
     print_table(rows, title, console)
     return rows
+
+
+def _path_figures(
+    jobs: list[Job], folder: Path, here: Sequence[Run], heading: str, opt: Sequence[Run], animated: bool
+) -> list[tuple[str, str]]:
+    """The figures of one seed path (added to `jobs`), as (file, caption): the seed's figure sets,
+    undamped and damped, against the optimum `opt`, the damping, the torque-range weighted
+    schemes, the limits kept and PTR; with `animated`, the motion too."""
+    path = folder.name
+    # PTR keeps the torque limits itself and has no damped form: beside the others, not among them
+    ptr = [r for r in here if r.origin.method == PTR]
+    local = [r for r in here if not r.origin.bounded and not r.origin.optimal and r not in ptr]
+    undamped = [r for r in local if r.origin.damping == 0]
+    damped = [r for r in local if r.origin.damping != 0]
+    bounded = [r for r in here if r.origin.bounded and not r.origin.optimal]
+    # the seed's figures show the seed's six; the torque-range weighted pair has its own
+    seed = [r for r in undamped if r.origin.method in SEED_ORDER]
+    seed_damped = [r for r in damped if r.origin.method in SEED_ORDER]
+    figures = _animation(jobs, seed, folder, heading) if animated else []
+    figures = _figure_set(jobs, seed, folder, heading, "", opt) + figures
+    figures += _figure_set(jobs, seed_damped, folder, heading, "_damped", opt)
+    jobs.append(figure_job(folder / "damping.png", plots.damping_comparison, undamped, damped, heading))
+    figures.append((f"{path}/damping.png", f"{heading}: damped against undamped"))
+    ranged = [r for r in undamped if r.origin.weighting is Weighting.B]
+    if ranged:
+        compared = ("MTN", "MBP", *RANGE_ORDER)
+        free_u, free_d = ([r for r in runs if r.origin.method in compared] for runs in (undamped, damped))
+        free_u += ptr
+        jobs.append(figure_job(folder / "range.png", plots.range_comparison, free_u, free_d, heading))
+        caption = f"{heading}: the torque-range weighted schemes, their speed and torque against the limits"
+        figures.append((f"{path}/range.png", caption))
+    for free, damping, suffix in ((seed, False, ""), (seed_damped, True, "_damped")):
+        kept = [r for r in bounded if (r.origin.damping != 0) == damping and r.origin.method in SEED_ORDER]
+        if kept and len(kept) == len(free):
+            figures += _bounded_figures(jobs, folder, free, kept, f"{heading}{_suffix_text(kept)}", suffix)
+    if ptr:
+        limits = np.asarray(ptr[0].robot.torque_limits, dtype=float)
+        compared_runs = [*local, *ptr, *bounded]
+        jobs.append(figure_job(folder / "limits.png", plots.limits_and_rest, compared_runs, limits, heading))
+        figures.append(
+            (f"{path}/limits.png", f"{heading}: which schemes stay within the torque limits and stop")
+        )
+    return figures
+
+
+def _bounded_figures(
+    jobs: list[Job], folder: Path, free: Sequence[Run], kept: Sequence[Run], named: str, suffix: str
+) -> list[tuple[str, str]]:
+    """The limits kept against ignored: the torques, and the joint speeds where the arm has
+    speed limits."""
+    path = folder.name
+    jobs.append(figure_job(folder / f"bounded{suffix}.png", plots.bounded_comparison, free, kept, named))
+    figures = [(f"{path}/bounded{suffix}.png", f"{named}: limits kept against ignored, torques")]
+    if kept[0].robot.velocity_limits is not None:
+        jobs.append(figure_job(folder / f"speeds{suffix}.png", plots.speed_limits, free, kept, named))
+        figures.append((f"{path}/speeds{suffix}.png", f"{named}: joint speeds against their limits"))
+    return figures
 
 
 def _animation(jobs: list[Job], runs: Sequence[Run], folder: Path, heading: str) -> list[tuple[str, str]]:

@@ -191,20 +191,15 @@ def simulate(
                 break
             try:
                 if variable:
-                    if k % every == 0 and isinstance(scheme.window, Lookahead):
-                        p_k = lookahead_choice(robot, scheme, task, q, qd, k, K, p_k)
-                    elif k % every == 0:  # the policy's p_k, held for `every` samples
-                        p_k = scheme.window_at(robot, q, qd, task.duration - t[k], task.accel, task.duration)
+                    if k % every == 0:  # the window's p_k, held for `every` samples
+                        p_k = _window_choice(robot, scheme, task, q, qd, k, K, p_k)
                     ref = task.reference(t[k], p_k * ts, max(scheme.previewed, 1))
                     step = scheme.step(robot, q, qd, ref, p_k)
                 else:
                     p_k = scheme.window_steps
                     ref = task.reference(t[k], scheme.horizon, max(scheme.previewed, 1))
                     step = step_fn(q, qd, ref)
-            except (
-                np.linalg.LinAlgError,
-                ValueError,
-            ):  # a singular or non-finite step: SciPy says ValueError
+            except (np.linalg.LinAlgError, ValueError):  # a singular or non-finite step (SciPy: ValueError)
                 diverged = True
                 break
             if not (np.all(np.isfinite(step.qdd)) and np.all(np.isfinite(step.tau))):
@@ -227,6 +222,16 @@ def simulate(
     origin = Origin.of(scheme, plant.name)
     rotation = None if orientation is None else orientation[:k]
     return Run(robot, task, origin, ts, *series, diverged, extra, scheme, rotation)
+
+
+def _window_choice(
+    robot: Robot, scheme: Scheme, task: Task, q: Array, qd: Array, k: int, samples: int, p: int
+) -> int:
+    """p_k of a changing window at sample k: a `Lookahead`'s, or the policy's for the time left."""
+    if isinstance(scheme.window, Lookahead):
+        return lookahead_choice(robot, scheme, task, q, qd, k, samples, p)
+    t_k = k * scheme.ts
+    return scheme.window_at(robot, q, qd, task.duration - t_k, task.accel, task.duration)
 
 
 def lookahead_choice(
