@@ -469,6 +469,7 @@ def test_previewed_steps_in_a_sweep_are_batched_as_single_runs(monkeypatch: pyte
     assert rows[0]["torque_norm_sq_integral"] != rows[1]["torque_norm_sq_integral"]
 
 
+@pytest.mark.slow  # compiles PTR's batch (a minute on an empty cache)
 def test_ptr_in_a_sweep_is_batched_apart_per_kv_as_single_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     """PTR and the closed-form schemes run in separate batches, PTR's one per K_V, each row the
     single run's."""
