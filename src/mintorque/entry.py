@@ -3,7 +3,6 @@ line and exit status 130."""
 
 from __future__ import annotations
 
-import gc
 import signal
 import sys
 
@@ -27,16 +26,7 @@ def _ignore_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
-#: the cyclic garbage collector's thresholds in a command: a collection of the youngest objects
-#: after every 100,000 new ones (Python's default: 700). Loading NumPy, Numba and Matplotlib and
-#: drawing a figure make millions of objects, nearly none of them garbage, and each collection
-#: scans them again (a warm `simulate` of the seed spent about 0.3 s in them); cycles are still
-#: collected, in larger batches
-GC_THRESHOLDS = (100_000, 50, 100)
-
-
 def entry() -> None:
-    gc.set_threshold(*GC_THRESHOLDS)
     SIGNALLED.clear()
     signal.signal(signal.SIGINT, _signal)
     signal.signal(signal.SIGTERM, _signal)
