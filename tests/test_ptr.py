@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -61,6 +62,19 @@ def panda_state(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     from mintorque.robots.urdf import PANDA_Q0_DEG
 
     return np.radians(PANDA_Q0_DEG) + rng.uniform(-0.5, 0.5, 7), rng.uniform(-1.0, 1.0, 7)
+
+
+def on_panda_states(
+    check: Callable[[Robot, np.ndarray, np.ndarray, np.random.Generator], None],
+    panda: Robot,
+    seed: int,
+    count: int,
+) -> None:
+    """`check(panda, q, q̇, rng)` at `count` random Panda states (`panda_state`) of one seeded stream."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        q, qd = panda_state(rng)
+        check(panda, q, qd, rng)
 
 
 def references(
@@ -127,10 +141,7 @@ def test_objective_and_task_are_specs_on_the_3r(q: np.ndarray, qd: np.ndarray) -
 
 
 def test_objective_and_task_are_specs_on_the_panda(panda: Robot) -> None:
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        q, qd = panda_state(rng)
-        check_against_spec(panda, q, qd, rng)
+    on_panda_states(check_against_spec, panda, seed=3, count=5)
 
 
 def check_jacobian(robot: Robot, q: np.ndarray, qd: np.ndarray, rng: np.random.Generator) -> None:
@@ -153,10 +164,7 @@ def test_jacobian_is_the_finite_difference_on_the_3r(q: np.ndarray, qd: np.ndarr
 
 
 def test_jacobian_is_the_finite_difference_on_the_panda(panda: Robot) -> None:
-    rng = np.random.default_rng(4)
-    for _ in range(4):
-        q, qd = panda_state(rng)
-        check_jacobian(panda, q, qd, rng)
+    on_panda_states(check_jacobian, panda, seed=4, count=4)
 
 
 def check_model(robot: Robot, q: np.ndarray, qd: np.ndarray, rng: np.random.Generator) -> None:
@@ -181,10 +189,7 @@ def test_the_polarised_model_is_the_arms_terms_on_the_3r(q: np.ndarray, qd: np.n
 
 
 def test_the_polarised_model_is_the_arms_terms_on_the_panda(panda: Robot) -> None:
-    rng = np.random.default_rng(11)
-    for _ in range(3):
-        q, qd = panda_state(rng)
-        check_model(panda, q, qd, rng)
+    on_panda_states(check_model, panda, seed=11, count=3)
 
 
 def check_hessian_and_change(robot: Robot, q: np.ndarray, qd: np.ndarray, rng: np.random.Generator) -> None:
@@ -219,10 +224,7 @@ def test_hessian_and_change_are_exact_on_the_3r(q: np.ndarray, qd: np.ndarray) -
 
 
 def test_hessian_and_change_are_exact_on_the_panda(panda: Robot) -> None:
-    rng = np.random.default_rng(12)
-    for _ in range(3):
-        q, qd = panda_state(rng)
-        check_hessian_and_change(panda, q, qd, rng)
+    on_panda_states(check_hessian_and_change, panda, seed=12, count=3)
 
 
 def test_the_change_is_exact_in_rational_arithmetic() -> None:

@@ -18,6 +18,7 @@ import numpy as np
 from mintorque.exceptions import ConfigError
 from mintorque.fast import rollout
 from mintorque.fast.linalg import RANGE_WEIGHT
+from mintorque.fast.ptr import PTRLimits
 from mintorque.fast.reference import TASK
 from mintorque.fast.rollout import N_SCALAR_METRICS
 from mintorque.fast.simulate import (
@@ -260,7 +261,8 @@ def run_batch(
     lines = {"line": np.ones(B, dtype=bool), "x0": x0, "u": u, "L": L, "A": A, "Tf": 2.0 * np.sqrt(L / A)}
     tasks = TASK.columns(**lines, x=table, xd=table, xdd=table, ts=ts, samples=samples)
     window = window_record(control.window, p)
-    records = (tasks, gains, window, arm, control.limits(robot, B))
+    limits = control.limits(robot, B)
+    records = (tasks, gains, window, arm, limits)
     out = np.zeros((B, N_SCALAR_METRICS + n))
     previous = numba.get_num_threads()
     if threads is not None:
@@ -270,4 +272,4 @@ def run_batch(
         rollout.batch(q0, *records, rollout.empty_logs(n, robot.m), out, joint_token(robot))
     finally:
         numba.set_num_threads(previous)
-    return metric_columns(out, n, control.bounded or control.ptr(B))
+    return metric_columns(out, n, control.bounded or isinstance(limits, PTRLimits))

@@ -35,7 +35,7 @@ from mintorque.fast.linalg import back_substitute, cholesky, forward_substitute
 from mintorque.fast.planar import unpack as unpack_planar
 from mintorque.fast.qp import QP_WORK, SOLVED, QPProblem, solve_qp
 from mintorque.fast.reference import reference_at
-from mintorque.fast.step import control_step, gains_views, task_error, task_size, terms, workspace_in
+from mintorque.fast.step import packed_step, task_error, task_size, terms, workspace_in
 from mintorque.schemes.lq import SLACK_WEIGHT
 from mintorque.schemes.ptr import (
     PTR_HALVINGS,
@@ -332,13 +332,12 @@ def _change(pw, alpha, wb, rho, n, m):
         step = alpha * pw.s[c]
         change += w2 * pw.dy[c] * (pw.y[c] + 0.5 * pw.dy[c])
         change += PTR_REGULARISATION * w2 * step * (pw.tau[c] + 0.5 * step)
-    if rho > 0.0:
+    if rho > 0.0:  # pw.res = A τ − b at this iterate (`_newton_qp`)
         for e in range(m):
-            As, res = 0.0, -pw.b[e]
+            As = 0.0
             for c in range(n):
                 As += pw.A[e, c] * alpha * pw.s[c]
-                res += pw.A[e, c] * pw.tau[c]
-            change += rho * As * (res + 0.5 * As)
+            change += rho * As * (pw.res[e] + 0.5 * As)
     return change
 
 
@@ -551,15 +550,9 @@ def packed_ptr_step(q, qd, refs, ahead, gains, arm_arrays, buf, limits, pw, ntok
     workspace in `buf` (`workspace_in`). Returns the stage."""
     n = len(ntok)
     arm = unpack_arm(arm_arrays, n)
-    g = gains_views(gains, n)
-    ws = workspace_in(buf, arm, n, 0)
-    xr, xdr, xddr, xdd_prev = refs
-    ws.xr[:] = xr
-    ws.xdr[:] = xdr
-    ws.xddr[:] = xddr
-    ws.xdd_prev[:, :] = xdd_prev
-    if not control_step(q, qd, 0.0, g, arm, ws, ntok):
+    if not packed_step(q, qd, refs, 0.0, gains, arm, buf, ntok):  # MTNB previews nothing: N = 0
         return FAILED
+    ws = workspace_in(buf, arm, n, 0)
     x1, xd1, xdd1, ts = ahead
     pw.x1[:] = x1
     pw.xd1[:] = xd1

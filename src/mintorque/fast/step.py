@@ -323,7 +323,9 @@ def objective_torque(gains, ws, ntok):
 
 
 @kernel(internal=True)
-def _packed_step(q, qd, refs, T, gains, arm, buf, ntok):
+def packed_step(q, qd, refs, T, gains, arm, buf, ntok):
+    """`control_step` with the gains packed in `gains` (`GAINS.pack`), the workspace in `buf`
+    (`workspace_in`) and refs = (x_d, ẋ_d, ẍ_d, the previewed ẍ_d) copied into it."""
     n = len(ntok)
     g = gains_views(gains, n)
     ws = workspace_in(buf, arm, n, g.steps if g.preview else 0)
@@ -340,10 +342,10 @@ def chain_step(q, qd, refs, T, gains, floats, ints, buf, ntok):
     """`control_step` on a packed `Chain` (`chain.pack`) with packed gains (`GAINS.pack`) and the
     workspace in `buf` (`workspace_in`, q̈ and τ read from it): the call from Python with the fewest
     arguments, as each costs time; refs = (x_d, ẋ_d, ẍ_d, the previewed ẍ_d)."""
-    return _packed_step(q, qd, refs, T, gains, unpack_chain(floats, ints, len(ntok)), buf, ntok)
+    return packed_step(q, qd, refs, T, gains, unpack_chain(floats, ints, len(ntok)), buf, ntok)
 
 
 @kernel
 def planar_step(q, qd, refs, T, gains, floats, buf, ntok):
     """`chain_step` for a packed `Planar` (`planar.pack`)."""
-    return _packed_step(q, qd, refs, T, gains, unpack_planar(floats, len(ntok)), buf, ntok)
+    return packed_step(q, qd, refs, T, gains, unpack_planar(floats, len(ntok)), buf, ntok)
