@@ -284,7 +284,7 @@ def test_optimal_that_fails_writes_nothing(tmp_path: Path, capsys: pytest.Captur
     assert run(["optimal", str(exp), "--weight", "Mfoo"]) == 2
 
 
-def _entry_with(monkeypatch: pytest.MonkeyPatch, work: Callable[[], int], err: io.StringIO) -> object:
+def _entry_with(monkeypatch: pytest.MonkeyPatch, work: Callable[[], int], err: io.StringIO) -> int:
     """The console script's exit status with `work` in place of the commands, its stderr in `err`
     (the process's signal handlers restored after)."""
     import mintorque.cli
@@ -294,12 +294,10 @@ def _entry_with(monkeypatch: pytest.MonkeyPatch, work: Callable[[], int], err: i
     monkeypatch.setattr("sys.stderr", err)
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        with pytest.raises(SystemExit) as stop:
-            entry.entry()
+        return entry.status()
     finally:
         for s, handler in handlers.items():
             signal.signal(s, handler)
-    return stop.value.code
 
 
 def _signal_self(signum: int) -> None:
@@ -364,3 +362,47 @@ def test_a_second_ctrl_c_while_the_first_is_reported_still_exits_130(monkeypatch
     err = Stderr()
     assert _entry_with(monkeypatch, interrupted, err) == 130
     assert err.getvalue() == entry.INTERRUPTED
+
+
+_LEAVE = """
+import atexit, sys, threading, time
+from pathlib import Path
+from mintorque.entry import leave
+atexit.register(lambda: print("exit handler ran"))
+if sys.argv[1] == "thread":
+    threading.Thread(target=lambda: (time.sleep(0.3), Path(sys.argv[2]).write_text("done"))).start()
+print("still in the buffer", end=" ")
+leave(3)
+"""
+
+
+@pytest.mark.parametrize("thread", [False, True])
+def test_the_process_ends_with_its_handlers_run_its_output_flushed_and_its_threads_done(
+    thread: bool, tmp_path: Path
+) -> None:
+    """`leave` skips only the interpreter's teardown: what an exit handler writes, what is still
+    buffered and what a running thread finishes all reach their place, with the command's status."""
+    mark = tmp_path / "thread"
+    done = subprocess.run(
+        [sys.executable, "-c", _LEAVE, "thread" if thread else "none", str(mark)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 3, done.stderr
+    assert done.stdout == "still in the buffer exit handler ran\n"
+    assert mark.exists() == thread and done.stderr == ""
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly_with_status_1() -> None:
+    """`mintorque methods | head -1`: the pipe broken by the reader is no error of the program."""
+    script = os.path.join(os.path.dirname(sys.executable), "mintorque")
+    read, write = os.pipe()
+    os.close(read)  # the reader gone before the first line
+    try:
+        done = subprocess.run(
+            [script, "methods"], stdout=write, stderr=subprocess.PIPE, text=True, timeout=60
+        )
+    finally:
+        os.close(write)
+    assert (done.returncode, done.stderr) == (1, "")

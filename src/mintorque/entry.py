@@ -3,10 +3,14 @@ line and exit status 130."""
 
 from __future__ import annotations
 
+import atexit
+import os
 import signal
 import sys
+import threading
+from typing import NoReturn
 
-from mintorque.exceptions import INTERRUPTED, SIGNALLED, TERMINATED, Terminated
+from mintorque.exceptions import INTERRUPTED, SIGNALLED, TERMINATED, Terminated, reader_gone
 
 
 def _signal(signum: int, frame: object) -> None:
@@ -26,7 +30,14 @@ def _ignore_signals() -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
-def entry() -> None:
+def entry() -> NoReturn:
+    """The console script: the command's exit status (`status`), then out of the process (`leave`)."""
+    leave(status())
+
+
+def status() -> int:
+    """Run the command line (`mintorque.cli.run`) and return its exit status, signals included;
+    SIGINT and SIGTERM are ignored from its end on."""
     SIGNALLED.clear()
     signal.signal(signal.SIGINT, _signal)
     signal.signal(signal.SIGTERM, _signal)
@@ -46,6 +57,28 @@ def entry() -> None:
         # raised by other code than the handler (which raises once) while the first was reported:
         # the status already says what happened, and nothing more is written
         pass
-    # the work is over (done or given up): a signal while the interpreter shuts down changes nothing
+    # the work is over (done or given up): a signal while the process ends changes nothing
     _ignore_signals()
-    sys.exit(code)
+    return code
+
+
+def leave(code: int) -> NoReturn:
+    """End the process with status `code` once the command has written everything: the exit
+    handlers run and the standard streams are flushed, as at any exit, but the interpreter's
+    teardown, which frees every module and Numba's compiled code one object at a time (about half
+    a second after a run), is skipped. Where a thread besides this one still runs, the ordinary exit
+    (which waits for it) is taken instead. A reader of the output that has gone: `reader_gone`."""
+    if threading.active_count() > 1:
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = code or reader_gone()
+    except (OSError, ValueError):  # a closed or failing stream: nothing more can be said on it
+        code = code or 1
+    try:
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        code = code or 1
+    os._exit(code)

@@ -8,7 +8,9 @@ status 130), SIGTERM as :class:`Terminated` (143).
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 
 #: the signals already turned into an exception in this process (each kind once, `mintorque.entry`)
 SIGNALLED: set[int] = set()
@@ -28,6 +30,14 @@ def raise_signalled() -> None:
         raise Terminated
     if signal.SIGINT in SIGNALLED:
         raise KeyboardInterrupt
+
+
+def reader_gone() -> int:
+    """The exit status once the reader of standard output has gone (a broken pipe: `mintorque
+    methods | head -1`): 1, with standard output pointed at the null device so that nothing more
+    written to it fails, as Python's documentation of SIGPIPE advises."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 1
 
 
 class MintorqueError(Exception):
