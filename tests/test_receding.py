@@ -15,9 +15,9 @@ from mintorque.optimum.chain_model import error_parameters
 from mintorque.optimum.receding import (
     HorizonProblem,
     Linearization,
+    RecedingController,
     RecedingHorizon,
     receding_origin,
-    simulate_receding,
     solve_qp,
 )
 from mintorque.schemes.objectives import Weighting
@@ -242,7 +242,7 @@ def test_bounded_step_keeps_the_linearised_torque_limits(state: tuple) -> None:
 )
 def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
     robot = PlanarArm.seed()
-    run = simulate_receding(robot, seed_task(), controller, Q0)
+    run = RecedingController(robot, seed_task(), controller).run(Q0)
     metrics = run.metrics()
     assert not metrics["diverged"]
     assert run.samples == round(seed_task().duration / controller.ts) + 1
@@ -255,10 +255,10 @@ def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
 @pytest.mark.slow  # a second or more
 def test_closed_loop_keeps_the_torque_limits() -> None:
     robot = PlanarArm.uniform(3, 10.0, 1.0, torque_limits=(30.0, 12.0, 3.0))
-    free = simulate_receding(robot, seed_task(), RecedingHorizon(), Q0)
+    free = RecedingController(robot, seed_task(), RecedingHorizon()).run(Q0)
     limits = np.asarray(robot.torque_limits)
     assert np.any(np.abs(free.tau) > limits)  # the limits matter on this path
-    run = simulate_receding(robot, seed_task(), RecedingHorizon(torque_bounds=True), Q0)
+    run = RecedingController(robot, seed_task(), RecedingHorizon(torque_bounds=True)).run(Q0)
     metrics = run.metrics()
     assert not metrics["diverged"] and metrics["peak_tracking_error"] < 1e-3
     assert np.all(np.abs(run.tau) <= limits * (1 + 1e-6))
@@ -326,7 +326,7 @@ def test_closed_loop_on_the_panda_pose_task() -> None:
     }
     e = build(parse_config(config), name="panda")
     controller = RecedingHorizon(knots=6, spacing=0.05, terminal="rest", gravity_compensation=True)
-    run = simulate_receding(e.robot, e.task, controller, e.q0)
+    run = RecedingController(e.robot, e.task, controller).run(e.q0)
     metrics = run.metrics()
     assert not metrics["diverged"]
     assert metrics["peak_tracking_error"] < 1e-3
@@ -433,6 +433,6 @@ def test_a_cold_start_far_from_a_solution_does_not_run_away() -> None:
 
     tasks = random_tasks(20, 0, "evaluate")
     task, q0 = tasks.task(12), tasks.q0[12]
-    run = simulate_receding(tasks.robot, task, RecedingHorizon(knots=40), q0)
+    run = RecedingController(tasks.robot, task, RecedingHorizon(knots=40)).run(q0)
     assert not run.diverged and run.samples == 687
     assert np.linalg.norm(run.x_d - run.x, axis=1).max() < 1e-3

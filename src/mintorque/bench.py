@@ -251,12 +251,13 @@ class _ArmBench:
     def receding(self, knots: int, repeat: int) -> dict[str, float]:
         """A receding horizon (W = I) of `knots`, re-solved every 25 samples (its functions built before)."""
         from mintorque.frontier import step_time
-        from mintorque.optimum import simulate_receding
+        from mintorque.optimum import RecedingController
         from mintorque.schemes.receding import RecedingHorizon
 
         horizon = RecedingHorizon(knots=knots, gravity_compensation=self.compensate)
         runs = [
-            simulate_receding(self.robot, self.task, horizon, self.q0) for _ in range(max(1, repeat // 10))
+            RecedingController(self.robot, self.task, horizon).run(self.q0)
+            for _ in range(max(1, repeat // 10))
         ]
         seconds = self.K * statistics.median(step_time(run) for run in runs)
         return {"us_per_step": 1e6 * seconds / self.K, "rollouts_per_s": 1.0 / seconds}

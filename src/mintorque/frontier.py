@@ -31,7 +31,7 @@ from typing import Any
 from mintorque.experiment import Experiment, build, parse_config
 from mintorque.fast.simulate import simulate_fast
 from mintorque.files import results_folder
-from mintorque.optimum import TrajectoryProblem, multistart, run_cost, simulate_receding
+from mintorque.optimum import RecedingController, TrajectoryProblem, multistart, run_cost
 from mintorque.optimum.trajectory import OptimumResult
 from mintorque.report.outputs import write_rows
 from mintorque.schemes import SEED_ORDER, Weighting
@@ -174,7 +174,7 @@ def frontier(
                 progress(f"{entry.label}, {'rest to rest' if rest else 'free end'}")
             if entry.receding is not None:
                 horizon = replace(entry.receding, terminal="rest" if rest else "free")
-                run = simulate_receding(e.robot, e.task, horizon, e.q0, e.hold)
+                run = RecedingController(e.robot, e.task, horizon, e.hold).run(e.q0)
                 us = 1e6 * step_time(run)  # the loop's, without building the horizon's functions
             else:
                 run, us = timed_run(e, replace(entry.scheme, damping=d), repeat)

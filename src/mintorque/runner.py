@@ -51,9 +51,9 @@ def _run(e: Experiment, progress: Callable[[int], None] | None, compiled: bool) 
         return simulate_fast(e.robot, e.task, e.scheme, e.q0, e.hold, progress, e.bounded)
     plant = make_plant(e.plant, e.robot, e.scheme.ts, e.substeps)
     if e.receding is not None:
-        from mintorque.optimum.receding import simulate_receding
+        from mintorque.optimum.receding import RecedingController
 
-        return simulate_receding(e.robot, e.task, e.receding, e.q0, e.hold, progress, plant)
+        return RecedingController(e.robot, e.task, e.receding, e.hold).run(e.q0, progress, plant)
     if e.bounded:  # the reference bounded step (ProxSuite)
         from mintorque.schemes.bounded import BoundedScheme
 

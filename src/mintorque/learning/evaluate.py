@@ -172,7 +172,7 @@ def window_rows(
 def receding_rows(tasks: HeldOut, optimum: np.ndarray, method: str) -> list[Row]:
     """The receding horizons of `mintorque.schemes.registry.HORIZONS` with the W of `method` (free
     end), one run per task, scored against the same optimum; their window is their label."""
-    from mintorque.optimum import simulate_receding
+    from mintorque.optimum import RecedingController
     from mintorque.schemes.receding import RecedingHorizon
     from mintorque.schemes.registry import HORIZONS
 
@@ -181,7 +181,7 @@ def receding_rows(tasks: HeldOut, optimum: np.ndarray, method: str) -> list[Row]
     for label, knots in HORIZONS:
         horizon = RecedingHorizon(weighting, knots)
         runs = [
-            simulate_receding(tasks.robot, t, horizon, q0)
+            RecedingController(tasks.robot, t, horizon).run(q0)
             for t, q0 in zip(tasks.tasks, tasks.starts, strict=True)
         ]
         cost = np.array([run_cost(run, weighting) for run in runs])

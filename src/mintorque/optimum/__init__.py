@@ -10,7 +10,7 @@ the planar arm's model in CasADi symbols and :mod:`mintorque.optimum.chain_model
 
 from mintorque.optimum.chain_model import symbolic_chain, symbolic_model
 from mintorque.optimum.model import SymbolicArm, symbolic_arm, weighted_norm_sq
-from mintorque.optimum.receding import RecedingHorizon, simulate_receding
+from mintorque.optimum.receding import RecedingController, RecedingHorizon
 from mintorque.optimum.trajectory import (
     CONVERGED,
     FEASIBILITY_TOL,
@@ -37,6 +37,7 @@ __all__ = [
     "InitialGuess",
     "OptimumError",
     "OptimumResult",
+    "RecedingController",
     "RecedingHorizon",
     "SymbolicArm",
     "TrajectoryNLP",
@@ -45,7 +46,6 @@ __all__ = [
     "multistart",
     "residuals",
     "run_cost",
-    "simulate_receding",
     "solve",
     "symbolic_arm",
     "symbolic_chain",

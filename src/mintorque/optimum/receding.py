@@ -392,7 +392,16 @@ class RecedingStep(Step):
 class RecedingController:
     """The closed loop's controller (`mintorque.simulation.loop.Controller`): called once per
     sample with (q, q̇, ref) in order (sample k at t_k = k T_s), it re-plans every m samples and
-    returns the corrected knot's q̈_k and τ_k."""
+    returns the corrected knot's q̈_k and τ_k. Its loop is `mintorque.simulation.simulate` with
+    `scheme` (the instantaneous scheme of the same W, gains and compensation,
+    `RecedingHorizon.scheme`) and the controller itself, which `run` calls::
+
+        run = RecedingController(robot, task, RecedingHorizon(knots=20), hold).run(q0)
+        # the same as: simulate(robot, task, stepper.scheme, q0, hold, controller=stepper)
+
+    Its `finish` makes the run's origin method "RH" and adds the solves, their time and the
+    loop's wall time per sample to its extra. A controller plans one run: make a new one for the
+    next."""
 
     robot: Robot
     task: Task
@@ -405,6 +414,7 @@ class RecedingController:
     solved_at: int = field(default=0, init=False)
     solves: int = field(default=0, init=False)
     solve_time: float = field(default=0.0, init=False)
+    started: float | None = field(default=None, init=False)
     _qp: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -428,6 +438,8 @@ class RecedingController:
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference) -> RecedingStep:
         c = self.controller
+        if self.started is None:
+            self.started = time.perf_counter()
         if self.plan is None or self.k - self.solved_at >= c.every:
             self._replan(q, qd)
         assert self.plan is not None
@@ -446,6 +458,27 @@ class RecedingController:
             return RecedingStep(qdd, tau)
         return self._bounded(M, J, b, n_k, u, limits)
 
+    def run(
+        self, q0: Array, progress: Callable[[int], None] | None = None, plant: Plant | None = None
+    ) -> Run:
+        """The closed loop of this controller on its robot and task from rest at q0, on `plant`
+        (the ideal one by default): `mintorque.simulation.simulate` with samples k = 0 … N plus
+        `hold`."""
+        return simulate(self.robot, self.task, self.scheme, q0, self.hold, progress, plant, self)
+
+    def finish(self, run: Run) -> Run:
+        """The loop's run as a receding horizon's: origin method "RH" (`receding_origin`), and in
+        its extra the solves, their time [s] and the wall time per sample [s] from the first call
+        on, in place of the instantaneous scheme's window statistics."""
+        elapsed = time.perf_counter() - self.started if self.started is not None else 0.0
+        extra = {
+            **{k: v for k, v in run.extra.items() if not k.startswith("preview_")},
+            "solves": self.solves,
+            "solve_time": self.solve_time,
+            "step_time": elapsed / max(run.samples, 1),
+        }
+        return replace(run, origin=receding_origin(self.controller, run.origin.plant), extra=extra)
+
     def _bounded(self, M: Array, J: Array, b: Array, n_k: Array, u: Array, limits: Array) -> RecedingStep:
         """min ½ (q̈ − u)ᵀ M (q̈ − u) s.t. J q̈ = b, |M q̈ + n| ≤ τmax; relaxed (½ ρ ‖J q̈ − b‖²
         instead of J q̈ = b) when infeasible."""
@@ -457,30 +490,3 @@ class RecedingController:
                 qdd = solution[0]
                 return RecedingStep(qdd, M @ qdd + n_k, relaxed)
         raise np.linalg.LinAlgError("the torque limits cannot hold at this state")
-
-
-def simulate_receding(
-    robot: Robot,
-    task: Task,
-    controller: RecedingHorizon,
-    q0: Array,
-    hold: float = 0.0,
-    progress: Callable[[int], None] | None = None,
-    plant: Plant | None = None,
-) -> Run:
-    """The closed loop of the receding-horizon `controller` on `robot` along `task` from rest at
-    q0 (samples k = 0 … N plus `hold`), through `mintorque.simulation.loop.simulate` with a
-    `RecedingController` as its controller. The run's origin is method "RH"; its `scheme` is the
-    instantaneous scheme of the same W, gains and compensation (`RecedingHorizon.scheme`), and
-    its extra holds the solves, their time and the loop's wall time per sample."""
-    stepper = RecedingController(robot, task, controller, hold)  # the controller of the loop
-    started = time.perf_counter()
-    run = simulate(robot, task, stepper.scheme, q0, hold, progress, plant, stepper)
-    elapsed = time.perf_counter() - started
-    extra = {
-        **{k: v for k, v in run.extra.items() if not k.startswith("preview_")},
-        "solves": stepper.solves,
-        "solve_time": stepper.solve_time,
-        "step_time": elapsed / max(run.samples, 1),
-    }
-    return replace(run, origin=receding_origin(controller, run.origin.plant), extra=extra)

@@ -43,6 +43,13 @@ class Controller(Protocol):
     def __call__(self, q: Array, qd: Array, ref: TaskReference, /) -> Step: ...
 
 
+def finished(controller: object, run: Run) -> Run:
+    """The run as its controller reports it: a controller with a `finish(run) -> Run` method (a
+    receding horizon's: its origin, solves and solve time) rewrites the run the loop made."""
+    finish = getattr(controller, "finish", None)
+    return finish(run) if callable(finish) else run
+
+
 #: smallest σ_min(J)/σ_max(J) accepted at the start configuration
 RANK_TOLERANCE = 1e-6
 
@@ -159,7 +166,8 @@ def simulate(
 
     `plant` defaults to the ideal one; `controller(q, q̇, ref)` to `scheme.step` on `robot` (the
     compiled step, `CompiledStep`, gives the same result; a bounded scheme's is `BoundedScheme.on`,
-    a receding horizon's `RecedingController`), or for PTR to `PeakTorqueReduction.on`.
+    a receding horizon's `RecedingController`), or for PTR to `PeakTorqueReduction.on`. A
+    controller with a `finish` method has the last word on the run (`finished`).
     """
     q0 = check_run(robot, task, q0, hold)
     plant = plant or IdealPlant()
@@ -221,7 +229,7 @@ def simulate(
     series = (t[:k], q_log[:k], qd_log[:k], qdd_log[:k], tau_log[:k], x_log[:k], xd_log[:k])
     origin = Origin.of(scheme, plant.name)
     rotation = None if orientation is None else orientation[:k]
-    return Run(robot, task, origin, ts, *series, diverged, extra, scheme, rotation)
+    return finished(step_fn, Run(robot, task, origin, ts, *series, diverged, extra, scheme, rotation))
 
 
 def _window_choice(
