@@ -376,22 +376,25 @@ leave(3)
 """
 
 
-@pytest.mark.parametrize("thread", [False, True])
+@pytest.mark.parametrize("watch", ["none", "thread", "profiled"])
 def test_the_process_ends_with_its_handlers_run_its_output_flushed_and_its_threads_done(
-    thread: bool, tmp_path: Path
+    watch: str, tmp_path: Path
 ) -> None:
     """`leave` skips only the interpreter's teardown: what an exit handler writes, what is still
-    buffered and what a running thread finishes all reach their place, with the command's status."""
-    mark = tmp_path / "thread"
+    buffered and what a running thread finishes all reach their place, with the command's status;
+    with a profiler attached the exit is the ordinary one."""
+    mark, script = tmp_path / "mark", tmp_path / "leave.py"
+    script.write_text(_LEAVE)
+    profiler = ["-m", "cProfile", "-o", str(mark)] if watch == "profiled" else []  # writes after the script
     done = subprocess.run(
-        [sys.executable, "-c", _LEAVE, "thread" if thread else "none", str(mark)],
+        [sys.executable, *profiler, str(script), watch, str(mark)],
         capture_output=True,
         text=True,
         timeout=60,
     )
-    assert done.returncode == 3, done.stderr
+    assert done.returncode == (0 if watch == "profiled" else 3), done.stderr  # cProfile ends with 0
     assert done.stdout == "still in the buffer exit handler ran\n"
-    assert mark.exists() == thread and done.stderr == ""
+    assert mark.exists() == (watch != "none") and done.stderr == ""
 
 
 def test_a_reader_that_goes_away_ends_the_command_quietly_with_status_1() -> None:

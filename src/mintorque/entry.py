@@ -66,9 +66,11 @@ def leave(code: int) -> NoReturn:
     """End the process with status `code` once the command has written everything: the exit
     handlers run and the standard streams are flushed, as at any exit, but the interpreter's
     teardown, which frees every module and Numba's compiled code one object at a time (about half
-    a second after a run), is skipped. Where a thread besides this one still runs, the ordinary exit
-    (which waits for it) is taken instead. A reader of the output that has gone: `reader_gone`."""
-    if threading.active_count() > 1:
+    a second after a run), is skipped. Where a thread besides this one still runs, or a profiler or
+    tracer watches (cProfile, a debugger, a coverage tool: they write their results after the
+    script returns), the ordinary exit is taken instead. A reader of the output that has gone:
+    `reader_gone`."""
+    if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(code)
     atexit._run_exitfuncs()
     try:
