@@ -21,6 +21,7 @@ from mintorque.optimum.receding import (
     solve_qp,
 )
 from mintorque.schemes.objectives import Weighting
+from mintorque.simulation import simulate
 from mintorque.tasks.line import LineTask
 
 Q0 = np.radians([-45.0, 135.0, -135.0])
@@ -242,7 +243,10 @@ def test_bounded_step_keeps_the_linearised_torque_limits(state: tuple) -> None:
 )
 def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
     robot = PlanarArm.seed()
-    run = RecedingController(robot, seed_task(), controller).run(Q0)
+    stepper = RecedingController(robot, seed_task(), controller)
+    run = stepper.run(Q0)
+    with pytest.raises(ValueError, match="make a new one"):  # its plan and counts are this run's
+        stepper.run(Q0)
     metrics = run.metrics()
     assert not metrics["diverged"]
     assert run.samples == round(seed_task().duration / controller.ts) + 1
@@ -253,6 +257,19 @@ def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
 
 
 @pytest.mark.slow  # a second or more
+def test_the_loop_given_the_controller_makes_the_controllers_run() -> None:
+    """`RecedingController.run` is the one closed loop with the controller in it: its `finish`
+    makes the run a receding horizon's there too (origin method "RH", the solves in its extra)."""
+    robot, task = PlanarArm.seed(), seed_task()
+    horizon = RecedingHorizon(Weighting.Minv2, knots=10, spacing=0.05, iterations=2)
+    mine = RecedingController(robot, task, horizon).run(Q0)
+    stepper = RecedingController(robot, task, horizon)
+    loop = simulate(robot, task, stepper.scheme, Q0, controller=stepper)
+    assert loop.origin == mine.origin and loop.origin.method == "RH"
+    np.testing.assert_array_equal(loop.tau, mine.tau)
+    assert loop.extra["solves"] == mine.extra["solves"] > 0 and "preview_mean" not in loop.extra
+
+
 def test_closed_loop_keeps_the_torque_limits() -> None:
     robot = PlanarArm.uniform(3, 10.0, 1.0, torque_limits=(30.0, 12.0, 3.0))
     free = RecedingController(robot, seed_task(), RecedingHorizon()).run(Q0)

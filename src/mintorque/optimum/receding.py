@@ -396,12 +396,12 @@ class RecedingController:
     `scheme` (the instantaneous scheme of the same W, gains and compensation,
     `RecedingHorizon.scheme`) and the controller itself, which `run` calls::
 
-        run = RecedingController(robot, task, RecedingHorizon(knots=20), hold).run(q0)
-        # the same as: simulate(robot, task, stepper.scheme, q0, hold, controller=stepper)
+        stepper = RecedingController(robot, task, RecedingHorizon(knots=20), hold)
+        run = stepper.run(q0)  # simulate(robot, task, stepper.scheme, q0, hold, controller=stepper)
 
     Its `finish` makes the run's origin method "RH" and adds the solves, their time and the
-    loop's wall time per sample to its extra. A controller plans one run: make a new one for the
-    next."""
+    loop's wall time per sample to its extra. A controller plans one run (`run` refuses a second:
+    make a new one)."""
 
     robot: Robot
     task: Task
@@ -464,6 +464,8 @@ class RecedingController:
         """The closed loop of this controller on its robot and task from rest at q0, on `plant`
         (the ideal one by default): `mintorque.simulation.simulate` with samples k = 0 … N plus
         `hold`."""
+        if self.k:
+            raise ValueError("RecedingController: it has planned a run already; make a new one for the next")
         return simulate(self.robot, self.task, self.scheme, q0, self.hold, progress, plant, self)
 
     def finish(self, run: Run) -> Run:
