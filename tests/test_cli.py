@@ -409,3 +409,10 @@ def test_a_reader_that_goes_away_ends_the_command_quietly_with_status_1() -> Non
     finally:
         os.close(write)
     assert (done.returncode, done.stderr) == (1, "")
+
+
+def test_a_command_started_with_its_output_closed_ends_without_a_traceback() -> None:
+    """`mintorque methods >&-`: Python starts with no standard output; there is nothing to flush."""
+    script = os.path.join(os.path.dirname(sys.executable), "mintorque")
+    done = subprocess.run(["sh", "-c", f"'{script}' methods >&-"], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (0, "")

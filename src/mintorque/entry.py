@@ -73,14 +73,13 @@ def leave(code: int) -> NoReturn:
     if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
         sys.exit(code)
     atexit._run_exitfuncs()
-    try:
-        sys.stdout.flush()
-    except BrokenPipeError:
-        code = code or reader_gone()
-    except (OSError, ValueError):  # a closed or failing stream: nothing more can be said on it
-        code = code or 1
-    try:
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        code = code or 1
+    for stream in (sys.stdout, sys.stderr):
+        if stream is None:  # started with the stream closed (`mintorque methods >&-`)
+            continue
+        try:
+            stream.flush()
+        except BrokenPipeError:
+            code = code or (reader_gone() if stream is sys.stdout else 1)
+        except (OSError, ValueError):  # a failing or closed stream: nothing more can be said on it
+            code = code or 1
     os._exit(code)
