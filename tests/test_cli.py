@@ -416,3 +416,17 @@ def test_a_command_started_with_its_output_closed_ends_without_a_traceback() -> 
     script = os.path.join(os.path.dirname(sys.executable), "mintorque")
     done = subprocess.run(["sh", "-c", f"'{script}' methods >&-"], capture_output=True, text=True, timeout=60)
     assert (done.returncode, done.stderr) == (0, "")
+
+
+def test_a_broken_pipe_that_is_not_the_output_is_an_internal_error(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A broken pipe of a socket or a child, with standard output well: an error like any other."""
+    import mintorque.cli
+
+    def broken(*args: object) -> None:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(mintorque.cli.main, "invoke", broken)
+    assert run(["methods"]) == 1
+    assert "internal error: BrokenPipeError" in capsys.readouterr().err

@@ -4,8 +4,8 @@ Each case is an experiment run twice through `mintorque.runner`, compiled and by
 Pinocchio, ProxSuite) reference, and the two runs must be the same run: as many samples, the same
 series to the round-off of their solvers, the same metrics. The cases cover every arm with every
 scheme; the tasks, windows and limits are shared out among them so that every arm meets every
-task and both limits, every scheme every task and both limits, and every preview scheme a
-changing window (`test_the_matrix_covers_every_pair`).
+task and both limits, every scheme every task and both limits, and every single-step preview
+scheme a changing window (`test_the_matrix_covers_every_pair`).
 """
 
 from __future__ import annotations
@@ -110,12 +110,12 @@ def _tolerances(case: tuple[str, str, str, str, str], ref: Run) -> tuple[float, 
     a step ends at its stopping rule's floor, 2 PTR_NOISE (1 + max |τ|), but a slow Newton (tens of
     iterations) can end one iterate apart (5.8e-8 of the scale on the Panda's pose waypoints). PTR
     on the Panda's position task (n = 7 > 2m: directions of the next torque that only ε prices)
-    stops, in either engine, at iterates that differ along those flat directions: 1.2e-4 of the
-    torque scale on this circle, 1e-6 of its cost."""
+    stops, in either engine, at iterates that differ along those flat directions: on this circle
+    1.2e-4 of the torque scale, 1.2e-5 rad in q, 1.2e-6 of the cost and 9e-6 of the final speed."""
     arm, scheme, _, _, limits = case
     scale = 1 + np.abs(ref.tau).max()
     if scheme == "PTR" and arm == "panda":
-        return 1e-4, 5e-4 * scale, 1e-4
+        return 5e-5, 5e-4 * scale, 5e-5
     if scheme == "PTR":
         return 1e-9, 1e-7 * scale, 1e-6
     if limits == "bounded":
@@ -166,4 +166,5 @@ def test_the_matrix_covers_every_pair() -> None:
 def test_the_compiled_run_is_the_reference_run(case: tuple[str, str, str, str, str]) -> None:
     e = experiment(*case)
     fast, ref = SIMULATORS["compiled"](e, None), SIMULATORS["reference"](e, None)
+    assert fast.computed is not None and ref.computed is None  # the kernels' own metrics: compiled
     _same_run(fast, ref, case)

@@ -245,7 +245,7 @@ def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
     robot = PlanarArm.seed()
     stepper = RecedingController(robot, seed_task(), controller)
     run = stepper.run(Q0)
-    with pytest.raises(ValueError, match="make a new one"):  # its plan and counts are this run's
+    with pytest.raises(RuntimeError, match="make a new one"):  # its plan and counts are this run's
         stepper.run(Q0)
     metrics = run.metrics()
     assert not metrics["diverged"]
@@ -256,7 +256,6 @@ def test_closed_loop_tracks_the_short_path(controller: RecedingHorizon) -> None:
         assert metrics["final_joint_speed"] < 0.05
 
 
-@pytest.mark.slow  # a second or more
 def test_the_loop_given_the_controller_makes_the_controllers_run() -> None:
     """`RecedingController.run` is the one closed loop with the controller in it: its `finish`
     makes the run a receding horizon's there too (origin method "RH", the solves in its extra)."""
@@ -268,8 +267,11 @@ def test_the_loop_given_the_controller_makes_the_controllers_run() -> None:
     assert loop.origin == mine.origin and loop.origin.method == "RH"
     np.testing.assert_array_equal(loop.tau, mine.tau)
     assert loop.extra["solves"] == mine.extra["solves"] > 0 and "preview_mean" not in loop.extra
+    with pytest.raises(RuntimeError, match="make a new one"):  # the loop again with the same controller
+        simulate(robot, task, stepper.scheme, Q0, controller=stepper)
 
 
+@pytest.mark.slow  # a second or more
 def test_closed_loop_keeps_the_torque_limits() -> None:
     robot = PlanarArm.uniform(3, 10.0, 1.0, torque_limits=(30.0, 12.0, 3.0))
     free = RecedingController(robot, seed_task(), RecedingHorizon()).run(Q0)

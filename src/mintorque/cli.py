@@ -18,7 +18,15 @@ from typing import Any
 
 import click
 
-from mintorque.exceptions import INTERRUPTED, TERMINATED, ConfigError, MintorqueError, Terminated, reader_gone
+from mintorque.exceptions import (
+    INTERRUPTED,
+    TERMINATED,
+    ConfigError,
+    MintorqueError,
+    Terminated,
+    reader_gone,
+    stdout_gone,
+)
 from mintorque.files import check_output_file, check_results_folder
 from mintorque.options import (
     ANIMATION,
@@ -667,9 +675,9 @@ def run(argv: list[str] | None = None) -> int:
     except MintorqueError as error:
         click.echo(f"mintorque: error: {_one_line(str(error))}", err=True)
         return error.exit_status
-    except BrokenPipeError:
-        return reader_gone()
     except Exception as error:  # a bug (or the machine's refusal): one line, the traceback on request
+        if isinstance(error, BrokenPipeError) and stdout_gone():  # the reader of the output has gone
+            return reader_gone()
         if isinstance(error, OSError) and error.errno in REFUSED_BY_THE_MACHINE:
             where = f"{error.filename}: " if error.filename else ""
             click.echo(f"mintorque: error: {_one_line(where)}{error.strerror}", err=True)

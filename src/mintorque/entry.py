@@ -4,6 +4,7 @@ line and exit status 130."""
 from __future__ import annotations
 
 import atexit
+import ctypes
 import os
 import signal
 import sys
@@ -64,15 +65,12 @@ def status() -> int:
 
 def leave(code: int) -> NoReturn:
     """End the process with status `code` once the command has written everything: the exit
-    handlers run and the standard streams are flushed, as at any exit, but the interpreter's
-    teardown, which frees every module and Numba's compiled code one object at a time (about half
-    a second after a run), is skipped. Where a thread besides this one still runs, or a profiler or
-    tracer watches (cProfile, a debugger, a coverage tool: they write their results after the
-    script returns), the ordinary exit is taken instead. A reader of the output that has gone:
-    `reader_gone`."""
-    if threading.active_count() > 1 or sys.getprofile() is not None or sys.gettrace() is not None:
-        sys.exit(code)
-    atexit._run_exitfuncs()
+    handlers run and the standard streams are flushed (C's too), as at any exit, but the
+    interpreter's teardown, which frees every module and Numba's compiled code one object at a time
+    (about half a second after a run), is skipped. Where a thread besides this one still runs, or a
+    profiler or tracer watches (cProfile, a debugger, a coverage tool: they write their results
+    after the script returns), the ordinary exit is taken instead. A reader of the output that has
+    gone: `reader_gone`."""
     for stream in (sys.stdout, sys.stderr):
         if stream is None:  # started with the stream closed (`mintorque methods >&-`)
             continue
@@ -82,4 +80,23 @@ def leave(code: int) -> NoReturn:
             code = code or (reader_gone() if stream is sys.stdout else 1)
         except (OSError, ValueError):  # a failing or closed stream: nothing more can be said on it
             code = code or 1
+    if threading.active_count() > 1 or _watched():
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):  # what the exit handlers wrote
+        try:
+            if stream is not None:
+                stream.flush()
+        except (OSError, ValueError):
+            code = code or 1
+    ctypes.CDLL(None).fflush(None)  # the C library's buffers: what extensions wrote through stdio
     os._exit(code)
+
+
+def _watched() -> bool:
+    """Whether a profiler or tracer is attached: `sys.setprofile`, `sys.settrace`, or (Python ≥ 3.12)
+    a tool of `sys.monitoring`, which cProfile uses there."""
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        return True
+    monitoring = getattr(sys, "monitoring", None)
+    return monitoring is not None and any(monitoring.get_tool(i) is not None for i in range(6))

@@ -9,6 +9,7 @@ status 130), SIGTERM as :class:`Terminated` (143).
 from __future__ import annotations
 
 import os
+import select
 import signal
 import sys
 
@@ -32,11 +33,27 @@ def raise_signalled() -> None:
         raise KeyboardInterrupt
 
 
+def stdout_gone() -> bool:
+    """Whether the reader of standard output has gone (a pipe whose reading end is closed: the
+    write end reports an error to `poll`)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no stdout, no poll (not Linux): not known
+        return False
+
+
 def reader_gone() -> int:
-    """The exit status once the reader of standard output has gone (a broken pipe: `mintorque
-    methods | head -1`): 1, with standard output pointed at the null device so that nothing more
-    written to it fails, as Python's documentation of SIGPIPE advises."""
-    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    """The exit status once the reader of standard output has gone (`stdout_gone`: `mintorque
+    methods` into a pipe its reader has closed): 1, with standard output pointed at the null
+    device so that nothing more written to it fails, as Python's documentation of SIGPIPE advises."""
+    if sys.stdout is not None:
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, sys.stdout.fileno())
+        finally:
+            os.close(null)
     return 1
 
 

@@ -388,6 +388,11 @@ class RecedingStep(Step):
     relaxed: bool = False
 
 
+_ONE_RUN = (
+    "RecedingController: it has planned a run already (its plan and counts are that run's); make a new one"
+)
+
+
 @dataclass
 class RecedingController:
     """The closed loop's controller (`mintorque.simulation.loop.Controller`): called once per
@@ -400,8 +405,8 @@ class RecedingController:
         run = stepper.run(q0)  # simulate(robot, task, stepper.scheme, q0, hold, controller=stepper)
 
     Its `finish` makes the run's origin method "RH" and adds the solves, their time and the
-    loop's wall time per sample to its extra. A controller plans one run (`run` refuses a second:
-    make a new one)."""
+    loop's wall time per sample to its extra. A controller plans one run: `run`, or a call after
+    `finish`, refuses a second (make a new one)."""
 
     robot: Robot
     task: Task
@@ -415,6 +420,7 @@ class RecedingController:
     solves: int = field(default=0, init=False)
     solve_time: float = field(default=0.0, init=False)
     started: float | None = field(default=None, init=False)
+    finished: bool = field(default=False, init=False)
     _qp: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -438,6 +444,8 @@ class RecedingController:
 
     def __call__(self, q: Array, qd: Array, ref: TaskReference) -> RecedingStep:
         c = self.controller
+        if self.finished:
+            raise RuntimeError(_ONE_RUN)
         if self.started is None:
             self.started = time.perf_counter()
         if self.plan is None or self.k - self.solved_at >= c.every:
@@ -464,14 +472,15 @@ class RecedingController:
         """The closed loop of this controller on its robot and task from rest at q0, on `plant`
         (the ideal one by default): `mintorque.simulation.simulate` with samples k = 0 … N plus
         `hold`."""
-        if self.k:
-            raise ValueError("RecedingController: it has planned a run already; make a new one for the next")
+        if self.started is not None or self.finished:
+            raise RuntimeError(_ONE_RUN)
         return simulate(self.robot, self.task, self.scheme, q0, self.hold, progress, plant, self)
 
     def finish(self, run: Run) -> Run:
         """The loop's run as a receding horizon's: origin method "RH" (`receding_origin`), and in
         its extra the solves, their time [s] and the wall time per sample [s] from the first call
         on, in place of the instantaneous scheme's window statistics."""
+        self.finished = True
         elapsed = time.perf_counter() - self.started if self.started is not None else 0.0
         extra = {
             **{k: v for k, v in run.extra.items() if not k.startswith("preview_")},
