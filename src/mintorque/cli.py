@@ -18,15 +18,8 @@ from typing import Any
 
 import click
 
-from mintorque.exceptions import (
-    INTERRUPTED,
-    TERMINATED,
-    ConfigError,
-    MintorqueError,
-    Terminated,
-    reader_gone,
-    stdout_gone,
-)
+from mintorque.entry import reader_gone, stdout_gone
+from mintorque.exceptions import INTERRUPTED, TERMINATED, ConfigError, MintorqueError, Terminated
 from mintorque.files import check_output_file, check_results_folder
 from mintorque.options import (
     ANIMATION,

@@ -4,14 +4,16 @@ line and exit status 130."""
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
 import os
+import select
 import signal
 import sys
 import threading
 from typing import NoReturn
 
-from mintorque.exceptions import INTERRUPTED, SIGNALLED, TERMINATED, Terminated, reader_gone
+from mintorque.exceptions import INTERRUPTED, SIGNALLED, TERMINATED, Terminated
 
 
 def _signal(signum: int, frame: object) -> None:
@@ -69,8 +71,20 @@ def leave(code: int) -> NoReturn:
     interpreter's teardown, which frees every module and Numba's compiled code one object at a time
     (about half a second after a run), is skipped. Where a thread besides this one still runs, or a
     profiler or tracer watches (cProfile, a debugger, a coverage tool: they write their results
-    after the script returns), the ordinary exit is taken instead. A reader of the output that has
-    gone: `reader_gone`."""
+    after the script returns), the ordinary exit is taken instead."""
+    code = _flushed(code)
+    if threading.active_count() > 1 or _watched():
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    code = _flushed(code)  # what the exit handlers wrote
+    with contextlib.suppress(OSError, AttributeError):  # no C library to name (not POSIX)
+        ctypes.CDLL(None).fflush(None)  # the C library's buffers: what extensions wrote through stdio
+    os._exit(code)
+
+
+def _flushed(code: int) -> int:
+    """Flush standard output and error; the exit status then: `code`, or 1 where a stream failed
+    (a reader of the output that has gone: `reader_gone`)."""
     for stream in (sys.stdout, sys.stderr):
         if stream is None:  # started with the stream closed (`mintorque methods >&-`)
             continue
@@ -80,17 +94,31 @@ def leave(code: int) -> NoReturn:
             code = code or (reader_gone() if stream is sys.stdout else 1)
         except (OSError, ValueError):  # a failing or closed stream: nothing more can be said on it
             code = code or 1
-    if threading.active_count() > 1 or _watched():
-        sys.exit(code)
-    atexit._run_exitfuncs()
-    for stream in (sys.stdout, sys.stderr):  # what the exit handlers wrote
-        try:
-            if stream is not None:
-                stream.flush()
-        except (OSError, ValueError):
-            code = code or 1
-    ctypes.CDLL(None).fflush(None)  # the C library's buffers: what extensions wrote through stdio
-    os._exit(code)
+    return code
+
+
+def stdout_gone() -> bool:
+    """Whether the reader of standard output has gone (a pipe whose reading end is closed: the
+    write end reports an error to `poll`)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (AttributeError, OSError, ValueError):  # no stdout, no poll (not Linux): not known
+        return False
+
+
+def reader_gone() -> int:
+    """The exit status once the reader of standard output has gone (`stdout_gone`: `mintorque
+    methods` into a pipe its reader has closed): 1, with standard output pointed at the null
+    device so that nothing more written to it fails, as Python's documentation of SIGPIPE advises."""
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        with contextlib.suppress(AttributeError, OSError, ValueError):  # no stdout, or no descriptor
+            os.dup2(null, sys.stdout.fileno())
+    finally:
+        os.close(null)
+    return 1
 
 
 def _watched() -> bool:

@@ -8,10 +8,7 @@ status 130), SIGTERM as :class:`Terminated` (143).
 
 from __future__ import annotations
 
-import os
-import select
 import signal
-import sys
 
 #: the signals already turned into an exception in this process (each kind once, `mintorque.entry`)
 SIGNALLED: set[int] = set()
@@ -31,30 +28,6 @@ def raise_signalled() -> None:
         raise Terminated
     if signal.SIGINT in SIGNALLED:
         raise KeyboardInterrupt
-
-
-def stdout_gone() -> bool:
-    """Whether the reader of standard output has gone (a pipe whose reading end is closed: the
-    write end reports an error to `poll`)."""
-    try:
-        poller = select.poll()
-        poller.register(sys.stdout.fileno(), select.POLLOUT)
-        return any(events & select.POLLERR for _, events in poller.poll(0))
-    except (AttributeError, OSError, ValueError):  # no stdout, no poll (not Linux): not known
-        return False
-
-
-def reader_gone() -> int:
-    """The exit status once the reader of standard output has gone (`stdout_gone`: `mintorque
-    methods` into a pipe its reader has closed): 1, with standard output pointed at the null
-    device so that nothing more written to it fails, as Python's documentation of SIGPIPE advises."""
-    if sys.stdout is not None:
-        null = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(null, sys.stdout.fileno())
-        finally:
-            os.close(null)
-    return 1
 
 
 class MintorqueError(Exception):
